@@ -292,11 +292,11 @@ impl DigitalPi {
         match self.cfg.anti_windup {
             AntiWindup::None => self.integral += step,
             AntiWindup::ConditionalIntegration => {
-                // Integrate unless the actuator is limited and this step would push further in.
-                let limited = u_applied != u_unsat;
+                // Skip the step when the actuator is limited (applied differs from unsaturated)
+                // and integrating would push further into the limit.
                 let pushes_in =
                     (u_unsat > u_applied && step > 0.0) || (u_unsat < u_applied && step < 0.0);
-                if !(limited && pushes_in) {
+                if !pushes_in {
                     self.integral += step;
                 }
             }
