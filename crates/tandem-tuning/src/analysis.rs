@@ -1,0 +1,242 @@
+//! Full, exact-delay analysis of one PI design: roots, step and disturbance responses, margins,
+//! position in the stability region.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+use tandem_pi::{PiConfig, PiGains};
+use tandem_plant::{simulate_loop, DisturbanceMetrics, Fopdt, LoopResponse, LoopSpec, StepMetrics};
+use tandem_spectrum::Root;
+
+use crate::closed_loop::closed_loop_spectrum;
+use crate::region::{stability_region, StabilityRegion};
+use crate::rules::{pi_sigma, tune, Method, SigmaDesign};
+use crate::{margins, Margins, TuningError};
+
+/// Simulation settings for the responses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnalysisOptions {
+    /// Simulated time \[s\]; default `20 (h + |T|)`.
+    pub duration: Option<f64>,
+    /// Sample period of the digital PI and simulation \[s\]; default `(h + |T|)/2000`.
+    pub dt: Option<f64>,
+    /// Settling band as a fraction (default 0.02 = 2 %).
+    pub settling_band: f64,
+}
+
+impl Default for AnalysisOptions {
+    fn default() -> Self {
+        Self {
+            duration: None,
+            dt: None,
+            settling_band: 0.02,
+        }
+    }
+}
+
+/// Where a design sits relative to the stability region and the PI-sigma optimum.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RegionPosition {
+    /// Inside the σ = 0 stability region (D-partition polygon).
+    pub inside_stability_region: bool,
+    /// Euclidean distance to the σ = 0 boundary in the (Kp, Ki) plane.
+    pub distance_to_boundary: f64,
+    /// Decay rate achieved as a fraction of the PI-sigma optimum σ* (1 = the optimum).
+    pub decay_fraction_of_optimum: Option<f64>,
+}
+
+/// Everything tandem reports about one design; field names are a JSON contract.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DesignReport {
+    /// Method name.
+    pub method: &'static str,
+    /// Proportional gain \[V/(rad/s)\].
+    pub kp: f64,
+    /// Integral gain \[V/rad\].
+    pub ki: f64,
+    /// Integral time `Kp/Ki` \[s\].
+    pub ti: Option<f64>,
+    /// Standard-form gain `Kc = Kp`.
+    pub kc: f64,
+    /// Rule parameters (e.g. `lambda_s`, `tau_c_s`).
+    pub parameters: BTreeMap<&'static str, f64>,
+    /// Largest real part of the closed-loop roots \[1/s\].
+    pub spectral_abscissa: Option<f64>,
+    /// `−spectral_abscissa`, the exponential decay rate \[1/s\].
+    pub decay_rate: Option<f64>,
+    /// All closed-loop roots have negative real part.
+    pub stable: bool,
+    /// Rightmost roots (up to 8), conjugate pairs both listed.
+    pub dominant_roots: Vec<Root>,
+    /// The root list was verified complete by the argument principle.
+    pub roots_verified: bool,
+    /// Unit reference step metrics; `None` for an unstable loop.
+    pub step: Option<StepMetrics>,
+    /// Unit load-disturbance (input) step metrics; `None` for an unstable loop.
+    pub disturbance: Option<DisturbanceMetrics>,
+    /// Frequency-domain margins.
+    pub margins: Margins,
+    /// Position relative to the stability region.
+    pub region: Option<RegionPosition>,
+    /// PI-sigma details (sigma method only).
+    pub sigma: Option<SigmaDesign>,
+}
+
+/// A report with the simulated responses behind it.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// The report.
+    pub report: DesignReport,
+    /// Reference step response (empty when unstable).
+    pub servo: LoopResponse,
+    /// Load disturbance response (empty when unstable).
+    pub regulator: LoopResponse,
+}
+
+/// Shared per-plant context so several designs reuse one region and one σ*.
+#[derive(Debug, Clone)]
+pub struct PlantContext {
+    /// The plant.
+    pub plant: Fopdt,
+    /// The σ = 0 stability region (None if h = 0 or empty).
+    pub region: Option<StabilityRegion>,
+    /// The PI-sigma optimum σ* \[1/s\], when it exists.
+    pub sigma_star: Option<f64>,
+}
+
+impl PlantContext {
+    /// Compute the context (σ = 0 region and σ*; failures there are not errors).
+    pub fn new(plant: &Fopdt) -> Self {
+        Self {
+            plant: *plant,
+            region: stability_region(plant, 0.0).ok().flatten(),
+            sigma_star: pi_sigma(plant).ok().map(|d| d.sigma_star),
+        }
+    }
+}
+
+/// Tune with `method` and analyse the result.
+pub fn analyse(
+    ctx: &PlantContext,
+    method: &Method,
+    opts: &AnalysisOptions,
+) -> Result<Analysis, TuningError> {
+    let design = tune(&ctx.plant, method)?;
+    let mut a = analyse_gains(ctx, &design.gains, design.method, opts)?;
+    if let Some((name, v)) = design.parameter {
+        a.report.parameters.insert(name, v);
+    }
+    a.report.sigma = design.sigma;
+    Ok(a)
+}
+
+/// Analyse given gains (labelled `method`).
+pub fn analyse_gains(
+    ctx: &PlantContext,
+    gains: &PiGains,
+    method: &'static str,
+    opts: &AnalysisOptions,
+) -> Result<Analysis, TuningError> {
+    let plant = &ctx.plant;
+    let h = plant.h();
+    let mut sp = closed_loop_spectrum(plant, gains, None)?;
+    if sp.roots.is_empty() && h > 0.0 {
+        sp = closed_loop_spectrum(plant, gains, Some(-20.0 / h))?;
+    }
+    let sa = sp.spectral_abscissa;
+    let stable = sa.is_some_and(|s| s < 0.0) || (sa.is_none() && sp.is_verified());
+    let (d_duration, d_dt) = LoopSpec::default_for(plant);
+    let duration = opts.duration.unwrap_or(d_duration);
+    let dt = opts.dt.unwrap_or(d_dt);
+    let cfg = PiConfig::new(*gains, dt)?;
+    let (mut servo, mut regulator) = (LoopResponse::default(), LoopResponse::default());
+    let (mut step, mut disturbance) = (None, None);
+    if stable {
+        servo = simulate_loop(plant, &cfg, &LoopSpec::servo(duration, dt))?;
+        regulator = simulate_loop(plant, &cfg, &LoopSpec::regulator(duration, dt))?;
+        step = StepMetrics::from_response(&servo.t, &servo.y, &servo.u, 1.0, opts.settling_band);
+        disturbance = DisturbanceMetrics::from_response(
+            &regulator.t,
+            &regulator.y,
+            0.0,
+            plant.k(),
+            opts.settling_band,
+        );
+    }
+    let region = ctx.region.as_ref().map(|r| RegionPosition {
+        inside_stability_region: r.contains(gains.kp(), gains.ki()),
+        distance_to_boundary: r.distance_to_boundary(gains.kp(), gains.ki()),
+        decay_fraction_of_optimum: match (sa, ctx.sigma_star) {
+            (Some(s), Some(star)) if s < 0.0 => Some(-s / star),
+            _ => None,
+        },
+    });
+    let report = DesignReport {
+        method,
+        kp: gains.kp(),
+        ki: gains.ki(),
+        ti: gains.ti(),
+        kc: gains.kc(),
+        parameters: BTreeMap::new(),
+        spectral_abscissa: sa,
+        decay_rate: sa.map(|s| -s),
+        stable,
+        dominant_roots: sp.roots.iter().take(8).copied().collect(),
+        roots_verified: sp.is_verified(),
+        step,
+        disturbance,
+        margins: margins(plant, gains)?,
+        region,
+        sigma: None,
+    };
+    Ok(Analysis {
+        report,
+        servo,
+        regulator,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sigma_is_fastest_without_overshoot_on_seed_plants() {
+        // The paper's section 5 claim, measured: PI-sigma has the largest decay rate of all
+        // rules, and its step response has no overshoot beyond the sampling noise.
+        for p in [Fopdt::seed_right(), Fopdt::seed_left()] {
+            let ctx = PlantContext::new(&p);
+            let opts = AnalysisOptions::default();
+            let reports: Vec<DesignReport> = Method::all_rules()
+                .iter()
+                .map(|m| analyse(&ctx, m, &opts).unwrap().report)
+                .collect();
+            let sigma = &reports[0];
+            for r in &reports[1..] {
+                assert!(
+                    sigma.decay_rate.unwrap() > r.decay_rate.unwrap(),
+                    "{} vs {}",
+                    sigma.method,
+                    r.method
+                );
+            }
+            assert!(sigma.step.unwrap().overshoot_pct < 1.0, "{:?}", sigma.step);
+            assert!((sigma.region.unwrap().decay_fraction_of_optimum.unwrap() - 1.0).abs() < 1e-6);
+            assert!(reports.iter().all(|r| r.stable && r.roots_verified));
+        }
+    }
+
+    #[test]
+    fn unstable_manual_gains_are_reported_not_simulated() {
+        let p = Fopdt::seed_right();
+        let ctx = PlantContext::new(&p);
+        let a = analyse(
+            &ctx,
+            &Method::Manual { kp: 5.0, ki: 50.0 },
+            &AnalysisOptions::default(),
+        )
+        .unwrap();
+        assert!(!a.report.stable);
+        assert!(a.report.step.is_none());
+        assert!(!a.report.region.unwrap().inside_stability_region);
+    }
+}

@@ -1,0 +1,64 @@
+use thiserror::Error;
+
+/// Why a design or an analysis was refused.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum TuningError {
+    /// A method that needs a dead time got `h = 0`.
+    #[error("method '{method}' needs a dead time h > 0 (got h = 0): {why}")]
+    NeedsDelay {
+        /// Method name.
+        method: &'static str,
+        /// Why, in words.
+        why: &'static str,
+    },
+    /// A method defined only for stable plants got `T < 0`.
+    #[error(
+        "method '{method}' is defined for open-loop stable plants (T > 0) only, got T = {t}; \
+         use 'sigma' or 'manual' for unstable plants"
+    )]
+    UnstablePlant {
+        /// Method name.
+        method: &'static str,
+        /// The time constant \[s\].
+        t: f64,
+    },
+    /// No PI-sigma design exists (e.g. unstable plant with too large a delay).
+    #[error("no PI-sigma design: {0}")]
+    NoSigmaDesign(String),
+    /// A tuning parameter outside its range.
+    #[error("{name} = {value} is out of range: accepted {accepted}")]
+    BadParameter {
+        /// Parameter name.
+        name: &'static str,
+        /// Offending value.
+        value: f64,
+        /// The accepted range.
+        accepted: &'static str,
+    },
+    /// Unknown method name.
+    #[error("unknown method '{0}': accepted sigma, lambda, haalman, simc, amigo, manual, all")]
+    UnknownMethod(String),
+    /// Plant or simulation error.
+    #[error(transparent)]
+    Plant(#[from] tandem_plant::PlantError),
+    /// Controller configuration error.
+    #[error(transparent)]
+    Pi(#[from] tandem_pi::PiError),
+    /// Root-finder error.
+    #[error(transparent)]
+    Spectrum(#[from] tandem_spectrum::SpectrumError),
+}
+
+/// `value` if finite and > 0.
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, TuningError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(TuningError::BadParameter {
+            name,
+            value,
+            accepted: "a finite number > 0",
+        })
+    }
+}

@@ -1,0 +1,27 @@
+//! PI tuning and analysis for wheel-speed loops `C(s) = Kp + Ki/s` around
+//! `G(s) = k e^{−hs}/(Ts+1)`, exact in the delay.
+//!
+//! * [`rules`] — tuning rules: PI-sigma (maximum exponential decay), lambda, Haalman, SIMC,
+//!   AMIGO and manual gains.
+//! * [`closed_loop`] — the characteristic quasi-polynomial `Δ(s) = T s² + s + k e^{−hs}(Kp s + Ki)`
+//!   and its rightmost roots.
+//! * [`region`] — D-partition stability regions in the (Kp, Ki) plane for decay levels σ.
+//! * [`margins`] — gain, phase and delay margins, maximum sensitivity.
+//! * [`analysis`] — everything above for one design, ready for tables and JSON.
+//!
+//! Units: seconds, rad/s, volts; `Kp` in V/(rad/s), `Ki` in V/rad.
+#![warn(missing_docs)]
+#![deny(clippy::float_cmp)]
+
+pub mod analysis;
+pub mod closed_loop;
+mod error;
+pub mod margins;
+pub mod region;
+pub mod rules;
+
+pub use analysis::{analyse, AnalysisOptions, DesignReport};
+pub use error::TuningError;
+pub use margins::{margins, Margins};
+pub use region::{stability_region, StabilityRegion};
+pub use rules::{tune, Design, Method};

@@ -1,0 +1,125 @@
+//! PI tuning rules for FOPDT plants.
+
+mod classic;
+mod sigma;
+
+use serde::Serialize;
+use tandem_pi::PiGains;
+use tandem_plant::Fopdt;
+
+pub use classic::{amigo, haalman, lambda, simc};
+pub use sigma::{pi_sigma, SigmaDesign};
+
+use crate::TuningError;
+
+/// A tuning method and its parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Method {
+    /// PI-sigma: maximum exponential decay (triple dominant root), [`pi_sigma`].
+    Sigma,
+    /// Lambda tuning, eq. (4); `lambda` \[s\] defaults to `3T`, [`lambda`].
+    Lambda {
+        /// Desired closed-loop time constant λ \[s\].
+        lambda: Option<f64>,
+    },
+    /// Haalman, eq. (5), [`haalman`].
+    Haalman,
+    /// Skogestad's SIMC; `tau_c` \[s\] defaults to `h`, [`simc`].
+    Simc {
+        /// Desired closed-loop time constant τc \[s\].
+        tau_c: Option<f64>,
+    },
+    /// Åström–Hägglund AMIGO, [`amigo`].
+    Amigo,
+    /// Gains picked by hand inside the stability region (the paper's Remark 1).
+    Manual {
+        /// Proportional gain \[V/(rad/s)\].
+        kp: f64,
+        /// Integral gain \[V/rad\].
+        ki: f64,
+    },
+}
+
+impl Method {
+    /// The method's name as used on the command line and in JSON.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Sigma => "sigma",
+            Method::Lambda { .. } => "lambda",
+            Method::Haalman => "haalman",
+            Method::Simc { .. } => "simc",
+            Method::Amigo => "amigo",
+            Method::Manual { .. } => "manual",
+        }
+    }
+
+    /// Every rule that needs no gains from the user, in the paper's order then the extras.
+    #[must_use]
+    pub fn all_rules() -> [Method; 5] {
+        [
+            Method::Sigma,
+            Method::Lambda { lambda: None },
+            Method::Haalman,
+            Method::Simc { tau_c: None },
+            Method::Amigo,
+        ]
+    }
+
+    /// Parse a rule name; `manual` needs gains and is built with [`Method::Manual`] instead.
+    pub fn parse_rule(name: &str) -> Result<Method, TuningError> {
+        match name {
+            "sigma" => Ok(Method::Sigma),
+            "lambda" => Ok(Method::Lambda { lambda: None }),
+            "haalman" => Ok(Method::Haalman),
+            "simc" => Ok(Method::Simc { tau_c: None }),
+            "amigo" => Ok(Method::Amigo),
+            other => Err(TuningError::UnknownMethod(other.to_string())),
+        }
+    }
+}
+
+/// A tuned controller with what the rule used to get it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Design {
+    /// Method name.
+    pub method: &'static str,
+    /// The gains.
+    #[serde(skip)]
+    pub gains: PiGains,
+    /// The rule's free parameter, when it has one (λ or τc \[s\]).
+    pub parameter: Option<(&'static str, f64)>,
+    /// PI-sigma details.
+    pub sigma: Option<SigmaDesign>,
+}
+
+/// Tune `plant` with `method`.
+pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
+    let mut d = Design {
+        method: method.name(),
+        gains: PiGains::new(0.0, 0.0)?,
+        parameter: None,
+        sigma: None,
+    };
+    match *method {
+        Method::Sigma => {
+            let s = pi_sigma(plant)?;
+            d.gains = s.gains();
+            d.sigma = Some(s);
+        }
+        Method::Lambda { lambda: l } => {
+            let l = l.unwrap_or(3.0 * plant.t());
+            d.gains = lambda(plant, l)?;
+            d.parameter = Some(("lambda_s", l));
+        }
+        Method::Haalman => d.gains = haalman(plant)?,
+        Method::Simc { tau_c } => {
+            let tc = tau_c.unwrap_or(plant.h());
+            d.gains = simc(plant, tc)?;
+            d.parameter = Some(("tau_c_s", tc));
+        }
+        Method::Amigo => d.gains = amigo(plant)?,
+        Method::Manual { kp, ki } => d.gains = PiGains::new(kp, ki)?,
+    }
+    Ok(d)
+}
