@@ -1,0 +1,234 @@
+//! `tandem demo`: the paper's sections 3 and 5 for both seed plants, as files.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use serde_json::json;
+use tandem_plant::Fopdt;
+use tandem_report::{line_plot_svg, HtmlReport};
+use tandem_tuning::analysis::{Analysis, PlantContext};
+use tandem_tuning::region::largest_feasible_sigma;
+use tandem_tuning::{AnalysisOptions, Method, StabilityRegion};
+
+use super::{analyse_methods, fastest_without_overshoot, responses_csv, write_file};
+use crate::figures::{control_plot, disturbance_plot, region_plot, region_zoom_plot, step_plot};
+use crate::table::num;
+
+/// Arguments of `tandem demo`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "tandem-out")]
+    out: PathBuf,
+}
+
+/// Overshoot below which a response counts as "no overshoot" [%]: the sampled-data
+/// simulation of a non-overshooting continuous loop stays far below this.
+const NO_OVERSHOOT_PCT: f64 = 0.5;
+
+struct PlantResult {
+    name: &'static str,
+    plant: Fopdt,
+    analyses: Vec<Analysis>,
+    regions: Vec<StabilityRegion>,
+    sigma_star: Option<f64>,
+    d_partition: Option<f64>,
+}
+
+fn run_plant(name: &'static str) -> Result<PlantResult> {
+    let plant = Fopdt::builtin(name)?;
+    let ctx = PlantContext::new(&plant);
+    let (analyses, _) = analyse_methods(&ctx, &Method::all_rules(), &AnalysisOptions::default())?;
+    let levels = super::region::levels(None, &plant)?;
+    let regions = super::region::regions(&plant, &levels, 240)?
+        .into_iter()
+        .filter_map(|(_, r)| r)
+        .collect();
+    Ok(PlantResult {
+        name,
+        plant,
+        analyses,
+        regions,
+        sigma_star: ctx.sigma_star,
+        d_partition: largest_feasible_sigma(&plant, 1e-7)?,
+    })
+}
+
+fn design_rows(r: &PlantResult) -> Vec<Vec<String>> {
+    r.analyses
+        .iter()
+        .map(|x| {
+            let d = &x.report;
+            let s = d.step;
+            vec![
+                d.method.to_string(),
+                num(Some(d.kp), 4),
+                num(Some(d.ki), 3),
+                num(d.ti, 4),
+                num(d.decay_rate, 3),
+                num(s.map(|s| s.overshoot_pct), 2),
+                num(s.and_then(|s| s.rise_time_s), 4),
+                num(s.and_then(|s| s.settling_time_s), 4),
+                num(s.map(|s| s.iae), 4),
+                num(d.disturbance.map(|d| d.peak_deviation), 4),
+                num(d.disturbance.map(|d| d.iae), 4),
+                num(d.margins.gain_margin, 2),
+                num(d.margins.phase_margin_deg, 1),
+                num(d.margins.delay_margin_s, 4),
+                num(Some(d.margins.ms), 3),
+            ]
+        })
+        .collect()
+}
+
+const HEADER: [&str; 15] = [
+    "method",
+    "Kp",
+    "Ki",
+    "Ti [s]",
+    "decay [1/s]",
+    "overshoot [%]",
+    "rise [s]",
+    "settling [s]",
+    "IAE",
+    "dist. peak [rad/s]",
+    "dist. IAE",
+    "GM",
+    "PM [deg]",
+    "DM [s]",
+    "Ms",
+];
+
+fn verdict(r: &PlantResult) -> String {
+    match fastest_without_overshoot(&r.analyses, NO_OVERSHOOT_PCT) {
+        Some(best) => {
+            let s = best
+                .report
+                .step
+                .and_then(|s| s.settling_time_s)
+                .unwrap_or(f64::NAN);
+            let mut text = format!(
+                "Fastest with no overshoot (overshoot <= {NO_OVERSHOOT_PCT} %, smallest 2 % settling time): \
+                 {} with settling time {s:.4} s and overshoot {:.3} %.",
+                best.report.method,
+                best.report.step.map(|s| s.overshoot_pct).unwrap_or(0.0)
+            );
+            if let Some(sd) = best.report.sigma {
+                text.push_str(&format!(
+                    " Why: PI-sigma places a real root of multiplicity three at s0 = {:.4} 1/s, the largest \
+                     decay rate any PI controller can give this plant (sigma* = {:.4} 1/s, confirmed by the \
+                     D-partition: the largest sigma with a non-empty region is {}). The dominant mode is \
+                     real, so there is no oscillatory overshoot, and every other root lies further left \
+                     (next at Re s = {}).",
+                    sd.s0,
+                    sd.sigma_star,
+                    num(r.d_partition, 4),
+                    num(sd.next_root_re, 4)
+                ));
+            }
+            text
+        }
+        None => format!("No design stays below {NO_OVERSHOOT_PCT} % overshoot for this plant."),
+    }
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let out = &a.out;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output directory {}", out.display()))?;
+    let results = ["seed-right", "seed-left"]
+        .into_iter()
+        .map(run_plant)
+        .collect::<Result<Vec<_>>>()?;
+
+    let mut html = HtmlReport::new("tandem demo: fastest with no-overshoot PI velocity control");
+    html.paragraph(
+        "Wheel-speed plants G(s) = k e^(-hs)/(Ts+1) of the paper's eq. (3), PI controllers \
+         C(s) = Kp + Ki/s tuned by sigma-stability (PI-sigma), lambda tuning (lambda = 3T), Haalman, \
+         SIMC (tau_c = h) and AMIGO. Every analysis is exact in the delay: closed-loop roots by a \
+         spectral method verified by the argument principle, stability regions by D-partition \
+         verified by root counting, responses by exact sampled-data simulation of the digital PI \
+         at dt = (h+|T|)/2000. Units: s, rad/s, V.",
+    );
+    html.code("reproduce: tandem demo --out tandem-out");
+    let mut json_plants = Vec::new();
+    let mut written = Vec::new();
+    for r in &results {
+        let n = r.name;
+        html.heading(
+            2,
+            &format!(
+                "Plant {n}: k = {}, h = {} s, T = {} s",
+                r.plant.k(),
+                r.plant.h(),
+                r.plant.t()
+            ),
+        );
+        html.table(&HEADER, &design_rows(r));
+        html.paragraph(&verdict(r));
+        let figs = [
+            (format!("step_{n}.svg"), line_plot_svg(&step_plot(&format!("Unit reference step, {n}"), &r.analyses))?,
+             "Unit reference step responses (paper Fig. 5)."),
+            (format!("control_{n}.svg"), line_plot_svg(&control_plot(&format!("Controller output, {n}"), &r.analyses))?,
+             "Controller output (voltage) for the unit reference step."),
+            (format!("disturbance_{n}.svg"),
+             line_plot_svg(&disturbance_plot(&format!("Unit load disturbance, {n}"), &r.analyses))?,
+             "Response to a unit step load disturbance at the plant input."),
+            (format!("region_{n}.svg"), {
+                let marks: Vec<(&str, f64, f64)> =
+                    r.analyses.iter().map(|x| (x.report.method, x.report.kp, x.report.ki)).collect();
+                line_plot_svg(&region_plot(&format!("Stability regions and decay levels, {n}"), &r.regions, &marks))?
+            }, "Stability regions in the (Kp, Ki) plane for decay levels 0, 25, 50, 75, 95 % of sigma*; \
+                the PI-sigma gains sit where the regions shrink to a point (paper Fig. 2)."),
+            (format!("region_zoom_{n}.svg"), {
+                let marks: Vec<(&str, f64, f64)> =
+                    r.analyses.iter().map(|x| (x.report.method, x.report.kp, x.report.ki)).collect();
+                line_plot_svg(&region_zoom_plot(&format!("Decay levels around the designs, {n}"), &r.regions, &marks))?
+            }, "The same regions zoomed onto the designs: only PI-sigma lies in the innermost (95 %) level."),
+        ];
+        for (file, svg, caption) in &figs {
+            write_file(&out.join(file), svg)?;
+            html.figure(svg, caption, Some(file));
+            written.push(file.clone());
+        }
+        let csv_name = format!("responses_{n}.csv");
+        write_file(
+            &out.join(&csv_name),
+            &responses_csv(&r.analyses, Some(1e-3))?,
+        )?;
+        written.push(csv_name);
+        let designs: Vec<_> = r.analyses.iter().map(|x| &x.report).collect();
+        json_plants.push(json!({
+            "plant": {"name": n, "k": r.plant.k(), "h": r.plant.h(), "T": r.plant.t()},
+            "designs": designs,
+            "checks": {"sigma_star_formula": r.sigma_star, "sigma_star_d_partition": r.d_partition},
+        }));
+    }
+    write_file(
+        &out.join("designs.json"),
+        &serde_json::to_string_pretty(&json!({"plants": json_plants}))?,
+    )?;
+    written.push("designs.json".into());
+    write_file(&out.join("report.html"), &html.render())?;
+    written.push("report.html".into());
+
+    for r in &results {
+        println!(
+            "plant {}: k = {}, h = {} s, T = {} s",
+            r.name,
+            r.plant.k(),
+            r.plant.h(),
+            r.plant.t()
+        );
+        print!("{}", super::tune::design_table(&r.analyses));
+        println!("{}\n", verdict(r));
+    }
+    println!(
+        "wrote {} files to {}: {}",
+        written.len(),
+        out.display(),
+        written.join(", ")
+    );
+    println!("open {}", out.join("report.html").display());
+    Ok(())
+}

@@ -1,0 +1,197 @@
+//! `tandem region`: σ-stability regions in the (Kp, Ki) plane (the paper's Fig. 2).
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use serde_json::json;
+use tandem_plant::Fopdt;
+use tandem_report::line_plot_svg;
+use tandem_tuning::region::{stability_region_with, RegionOptions};
+use tandem_tuning::rules::pi_sigma;
+use tandem_tuning::{tune, StabilityRegion};
+
+use super::write_file;
+use crate::figures::region_plot;
+use crate::plant_args::{PlantArgs, RuleArgs};
+use crate::table::{num, render};
+
+/// Arguments of `tandem region`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    plant: PlantArgs,
+    /// Comma-separated decay levels σ >= 0 [1/s]; default 0, 25, 50, 75 and 95 % of σ*.
+    #[arg(long, allow_hyphen_values = true)]
+    sigma: Option<String>,
+    /// Designs to mark (sigma, lambda, haalman, simc, amigo, manual, all; "none" for none).
+    #[arg(long, default_value = "all")]
+    methods: String,
+    #[command(flatten)]
+    rules: RuleArgs,
+    /// Points on each boundary arc (>= 8).
+    #[arg(long, default_value_t = 240)]
+    points: usize,
+    /// Write the regions as SVG.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Parse `--sigma`, or the default levels relative to σ*.
+pub fn levels(spec: Option<&str>, plant: &Fopdt) -> Result<Vec<f64>> {
+    match spec {
+        Some(s) => s
+            .split(',')
+            .map(|x| {
+                let v: f64 = x
+                    .trim()
+                    .parse()
+                    .with_context(|| format!("--sigma: '{x}' is not a number"))?;
+                if !(v.is_finite() && v >= 0.0) {
+                    bail!("--sigma: decay levels must be finite and >= 0 (1/s), got {v}");
+                }
+                Ok(v)
+            })
+            .collect(),
+        None => Ok(match pi_sigma(plant) {
+            Ok(d) => [0.0, 0.25, 0.5, 0.75, 0.95]
+                .iter()
+                .map(|f| f * d.sigma_star)
+                .collect(),
+            Err(_) => vec![0.0],
+        }),
+    }
+}
+
+/// Regions for each level (`None` where empty).
+pub fn regions(
+    plant: &Fopdt,
+    levels: &[f64],
+    points: usize,
+) -> Result<Vec<(f64, Option<StabilityRegion>)>> {
+    let opts = RegionOptions {
+        arc_points: points,
+        ..RegionOptions::default()
+    };
+    levels
+        .iter()
+        .map(|&s| Ok((s, stability_region_with(plant, s, &opts)?)))
+        .collect()
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let (name, plant) = a.plant.resolve()?;
+    if a.points < 8 {
+        bail!("--points must be >= 8, got {}", a.points);
+    }
+    let lv = levels(a.sigma.as_deref(), &plant)?;
+    let regs = regions(&plant, &lv, a.points)?;
+    let mut marks: Vec<(&str, f64, f64)> = Vec::new();
+    if a.methods != "none" {
+        for m in a.rules.methods(&a.methods)? {
+            if let Ok(d) = tune(&plant, &m) {
+                marks.push((d.method, d.gains.kp(), d.gains.ki()));
+            }
+        }
+    }
+    let found: Vec<StabilityRegion> = regs.iter().filter_map(|(_, r)| r.clone()).collect();
+    if let Some(path) = &a.svg {
+        if found.is_empty() {
+            bail!("no region to draw: no PI controller achieves any of the decay levels {lv:?}");
+        }
+        let svg = line_plot_svg(&region_plot(
+            &format!("Stability regions with decay levels, {name}"),
+            &found,
+            &marks,
+        ))?;
+        write_file(path, &svg)?;
+    }
+    let star = pi_sigma(&plant).ok().map(|d| d.sigma_star);
+    if a.json {
+        let levels: Vec<_> = regs
+            .iter()
+            .map(|(s, r)| json!({"sigma": s, "region": r}))
+            .collect();
+        let designs: Vec<_> = marks
+            .iter()
+            .map(|(m, kp, ki)| {
+                let inside: Vec<f64> = found
+                    .iter()
+                    .filter(|r| r.contains(*kp, *ki))
+                    .map(|r| r.sigma)
+                    .collect();
+                json!({"method": m, "kp": kp, "ki": ki, "inside_levels": inside})
+            })
+            .collect();
+        let v = json!({"plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
+                       "sigma_star": star, "levels": levels, "designs": designs});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let rows: Vec<Vec<String>> = regs
+        .iter()
+        .map(|(s, r)| match r {
+            Some(r) => {
+                let (kp0, kp1) = r
+                    .polygon
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q[0]), b.max(q[0])));
+                let (ki0, ki1) = r
+                    .polygon
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), q| (a.min(q[1]), b.max(q[1])));
+                vec![
+                    num(Some(*s), 3),
+                    format!("{:.3e}", r.area),
+                    format!("[{kp0:.4}, {kp1:.4}]"),
+                    format!("[{ki0:.3}, {ki1:.3}]"),
+                    format!("{:.3}", r.omega_range[1]),
+                ]
+            }
+            None => vec![
+                num(Some(*s), 3),
+                "empty".into(),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+            ],
+        })
+        .collect();
+    println!(
+        "plant {name}: sigma* = {} 1/s (PI-sigma optimum)\n",
+        num(star, 4)
+    );
+    print!(
+        "{}",
+        render(
+            &[
+                "sigma [1/s]",
+                "area",
+                "Kp range",
+                "Ki range",
+                "arc end w [rad/s]"
+            ],
+            &rows
+        )
+    );
+    if !marks.is_empty() {
+        println!();
+        for (m, kp, ki) in &marks {
+            let inside: Vec<String> = found
+                .iter()
+                .filter(|r| r.contains(*kp, *ki))
+                .map(|r| format!("{:.2}", r.sigma))
+                .collect();
+            println!(
+                "{m:>8}: Kp = {kp:.4}, Ki = {ki:.3}  inside the levels sigma = [{}]",
+                inside.join(", ")
+            );
+        }
+    }
+    if let Some(p) = &a.svg {
+        println!("wrote svg: {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,54 @@
+//! `tandem`: PI velocity-loop design and analysis for the wheels of mobile robots.
+//!
+//! The only crate of the workspace that prints or exits. Every error becomes one line on
+//! stderr and exit status 2; results go to stdout or to the files the user names.
+
+mod commands;
+mod figures;
+mod plant_args;
+mod table;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Fastest-with-no-overshoot PI design for wheeled robots (SI units, radians).
+#[derive(Parser, Debug)]
+#[command(name = "tandem", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Tune PI controllers for a FOPDT wheel plant and analyse each design exactly.
+    Tune(commands::tune::Args),
+    /// Stability regions in the (Kp, Ki) plane with decay-rate level curves (D-partition).
+    Region(commands::region::Args),
+    /// Step and load-disturbance responses of several designs, compared.
+    Step(commands::step::Args),
+    /// Rightmost closed-loop roots for given gains (exact in the delay).
+    Roots(commands::roots::Args),
+    /// The paper's sections 3 and 5 for both seed plants: HTML report, SVG, JSON and CSV.
+    Demo(commands::demo::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Tune(a) => commands::tune::run(&a),
+        Command::Region(a) => commands::region::run(&a),
+        Command::Step(a) => commands::step::run(&a),
+        Command::Roots(a) => commands::roots::run(&a),
+        Command::Demo(a) => commands::demo::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: the chain of contexts joined by ": ".
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
