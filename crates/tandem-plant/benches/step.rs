@@ -1,7 +1,9 @@
 //! 2 s closed-loop step of the seed-right plant at 1e-4 s (20 000 samples), exact delay.
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use tandem_pi::{PiConfig, PiGains};
-use tandem_plant::{sim::simulate_loop_with, simulate_loop, Fopdt, LoopSpec};
+use tandem_plant::{
+    sim::simulate_loop_with, simulate_loop, simulate_loop_into, Fopdt, LoopResponse, LoopSpec,
+};
 
 fn bench(c: &mut Criterion) {
     let plant = Fopdt::seed_right();
@@ -19,6 +21,13 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("step_2s_dt1e-4_recorded", |b| {
         b.iter(|| black_box(simulate_loop(black_box(&plant), &cfg, &spec).unwrap()))
+    });
+    let mut buf = LoopResponse::default();
+    c.bench_function("step_2s_dt1e-4_recorded_reused_buffers", |b| {
+        b.iter(|| {
+            simulate_loop_into(black_box(&plant), &cfg, &spec, &mut buf).unwrap();
+            black_box(buf.y.last().copied())
+        })
     });
 }
 

@@ -16,4 +16,4 @@ pub mod sim;
 pub use error::PlantError;
 pub use fopdt::Fopdt;
 pub use metrics::{DisturbanceMetrics, StepMetrics};
-pub use sim::{simulate_loop, DelayedFopdt, LoopResponse, LoopSpec};
+pub use sim::{simulate_loop, simulate_loop_into, DelayedFopdt, LoopResponse, LoopSpec};

@@ -167,15 +167,14 @@ pub struct LoopResponse {
     pub u: Vec<f64>,
 }
 
-/// Simulate the loop `PI → (+ load disturbance) → FOPDT`, calling `sink(t, r, y, u)` at each of
-/// the `round(duration/dt) + 1` samples; the PI's sample period is replaced by `spec.dt`.
-pub fn simulate_loop_with(
+/// The hot loop: calls `sink(i, y, u)` at each of the `n + 1` samples.
+fn run_loop(
     plant: &Fopdt,
     pi: &PiConfig,
     spec: &LoopSpec,
-    mut sink: impl FnMut(f64, f64, f64, f64),
+    n: usize,
+    mut sink: impl FnMut(usize, f64, f64),
 ) -> Result<(), PlantError> {
-    let n = spec.validate()?;
     let cfg = PiConfig::new(pi.gains(), spec.dt)?;
     let (lo, hi) = pi.limits();
     let cfg = if lo.is_finite() && hi.is_finite() {
@@ -189,10 +188,9 @@ pub fn simulate_loop_with(
     let first_dist = (spec.disturbance_time / spec.dt).ceil().max(0.0) as usize;
     let r = spec.reference;
     for i in 0..=n {
-        let t = i as f64 * spec.dt;
         let y = g.output();
         let u = controller.update(r, y);
-        sink(t, r, y, u);
+        sink(i, y, u);
         let d = if i >= first_dist {
             spec.disturbance
         } else {
@@ -203,26 +201,51 @@ pub fn simulate_loop_with(
     Ok(())
 }
 
+/// Simulate the loop `PI → (+ load disturbance) → FOPDT`, calling `sink(t, r, y, u)` at each of
+/// the `round(duration/dt) + 1` samples; the PI's sample period is replaced by `spec.dt`.
+pub fn simulate_loop_with(
+    plant: &Fopdt,
+    pi: &PiConfig,
+    spec: &LoopSpec,
+    mut sink: impl FnMut(f64, f64, f64, f64),
+) -> Result<(), PlantError> {
+    let n = spec.validate()?;
+    run_loop(plant, pi, spec, n, |i, y, u| {
+        sink(i as f64 * spec.dt, spec.reference, y, u)
+    })
+}
+
 /// [`simulate_loop_with`], collected into a [`LoopResponse`].
 pub fn simulate_loop(
     plant: &Fopdt,
     pi: &PiConfig,
     spec: &LoopSpec,
 ) -> Result<LoopResponse, PlantError> {
-    let n = spec.validate()? + 1;
-    let mut out = LoopResponse {
-        t: Vec::with_capacity(n),
-        r: Vec::with_capacity(n),
-        y: Vec::with_capacity(n),
-        u: Vec::with_capacity(n),
-    };
-    simulate_loop_with(plant, pi, spec, |t, r, y, u| {
-        out.t.push(t);
-        out.r.push(r);
-        out.y.push(y);
-        out.u.push(u);
-    })?;
+    let mut out = LoopResponse::default();
+    simulate_loop_into(plant, pi, spec, &mut out)?;
     Ok(out)
+}
+
+/// [`simulate_loop`] into an existing response, reusing its buffers (for sweeps).
+pub fn simulate_loop_into(
+    plant: &Fopdt,
+    pi: &PiConfig,
+    spec: &LoopSpec,
+    out: &mut LoopResponse,
+) -> Result<(), PlantError> {
+    let n = spec.validate()?;
+    out.y.resize(n + 1, 0.0);
+    out.u.resize(n + 1, 0.0);
+    let (y, u) = (&mut out.y[..=n], &mut out.u[..=n]);
+    run_loop(plant, pi, spec, n, |i, yi, ui| {
+        y[i] = yi;
+        u[i] = ui;
+    })?;
+    out.t.clear();
+    out.t.extend((0..=n).map(|i| i as f64 * spec.dt));
+    out.r.clear();
+    out.r.resize(n + 1, spec.reference);
+    Ok(())
 }
 
 #[cfg(test)]

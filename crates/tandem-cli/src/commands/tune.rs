@@ -124,11 +124,14 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
         if let Some(s) = r.sigma {
             println!(
                 "sigma: triple root s0 = {:.6} 1/s, found numerically with multiplicity {} \
-                 (|error| {:.1e}); next root at Re s = {}",
+                 (|error| {:.1e}); {}",
                 s.s0,
                 s.numerical_multiplicity,
                 s.root_error,
-                num(s.next_root_re, 4)
+                match s.next_root_re {
+                    Some(re) => format!("next root at Re s = {re:.4}"),
+                    None => format!("no other root right of Re s = {:.4}", s.search_re_min),
+                }
             );
             if let (Some(a), Some(b)) = (star, dpart) {
                 println!(

@@ -41,6 +41,8 @@ pub struct SigmaDesign {
     pub root_error: f64,
     /// Real part of the next root to the left, `None` if none lies in the search region \[1/s\].
     pub next_root_re: Option<f64>,
+    /// Left edge of the region searched for the dominance check, `s0 − 2/h` \[1/s\].
+    pub search_re_min: f64,
 }
 
 impl SigmaDesign {
@@ -129,6 +131,7 @@ pub fn pi_sigma(plant: &Fopdt) -> Result<SigmaDesign, TuningError> {
                 numerical_multiplicity: first.multiplicity,
                 root_error: (first.re - s0).abs(),
                 next_root_re: sp.roots.get(1).map(|r| r.re),
+                search_re_min: sp.re_min,
             });
         }
         why.push(format!(
