@@ -141,3 +141,35 @@ pub fn region_zoom_plot(
     }
     p
 }
+
+/// Measured vs model output, and the residuals, for an identification.
+pub fn fit_plots(
+    title: &str,
+    data: &tandem_ident::Dataset,
+    id: &tandem_ident::Identification,
+) -> [LinePlot; 2] {
+    let mut a = LinePlot::new(
+        format!("{title}: measured vs model (fit {:.2} %)", id.fit_percent),
+        "time t [s]",
+        "wheel speed y [rad/s]",
+    );
+    a.series
+        .push(Series::new("measured", decimate(data.t(), data.y())).color(7));
+    a.series
+        .push(Series::new("model", decimate(data.t(), &id.fitted)).color(1));
+    let e: Vec<f64> = data
+        .y()
+        .iter()
+        .zip(&id.fitted)
+        .map(|(y, f)| y - f)
+        .collect();
+    let mut b = LinePlot::new(
+        format!("residuals (RMSE {:.3e} rad/s)", id.rmse),
+        "time t [s]",
+        "y - model [rad/s]",
+    );
+    b.series
+        .push(Series::new("", decimate(data.t(), &e)).color(0));
+    b.size.1 = 300;
+    [a, b]
+}

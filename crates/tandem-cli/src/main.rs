@@ -30,6 +30,10 @@ enum Command {
     Step(commands::step::Args),
     /// Rightmost closed-loop roots for given gains (exact in the delay).
     Roots(commands::roots::Args),
+    /// Identify k, h, T of a FOPDT wheel plant from a measured CSV (PSO + refinement).
+    Identify(commands::identify::Args),
+    /// Write synthetic input/output data of a known plant as CSV.
+    Synth(commands::synth::Args),
     /// The paper's sections 3 and 5 for both seed plants: HTML report, SVG, JSON and CSV.
     Demo(commands::demo::Args),
 }
@@ -41,6 +45,8 @@ fn main() -> ExitCode {
         Command::Region(a) => commands::region::run(&a),
         Command::Step(a) => commands::step::run(&a),
         Command::Roots(a) => commands::roots::run(&a),
+        Command::Identify(a) => commands::identify::run(&a),
+        Command::Synth(a) => commands::synth::run(&a),
         Command::Demo(a) => commands::demo::run(&a),
     };
     match result {

@@ -5,12 +5,15 @@ use clap::Args;
 use tandem_plant::Fopdt;
 use tandem_tuning::Method;
 
-/// `--plant NAME` or `--k K --h H --T T`.
+/// `--plant NAME`, `--k K --h H --T T`, or `--from ident.json`.
 #[derive(Args, Debug, Clone)]
 pub struct PlantArgs {
     /// Built-in plant: seed-right or seed-left (eq. (3) of the paper).
-    #[arg(long, conflicts_with_all = ["k", "h", "t"])]
+    #[arg(long, conflicts_with_all = ["k", "h", "t", "from"])]
     pub plant: Option<String>,
+    /// A saved identification (`tandem identify --json > ident.json`): uses its "plant".
+    #[arg(long, conflicts_with_all = ["k", "h", "t"])]
+    pub from: Option<std::path::PathBuf>,
     /// Static gain k [(rad/s)/V], finite and non-zero.
     #[arg(long, allow_negative_numbers = true, requires_all = ["h", "t"])]
     pub k: Option<f64>,
@@ -25,6 +28,9 @@ pub struct PlantArgs {
 impl PlantArgs {
     /// The validated plant, with its display name.
     pub fn resolve(&self) -> Result<(String, Fopdt)> {
+        if let Some(path) = &self.from {
+            return plant_from_json(path);
+        }
         match (&self.plant, self.k, self.h, self.t) {
             (Some(name), ..) => Ok((name.clone(), Fopdt::builtin(name)?)),
             (None, Some(k), Some(h), Some(t)) => Ok((
@@ -32,11 +38,27 @@ impl PlantArgs {
                 Fopdt::new(k, h, t).context("invalid plant")?,
             )),
             _ => bail!(
-                "no plant given: use --plant seed-right|seed-left, or --k K --h H --T T \
-                 (k != 0, h >= 0 s, T != 0 s)"
+                "no plant given: use --plant seed-right|seed-left, --k K --h H --T T \
+                 (k != 0, h >= 0 s, T != 0 s), or --from ident.json"
             ),
         }
     }
+}
+
+/// The `plant` object `{k, h, T}` of a JSON file written by `tandem identify --json`.
+fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    let get = |key: &str| {
+        v["plant"][key]
+            .as_f64()
+            .with_context(|| format!("{}: no number at plant.{key}", path.display()))
+    };
+    let plant = Fopdt::new(get("k")?, get("h")?, get("T")?)
+        .with_context(|| format!("{}: invalid plant", path.display()))?;
+    Ok((path.display().to_string(), plant))
 }
 
 /// Rule parameters shared by the subcommands that tune.

@@ -327,7 +327,7 @@ fn demo_writes_an_offline_report() {
         assert!(dir.path().join(f).exists(), "{f}");
     }
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
-    assert!(html.contains("<table") && html.matches("<svg").count() == 10);
+    assert!(html.contains("<table") && html.matches("<svg").count() == 12);
     assert!(!html.contains("<script") && !html.contains("src=\"http"));
     let v: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("designs.json")).unwrap())

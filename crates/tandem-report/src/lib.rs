@@ -9,7 +9,7 @@ mod html;
 mod plot;
 
 pub use html::{escape, HtmlReport};
-pub use plot::{line_plot_svg, LinePlot, Marker, Series};
+pub use plot::{line_plot_svg, stacked_svg, LinePlot, Marker, Series};
 
 use thiserror::Error;
 

@@ -211,9 +211,11 @@ fn draw_err<E: std::fmt::Debug>(title: &str) -> impl Fn(E) -> ReportError + '_ {
     }
 }
 
-/// Render `plot` to an SVG document.
-pub fn line_plot_svg(plot: &LinePlot) -> Result<String, ReportError> {
-    init_fonts()?;
+/// Axis ranges of a plot (data range, padding, equal aspect).
+/// An axis interval `(lo, hi)`.
+type Span = (f64, f64);
+
+fn ranges(plot: &LinePlot, size: (u32, u32)) -> Result<(Span, Span), ReportError> {
     let all = plot
         .series
         .iter()
@@ -227,7 +229,7 @@ pub fn line_plot_svg(plot: &LinePlot) -> Result<String, ReportError> {
     }
     if plot.equal_aspect {
         // Widen the narrower axis so one metre is the same length on both.
-        let (w, h) = (plot.size.0 as f64 - 120.0, plot.size.1 as f64 - 110.0);
+        let (w, h) = (size.0 as f64 - 120.0, size.1 as f64 - 110.0);
         let (sx, sy) = ((xr.1 - xr.0) / w, (yr.1 - yr.0) / h);
         if sx > sy {
             let c = 0.5 * (yr.0 + yr.1);
@@ -237,75 +239,109 @@ pub fn line_plot_svg(plot: &LinePlot) -> Result<String, ReportError> {
             xr = (c - 0.5 * sy * w, c + 0.5 * sy * w);
         }
     }
-    let mut out = String::new();
-    {
-        let e = draw_err(&plot.title);
-        let root = SVGBackend::with_string(&mut out, plot.size).into_drawing_area();
-        root.fill(&WHITE).map_err(&e)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(&plot.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(44)
-            .y_label_area_size(64)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(&e)?;
+    Ok((xr, yr))
+}
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    plot: &LinePlot,
+) -> Result<(), ReportError>
+where
+    DB::ErrorType: 'static,
+{
+    let e = draw_err(&plot.title);
+    let (w, h) = root.dim_in_pixel();
+    let (xr, yr) = ranges(plot, (w, h))?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(&plot.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(&e)?;
+    chart
+        .configure_mesh()
+        .x_desc(&plot.x_label)
+        .y_desc(&plot.y_label)
+        .label_style(("sans-serif", 13))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(&e)?;
+    for (i, s) in plot.series.iter().enumerate() {
+        let c = color(s.color.unwrap_or(i));
+        let mut pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect();
+        if s.closed {
+            if let Some(&p) = pts.first() {
+                pts.push(p);
+            }
+        }
+        let style = c.stroke_width(2);
+        // plotters clamps out-of-range points onto the frame; clip instead.
+        let runs = visible_runs(&pts, xr, yr);
+        for (k, run) in runs.into_iter().enumerate() {
+            let anno = if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(run, 8, 5, style))
+                    .map_err(&e)?
+            } else {
+                chart.draw_series(LineSeries::new(run, style)).map_err(&e)?
+            };
+            if k == 0 && !s.name.is_empty() {
+                anno.label(s.name.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                });
+            }
+        }
+    }
+    for m in &plot.markers {
+        // Named in the legend, not beside the point: design markers often crowd together.
+        let c = color(m.color);
         chart
-            .configure_mesh()
-            .x_desc(&plot.x_label)
-            .y_desc(&plot.y_label)
-            .label_style(("sans-serif", 13))
-            .light_line_style(RGBColor(235, 235, 235))
+            .draw_series(std::iter::once(Circle::new((m.x, m.y), 5, c.filled())))
+            .map_err(&e)?
+            .label(m.name.clone())
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+    }
+    if !plot.markers.is_empty() || plot.series.iter().any(|s| !s.name.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(200, 200, 200))
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::UpperRight)
             .draw()
             .map_err(&e)?;
-        for (i, s) in plot.series.iter().enumerate() {
-            let c = color(s.color.unwrap_or(i));
-            let mut pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .collect();
-            if s.closed {
-                if let Some(&p) = pts.first() {
-                    pts.push(p);
-                }
-            }
-            let style = c.stroke_width(2);
-            // plotters clamps out-of-range points onto the frame; clip instead.
-            let runs = visible_runs(&pts, xr, yr);
-            for (k, run) in runs.into_iter().enumerate() {
-                let anno = if s.dashed {
-                    chart
-                        .draw_series(DashedLineSeries::new(run, 8, 5, style))
-                        .map_err(&e)?
-                } else {
-                    chart.draw_series(LineSeries::new(run, style)).map_err(&e)?
-                };
-                if k == 0 && !s.name.is_empty() {
-                    anno.label(s.name.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                    });
-                }
-            }
-        }
-        for m in &plot.markers {
-            // Named in the legend, not beside the point: design markers often crowd together.
-            let c = color(m.color);
-            chart
-                .draw_series(std::iter::once(Circle::new((m.x, m.y), 5, c.filled())))
-                .map_err(&e)?
-                .label(m.name.clone())
-                .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
-        }
-        if !plot.markers.is_empty() || plot.series.iter().any(|s| !s.name.is_empty()) {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(200, 200, 200))
-                .label_font(("sans-serif", 13))
-                .position(SeriesLabelPosition::UpperRight)
-                .draw()
-                .map_err(&e)?;
+    }
+    Ok(())
+}
+
+/// Render `plot` to an SVG document.
+pub fn line_plot_svg(plot: &LinePlot) -> Result<String, ReportError> {
+    stacked_svg(std::slice::from_ref(plot))
+}
+
+/// Render several plots stacked vertically in one SVG (each gets its own height).
+pub fn stacked_svg(plots: &[LinePlot]) -> Result<String, ReportError> {
+    init_fonts()?;
+    let first = plots
+        .first()
+        .ok_or_else(|| ReportError::Empty("stacked plot".into()))?;
+    let size = (first.size.0, plots.iter().map(|p| p.size.1).sum());
+    let mut out = String::new();
+    {
+        let e = draw_err(&first.title);
+        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+        root.fill(&WHITE).map_err(&e)?;
+        let mut rest = root.clone();
+        for p in plots {
+            let (top, bottom) = rest.split_vertically(p.size.1);
+            draw(&top, p)?;
+            rest = bottom;
         }
         root.present().map_err(&e)?;
     }

@@ -11,8 +11,13 @@ use tandem_tuning::region::largest_feasible_sigma;
 use tandem_tuning::{AnalysisOptions, Method, StabilityRegion};
 
 use super::{analyse_methods, fastest_without_overshoot, responses_csv, write_file};
-use crate::figures::{control_plot, disturbance_plot, region_plot, region_zoom_plot, step_plot};
+use crate::figures::{
+    control_plot, disturbance_plot, fit_plots, region_plot, region_zoom_plot, step_plot,
+};
 use crate::table::num;
+use tandem_ident::synth::{synthesize, to_csv, SynthSpec};
+use tandem_ident::{identify, IdentOptions};
+use tandem_report::stacked_svg;
 
 /// Arguments of `tandem demo`.
 #[derive(clap::Args, Debug)]
@@ -204,9 +209,94 @@ pub fn run(a: &Args) -> Result<()> {
             "checks": {"sigma_star_formula": r.sigma_star, "sigma_star_d_partition": r.d_partition},
         }));
     }
+    // Section 3 of the paper: identification of the wheel plants from (synthetic) step data.
+    html.heading(
+        2,
+        "Identification (paper section 3): PSO fit of noisy step records",
+    );
+    html.paragraph(
+        "For each seed plant, a 1.5 s record at 1 kHz is synthesised: a 1 V step at 0.15 s on a \
+         2 V operating point, an output offset of 0.3 rad/s, and white noise of 1 % of k. tandem \
+         then identifies k, h, T and the offset by PSO over (h, ln T) with k and the offset solved \
+         by least squares, followed by Levenberg-Marquardt. The intervals are 95 % (Jacobian).",
+    );
+    let mut ident_rows = Vec::new();
+    let mut json_ident = Vec::new();
+    for (i, r) in results.iter().enumerate() {
+        let n = r.name;
+        let spec = SynthSpec {
+            u0: 2.0,
+            y0: 0.3,
+            noise: 0.01 * r.plant.k(),
+            seed: 100 + i as u64,
+            ..SynthSpec::step(r.plant)
+        };
+        let data = synthesize(&spec)?;
+        let id = identify(&data, &IdentOptions::default(), |_, _| {})?;
+        let data_name = format!("ident_data_{n}.csv");
+        write_file(&out.join(&data_name), &to_csv(&data))?;
+        written.push(data_name.clone());
+        let fit_name = format!("ident_fit_{n}.svg");
+        let svg = stacked_svg(&fit_plots(&data_name, &data, &id))?;
+        write_file(&out.join(&fit_name), &svg)?;
+        written.push(fit_name.clone());
+        let ci = id.ci95;
+        for (label, truth, est, c) in [
+            ("k [(rad/s)/V]", r.plant.k(), id.plant.k(), ci.map(|c| c.k)),
+            ("h [s]", r.plant.h(), id.plant.h(), ci.map(|c| c.h)),
+            ("T [s]", r.plant.t(), id.plant.t(), ci.map(|c| c.t)),
+            ("y0 [rad/s]", 0.3, id.offsets.y0, ci.map(|c| c.y0)),
+        ] {
+            ident_rows.push(vec![
+                n.to_string(),
+                label.to_string(),
+                format!("{truth}"),
+                format!("{est:.5}"),
+                c.map_or("-".into(), |c| format!("[{:.5}, {:.5}]", c[0], c[1])),
+                format!("{:+.3} %", 100.0 * (est / truth - 1.0)),
+            ]);
+        }
+        html.figure(
+            &svg,
+            &format!(
+                "{n}: measured vs identified model, and residuals (fit {:.2} %)",
+                id.fit_percent
+            ),
+            Some(&fit_name),
+        );
+        println!(
+            "identified {n}: k = {:.5}, h = {:.5} s, T = {:.5} s (truth {}, {}, {}), fit {:.2} %, {:.3} s",
+            id.plant.k(),
+            id.plant.h(),
+            id.plant.t(),
+            r.plant.k(),
+            r.plant.h(),
+            r.plant.t(),
+            id.fit_percent,
+            id.time_s
+        );
+        json_ident.push(json!({
+            "plant_name": n,
+            "truth": {"k": r.plant.k(), "h": r.plant.h(), "T": r.plant.t(), "y0": 0.3},
+            "identification": id,
+        }));
+    }
+    html.table(
+        &[
+            "plant",
+            "parameter",
+            "truth",
+            "estimate",
+            "95 % interval",
+            "error",
+        ],
+        &ident_rows,
+    );
     write_file(
         &out.join("designs.json"),
-        &serde_json::to_string_pretty(&json!({"plants": json_plants}))?,
+        &serde_json::to_string_pretty(
+            &json!({"plants": json_plants, "identification": json_ident}),
+        )?,
     )?;
     written.push("designs.json".into());
     write_file(&out.join("report.html"), &html.render())?;

@@ -1,9 +1,11 @@
 //! One module per subcommand, plus what they share.
 
 pub mod demo;
+pub mod identify;
 pub mod region;
 pub mod roots;
 pub mod step;
+pub mod synth;
 pub mod tune;
 
 use std::path::Path;

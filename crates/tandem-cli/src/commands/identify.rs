@@ -1,0 +1,221 @@
+//! `tandem identify`: FOPDT models from measured data.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+use tandem_ident::pso::PsoOptions;
+use tandem_ident::{identify, Bounds, Columns, Dataset, IdentOptions, Identification};
+use tandem_report::stacked_svg;
+use tandem_tuning::analysis::PlantContext;
+
+use super::{analyse_methods, write_file};
+use crate::figures::fit_plots;
+use crate::plant_args::{RuleArgs, SimArgs};
+use crate::table::render;
+
+/// Arguments of `tandem identify`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// CSV file with a header row.
+    file: PathBuf,
+    /// Name of the time column [s].
+    #[arg(long, default_value = "time")]
+    time_col: String,
+    /// Name of the input column [V].
+    #[arg(long, default_value = "input")]
+    input_col: String,
+    /// Name of the output column [rad/s].
+    #[arg(long, default_value = "output")]
+    output_col: String,
+    /// Particles in the swarm (>= 2).
+    #[arg(long, default_value_t = 32)]
+    swarm: usize,
+    /// Maximum swarm iterations (>= 1).
+    #[arg(long, default_value_t = 120)]
+    iterations: usize,
+    /// Seed: the same seed gives the same result.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Search bounds, e.g. k=0.5:2,h=0:0.2,T=0.01:1 (default: derived from the data).
+    #[arg(long, allow_hyphen_values = true)]
+    bounds: Option<String>,
+    /// Skip the Levenberg-Marquardt refinement (swarm result only).
+    #[arg(long)]
+    no_refine: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write measured vs model output and the residuals as SVG.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// Also tune the identified plant with this method (or a list, or all).
+    #[arg(long)]
+    tune: Option<String>,
+    #[command(flatten)]
+    rules: RuleArgs,
+    #[command(flatten)]
+    sim: SimArgs,
+}
+
+pub fn run(a: &Args) -> Result<()> {
+    let cols = Columns {
+        time: a.time_col.clone(),
+        input: a.input_col.clone(),
+        output: a.output_col.clone(),
+    };
+    let data = Dataset::from_csv(&a.file, &cols)?;
+    let bounds = match &a.bounds {
+        Some(s) => Bounds::parse(s)?,
+        None => Bounds::default(),
+    };
+    let opts = IdentOptions {
+        pso: PsoOptions {
+            swarm: a.swarm,
+            iterations: a.iterations,
+            seed: a.seed,
+            ..PsoOptions::default()
+        },
+        bounds,
+        refine: !a.no_refine,
+    };
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = ProgressBar::new(a.iterations as u64);
+        b.set_style(
+            ProgressStyle::with_template("identifying {bar:30} {pos}/{len} swarm iterations")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let id = identify(&data, &opts, |i, _| {
+        if let Some(b) = &bar {
+            b.set_position(i as u64);
+        }
+    })
+    .with_context(|| format!("identification of {} failed", a.file.display()))?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if let Some(path) = &a.svg {
+        let name = a
+            .file
+            .file_name()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        write_file(path, &stacked_svg(&fit_plots(&name, &data, &id))?)?;
+    }
+    let designs = match &a.tune {
+        Some(list) => {
+            let ctx = PlantContext::new(&id.plant);
+            let (an, skipped) = analyse_methods(&ctx, &a.rules.methods(list)?, &a.sim.options()?)?;
+            Some((an, skipped))
+        }
+        None => None,
+    };
+    if a.json {
+        let mut v = serde_json::to_value(&id)?;
+        if let Some((an, skipped)) = &designs {
+            let reports: Vec<_> = an.iter().map(|x| &x.report).collect();
+            v["designs"] = json!(reports);
+            v["skipped"] = json!(skipped);
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    print_identification(&a.file.display().to_string(), &id);
+    if let Some((an, skipped)) = designs {
+        println!();
+        print!("{}", super::tune::design_table(&an));
+        for s in &skipped {
+            println!("{}: skipped: {}", s.method, s.reason);
+        }
+    }
+    if let Some(p) = &a.svg {
+        println!("wrote svg: {}", p.display());
+    }
+    Ok(())
+}
+
+fn print_identification(src: &str, id: &Identification) {
+    println!(
+        "{src}: {} samples ({} grid), u0 = {} V (first input sample)\n",
+        id.samples,
+        if id.uniform_sampling {
+            "uniform"
+        } else {
+            "non-uniform"
+        },
+        id.offsets.u0
+    );
+    let p = id.plant;
+    let se = id.std_errors;
+    let ci = id.ci95;
+    let row = |name: &str, v: f64, s: Option<f64>, c: Option<[f64; 2]>, unit: &str| {
+        vec![
+            name.to_string(),
+            format!("{v:.6}"),
+            s.map_or("-".into(), |s| format!("{s:.2e}")),
+            c.map_or("-".into(), |c| format!("[{:.6}, {:.6}]", c[0], c[1])),
+            unit.to_string(),
+        ]
+    };
+    let rows = vec![
+        row("k", p.k(), se.map(|s| s.k), ci.map(|c| c.k), "(rad/s)/V"),
+        row("h", p.h(), se.map(|s| s.h), ci.map(|c| c.h), "s"),
+        row("T", p.t(), se.map(|s| s.t), ci.map(|c| c.t), "s"),
+        row(
+            "y0",
+            id.offsets.y0,
+            se.map(|s| s.y0),
+            ci.map(|c| c.y0),
+            "rad/s",
+        ),
+    ];
+    print!(
+        "{}",
+        render(
+            &[
+                "parameter",
+                "estimate",
+                "std error",
+                "95 % interval",
+                "unit"
+            ],
+            &rows
+        )
+    );
+    println!(
+        "\nfit {:.3} % (NRMSE), RMSE {:.4e} rad/s; residuals: mean {:.2e}, std {:.3e}, max |e| {:.3e}, lag-1 autocorrelation {:.3}",
+        id.fit_percent,
+        id.rmse,
+        id.residuals.mean,
+        id.residuals.std,
+        id.residuals.max_abs,
+        id.residuals.lag1_autocorrelation
+    );
+    println!(
+        "PSO: {} particles, {} iterations ({}), {} model evaluations, seed {}, SSE {:.6e}",
+        id.pso.swarm,
+        id.pso.iterations,
+        if id.pso.converged {
+            "converged"
+        } else {
+            "iteration limit"
+        },
+        id.pso.evaluations,
+        id.pso.seed,
+        id.pso.cost
+    );
+    if let Some(r) = id.refinement {
+        println!(
+            "Levenberg-Marquardt: {} iterations, SSE {:.6e} -> {:.6e} ({:.3} % lower)",
+            r.iterations, r.cost_before, r.cost_after, r.improvement_pct
+        );
+    }
+    println!(
+        "time {:.3} s; uncertainty: {}",
+        id.time_s, id.uncertainty_method
+    );
+}

@@ -1,0 +1,283 @@
+//! End-to-end: synth → identify → tune --from, and every bad-input case of the issue.
+use assert_cmd::Command;
+use serde_json::Value;
+use std::path::Path;
+
+fn tandem() -> Command {
+    Command::cargo_bin("tandem").unwrap()
+}
+
+fn synth(path: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "synth",
+        "--plant",
+        "seed-left",
+        "--out",
+        path.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    tandem().args(&args).assert().success();
+}
+
+#[test]
+fn synth_identify_tune_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("d.csv");
+    synth(
+        &csv,
+        &[
+            "--noise", "0.011", "--u0", "1.5", "--y0", "0.2", "--seed", "7",
+        ],
+    );
+    let svg = dir.path().join("fit.svg");
+    let out = tandem()
+        .args([
+            "identify",
+            csv.to_str().unwrap(),
+            "--json",
+            "--svg",
+            svg.to_str().unwrap(),
+            "--tune",
+            "sigma",
+        ])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v: Value = serde_json::from_slice(&out).unwrap();
+    let (k, h, t) = (
+        v["plant"]["k"].as_f64().unwrap(),
+        v["plant"]["h"].as_f64().unwrap(),
+        v["plant"]["T"].as_f64().unwrap(),
+    );
+    assert!(
+        (k / 1.1257 - 1.0).abs() < 0.02
+            && (t / 0.0333 - 1.0).abs() < 0.02
+            && (h - 0.0954).abs() < 2e-3
+    );
+    assert!(v["fit_percent"].as_f64().unwrap() > 90.0);
+    assert!((v["offsets"]["u0"].as_f64().unwrap() - 1.5).abs() < 1e-12);
+    for key in [
+        "rmse",
+        "std_errors",
+        "ci95",
+        "residuals",
+        "pso",
+        "refinement",
+        "time_s",
+    ] {
+        assert!(!v[key].is_null(), "{key}");
+    }
+    assert_eq!(v["designs"][0]["method"], "sigma");
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("residuals"));
+    // Same seed ⇒ same result.
+    let again: Value = serde_json::from_slice(
+        &tandem()
+            .args(["identify", csv.to_str().unwrap(), "--json"])
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    )
+    .unwrap();
+    assert_eq!(again["plant"], v["plant"]);
+    // tune --from reads the saved identification.
+    let ident = dir.path().join("ident.json");
+    std::fs::write(&ident, &out).unwrap();
+    let tuned: Value = serde_json::from_slice(
+        &tandem()
+            .args([
+                "tune",
+                "--from",
+                ident.to_str().unwrap(),
+                "--method",
+                "sigma",
+                "--json",
+            ])
+            .assert()
+            .success()
+            .get_output()
+            .stdout,
+    )
+    .unwrap();
+    assert_eq!(tuned["plant"]["k"], v["plant"]["k"]);
+    assert_eq!(tuned["designs"][0]["kp"], v["designs"][0]["kp"]);
+}
+
+#[test]
+fn custom_columns_and_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("d.csv");
+    synth(
+        &csv,
+        &["--signal", "prbs", "--duration", "2", "--jitter", "0.2"],
+    );
+    let text =
+        std::fs::read_to_string(&csv)
+            .unwrap()
+            .replacen("time,input,output", "ts,volts,omega", 1);
+    std::fs::write(&csv, text).unwrap();
+    let out = tandem()
+        .args([
+            "identify",
+            csv.to_str().unwrap(),
+            "--time-col",
+            "ts",
+            "--input-col",
+            "volts",
+            "--output-col",
+            "omega",
+            "--bounds",
+            "k=0.5:2,h=0:0.3,T=0.001:1",
+            "--json",
+        ])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v: Value = serde_json::from_slice(&out).unwrap();
+    assert_eq!(v["uniform_sampling"], false);
+    assert!((v["plant"]["h"].as_f64().unwrap() - 0.0954).abs() < 1e-4);
+    assert_eq!(v["pso"]["bounds"]["h"][1], 0.3);
+}
+
+#[test]
+fn bad_data_and_options_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str, text: &str| {
+        let f = dir.path().join(name);
+        std::fs::write(&f, text).unwrap();
+        f.to_str().unwrap().to_string()
+    };
+    let good = dir.path().join("good.csv");
+    synth(&good, &[]);
+    let good = good.to_str().unwrap().to_string();
+    let mut rows = String::from("time,input,output\n");
+    for i in 0..20 {
+        rows.push_str(&format!(
+            "{},{},{}\n",
+            i as f64 / 100.0,
+            if i > 4 { 1 } else { 0 },
+            i
+        ));
+    }
+    let nan = p("nan.csv", &rows.replacen("0.07,1,7", "0.07,1,nan", 1));
+    let back = p("back.csv", &rows.replacen("0.09,1,9", "0.02,1,9", 1));
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["identify".into(), "/nonexistent.csv".into()],
+            "cannot read",
+        ),
+        (vec!["identify".into(), p("empty.csv", "")], "empty file"),
+        (
+            vec!["identify".into(), p("header.csv", "time,input,output\n")],
+            "header only",
+        ),
+        (
+            vec!["identify".into(), p("cols.csv", "t,u,y\n0,0,0\n")],
+            "columns found: t, u, y",
+        ),
+        (vec!["identify".into(), nan], "line 9"),
+        (vec!["identify".into(), back], "line 11"),
+        (
+            vec![
+                "identify".into(),
+                p("few.csv", "time,input,output\n0,0,0\n1,1,1\n"),
+            ],
+            "at least 10",
+        ),
+        (
+            vec![
+                "identify".into(),
+                p("flat.csv", &rows.replace(",1,", ",0,")),
+            ],
+            "never changes",
+        ),
+        (
+            vec![
+                "identify".into(),
+                good.clone(),
+                "--bounds".into(),
+                "k=2:1".into(),
+            ],
+            "LO must be < HI",
+        ),
+        (
+            vec![
+                "identify".into(),
+                good.clone(),
+                "--bounds".into(),
+                "h=-1:1".into(),
+            ],
+            "h >= 0",
+        ),
+        (
+            vec![
+                "identify".into(),
+                good.clone(),
+                "--bounds".into(),
+                "T=0:1".into(),
+            ],
+            "T > 0",
+        ),
+        (
+            vec![
+                "identify".into(),
+                good.clone(),
+                "--bounds".into(),
+                "x=0:1".into(),
+            ],
+            "unknown parameter",
+        ),
+        (
+            vec![
+                "identify".into(),
+                good.clone(),
+                "--swarm".into(),
+                "1".into(),
+            ],
+            "at least 2 particles",
+        ),
+        (
+            vec![
+                "synth".into(),
+                "--plant".into(),
+                "seed-left".into(),
+                "--noise".into(),
+                "-1".into(),
+                "--out".into(),
+                "/tmp/x.csv".into(),
+            ],
+            "--noise",
+        ),
+        (
+            vec![
+                "synth".into(),
+                "--plant".into(),
+                "seed-left".into(),
+                "--signal".into(),
+                "sine".into(),
+                "--out".into(),
+                "/tmp/x.csv".into(),
+            ],
+            "unknown signal",
+        ),
+        (
+            vec![
+                "tune".into(),
+                "--from".into(),
+                p("bad.json", "{\"plant\": {\"k\": 1}}"),
+            ],
+            "plant.h",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = tandem().args(&args).assert().code(2).get_output().clone();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    }
+}

@@ -1,0 +1,125 @@
+//! The identified model: `y(t) = y0 + k x(t)`, with `x` the response of `e^{−hs}/(Ts+1)` to the
+//! input deviation `u − u0` held constant between samples (zero-order hold), starting at rest.
+//!
+//! `u0` is the first input sample: the record is assumed to start in steady state at that
+//! operating point (log a little before exciting the plant). The delay is exact: the delayed
+//! input switches at `t_i + h`, between samples, and each piece is integrated in closed form,
+//! `x ← v + (x − v) e^{−Δ/T}`.
+
+use tandem_plant::{DelayedFopdt, Fopdt};
+
+/// Relative spread of sample intervals below which the grid counts as uniform.
+const UNIFORM_TOL: f64 = 1e-9;
+
+/// `true` when all sample intervals are equal to within rounding.
+#[must_use]
+pub fn is_uniform(t: &[f64]) -> bool {
+    if t.len() < 3 {
+        return true;
+    }
+    let d0 = t[1] - t[0];
+    t.windows(2)
+        .all(|w| ((w[1] - w[0]) - d0).abs() <= UNIFORM_TOL * d0.abs() * (t.len() as f64))
+}
+
+/// Unit-gain response `x(t_j)` of `e^{−hs}/(Ts+1)` to the ZOH input `du` on grid `t` (any
+/// spacing), from rest; `T > 0`, `h >= 0`. Writes into `out` (resized).
+pub fn unit_response(t: &[f64], du: &[f64], h: f64, tc: f64, out: &mut Vec<f64>) {
+    let n = t.len().min(du.len());
+    out.clear();
+    out.resize(n, 0.0);
+    if n == 0 {
+        return;
+    }
+    if is_uniform(&t[..n]) && n > 1 {
+        if let Ok(p) = Fopdt::new(1.0, h, tc) {
+            if let Ok(mut g) = DelayedFopdt::new(&p, t[1] - t[0], 0.0, 0.0) {
+                for j in 1..n {
+                    out[j] = g.step(du[j - 1]);
+                }
+                return;
+            }
+        }
+    }
+    // General grid: merge sample times with the delayed switching times t_i + h.
+    let mut x = 0.0;
+    let mut now = t[0];
+    let mut v = 0.0; // delayed input currently acting
+    let mut p = 0; // next switch index: at t[p] + h the delayed input becomes du[p]
+    let advance = |x: f64, v: f64, dt: f64| v + (x - v) * (-dt / tc).exp();
+    for j in 1..n {
+        let target = t[j];
+        while p < n && t[p] + h < target {
+            let s = t[p] + h;
+            if s > now {
+                x = advance(x, v, s - now);
+                now = s;
+            }
+            v = du[p];
+            p += 1;
+        }
+        x = advance(x, v, target - now);
+        now = target;
+        out[j] = x;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn general_path_matches_uniform_path_and_closed_form() {
+        // Two independent routes on the same uniform grid: merged-event integration vs the
+        // DelayedFopdt recurrence; and the closed-form step k(1 − e^{−(t−h)/T}).
+        let t: Vec<f64> = (0..2000).map(|i| i as f64 * 1e-3).collect();
+        let du: Vec<f64> = t
+            .iter()
+            .map(|&t| if t >= 0.1 { 1.0 } else { 0.0 })
+            .collect();
+        let (h, tc) = (0.0847, 0.056);
+        let mut fast = Vec::new();
+        unit_response(&t, &du, h, tc, &mut fast);
+        // Force the general path by perturbing one interval far below the sample period.
+        let mut t2 = t.clone();
+        t2[1999] += 1e-7;
+        let mut slow = Vec::new();
+        unit_response(&t2, &du, h, tc, &mut slow);
+        for j in 0..1999 {
+            assert!((fast[j] - slow[j]).abs() < 1e-12, "j={j}");
+            // The step applied at the sample t = 0.1 acts from 0.1 + h.
+            let exact = if t[j] < 0.1 + h {
+                0.0
+            } else {
+                1.0 - (-(t[j] - 0.1 - h) / tc).exp()
+            };
+            assert!((fast[j] - exact).abs() < 1e-12, "j={j}");
+        }
+    }
+
+    #[test]
+    fn non_uniform_grid_is_exact() {
+        // Irregular samples of a step applied at t = 0.05: compare with the closed form.
+        let mut t = vec![0.0];
+        let mut s = 0.0;
+        for i in 0..500 {
+            s += 1e-3 * (1.0 + 0.5 * ((i * 7919) % 13) as f64 / 13.0);
+            t.push(s);
+        }
+        let t0 = t.iter().copied().find(|&x| x >= 0.05).unwrap();
+        let du: Vec<f64> = t
+            .iter()
+            .map(|&x| if x >= 0.05 { 2.0 } else { 0.0 })
+            .collect();
+        let mut x = Vec::new();
+        unit_response(&t, &du, 0.031, 0.04, &mut x);
+        for (j, &tj) in t.iter().enumerate() {
+            let exact = if tj < t0 + 0.031 {
+                0.0
+            } else {
+                2.0 * (1.0 - (-(tj - t0 - 0.031) / 0.04).exp())
+            };
+            assert!((x[j] - exact).abs() < 1e-12, "j={j}");
+        }
+    }
+}
