@@ -5,6 +5,7 @@
 
 mod commands;
 mod figures;
+mod formation_figures;
 mod plant_args;
 mod table;
 
@@ -34,6 +35,10 @@ enum Command {
     Identify(commands::identify::Args),
     /// Write synthetic input/output data of a known plant as CSV.
     Synth(commands::synth::Args),
+    /// Simulate the two-robot formation cascade from a scenario file (or the built-in default).
+    Simulate(commands::simulate::Args),
+    /// Print the built-in default scenario (TOML) to start your own from.
+    Scenario(commands::simulate::ScenarioArgs),
     /// The paper's sections 3 and 5 for both seed plants: HTML report, SVG, JSON and CSV.
     Demo(commands::demo::Args),
 }
@@ -47,6 +52,8 @@ fn main() -> ExitCode {
         Command::Roots(a) => commands::roots::run(&a),
         Command::Identify(a) => commands::identify::run(&a),
         Command::Synth(a) => commands::synth::run(&a),
+        Command::Simulate(a) => commands::simulate::run(&a),
+        Command::Scenario(a) => commands::simulate::run_scenario(&a),
         Command::Demo(a) => commands::demo::run(&a),
     };
     match result {

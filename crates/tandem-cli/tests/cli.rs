@@ -323,14 +323,23 @@ fn demo_writes_an_offline_report() {
         "disturbance_seed-left.svg",
         "control_seed-right.svg",
         "responses_seed-right.csv",
+        "formation/timeseries.csv",
+        "formation/summary.json",
+        "formation/paths.svg",
+        "formation/errors.svg",
+        "formation/animation.svg",
     ] {
         assert!(dir.path().join(f).exists(), "{f}");
     }
     let html = std::fs::read_to_string(dir.path().join("report.html")).unwrap();
-    assert!(html.contains("<table") && html.matches("<svg").count() == 12);
+    // 10 control-core figures, 2 identification fits, 7 formation figures.
+    assert!(html.contains("<table") && html.matches("<svg").count() == 19);
+    assert!(html.contains("Formation (paper sections 2, 4, 5)") && html.contains("Verdict: PASS"));
     assert!(!html.contains("<script") && !html.contains("src=\"http"));
     let v: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("designs.json")).unwrap())
             .unwrap();
     assert_eq!(v["plants"].as_array().unwrap().len(), 2);
+    assert_eq!(v["formation"]["collision"], Value::Bool(false));
+    assert_eq!(v["formation_ideal_inner_loop"]["inner_loop"], "ideal");
 }

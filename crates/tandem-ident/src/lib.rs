@@ -20,7 +20,6 @@ pub mod identify;
 pub mod lm;
 pub mod model;
 pub mod pso;
-pub mod rng;
 pub mod synth;
 
 pub use data::{Columns, Dataset};

@@ -9,7 +9,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::rng::SplitMix64;
+use tandem_plant::noise::SplitMix64;
 
 /// Swarm settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -7,8 +7,8 @@ use tandem_plant::Fopdt;
 
 use crate::data::Dataset;
 use crate::model::unit_response;
-use crate::rng::SplitMix64;
 use crate::IdentError;
+use tandem_plant::noise::SplitMix64;
 
 /// Excitation signal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

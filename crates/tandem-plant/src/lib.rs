@@ -11,6 +11,7 @@
 mod error;
 mod fopdt;
 pub mod metrics;
+pub mod noise;
 pub mod sim;
 
 pub use error::PlantError;

@@ -5,9 +5,11 @@
 //! This crate knows nothing about control: callers hand it series of points.
 #![warn(missing_docs)]
 
+mod animation;
 mod html;
 mod plot;
 
+pub use animation::{animation_svg, Animation, Body, Track};
 pub use html::{escape, HtmlReport};
 pub use plot::{line_plot_svg, stacked_svg, LinePlot, Marker, Series};
 

@@ -292,10 +292,25 @@ pub fn run(a: &Args) -> Result<()> {
         ],
         &ident_rows,
     );
+    // Sections 2, 4 and 5 of the paper: the formation on the PI-sigma wheel loops.
+    let formation = super::simulate::run_formation(None, false)?;
+    let mut ideal_scn = tandem_scenario::Scenario::builtin()?;
+    ideal_scn.simulation.inner_loop = "ideal".into();
+    let ideal = super::simulate::run_loaded(
+        "built-in default, ideal inner loop".into(),
+        &ideal_scn,
+        false,
+    )?;
+    let fdir = out.join("formation");
+    for name in super::simulate::write_formation(&formation, &fdir)? {
+        written.push(format!("formation/{name}"));
+    }
+    formation_section(&mut html, &formation, &ideal);
     write_file(
         &out.join("designs.json"),
         &serde_json::to_string_pretty(
-            &json!({"plants": json_plants, "identification": json_ident}),
+            &json!({"plants": json_plants, "identification": json_ident,
+                    "formation": formation.summary_json, "formation_ideal_inner_loop": ideal.summary_json}),
         )?,
     )?;
     written.push("designs.json".into());
@@ -313,6 +328,8 @@ pub fn run(a: &Args) -> Result<()> {
         print!("{}", super::tune::design_table(&r.analyses));
         println!("{}\n", verdict(r));
     }
+    print!("{}", super::simulate::summary_text(&formation));
+    println!();
     println!(
         "wrote {} files to {}: {}",
         written.len(),
@@ -321,4 +338,83 @@ pub fn run(a: &Args) -> Result<()> {
     );
     println!("open {}", out.join("report.html").display());
     Ok(())
+}
+
+/// The formation part of the report: the default scenario with PI-sigma wheels, compared with
+/// ideal wheels, every figure and the verdict.
+fn formation_section(
+    html: &mut HtmlReport,
+    run: &super::simulate::FormationRun,
+    ideal: &super::simulate::FormationRun,
+) {
+    let s = &run.outcome.summary;
+    html.heading(
+        2,
+        "Formation (paper sections 2, 4, 5): two robots on PI-sigma wheel loops",
+    );
+    html.paragraph(&format!(
+        "The built-in scenario (`tandem scenario` prints it): two differential-drive robots \
+         (wheel radius 35 mm, wheel separation 200 mm, controlled point 100 mm ahead of the axle, \
+         12 V motors) whose wheels are the seed plants with PI-sigma controllers, follow the \
+         paper's path x = 0.1 t, y = 0.5 sin(0.1 t) as a formation with D = 0.5 m and bearing \
+         pi/2, gains K = diag(1, 1, 1, 1). The cascade runs at a 1 ms step: formation law \
+         q_ref' = J^+ (p_d' + K e), inverse kinematics, wheel-speed references, digital PI, \
+         voltage limit, FOPDT wheel plants with exact delay, robot kinematics. {} s simulated \
+         in {:.3} s.",
+        run.config.duration, run.compute_s
+    ));
+    let rows: Vec<Vec<String>> = [
+        ("x_C [m]", s.errors.xc, ideal.outcome.summary.errors.xc),
+        ("y_C [m]", s.errors.yc, ideal.outcome.summary.errors.yc),
+        (
+            "D [m]",
+            s.errors.distance,
+            ideal.outcome.summary.errors.distance,
+        ),
+        (
+            "Phi_C [rad]",
+            s.errors.bearing,
+            ideal.outcome.summary.errors.bearing,
+        ),
+    ]
+    .iter()
+    .map(|(n, p, i)| {
+        vec![
+            (*n).to_string(),
+            format!("{:.3e}", p.rms),
+            format!("{:.3e}", p.max_abs),
+            format!("{:.3e}", p.max_abs_after_settling),
+            format!("{:.3e}", i.max_abs_after_settling),
+        ]
+    })
+    .collect();
+    let after = format!("max |e| after {} s", s.settling_time_s);
+    let after_ideal = format!("ideal wheels: max |e| after {} s", s.settling_time_s);
+    html.table(&["error", "RMS", "max |e|", &after, &after_ideal], &rows);
+    let checks: Vec<Vec<String>> = s
+        .checks
+        .iter()
+        .map(|c| {
+            vec![
+                c.name.clone(),
+                format!("{:.4e}", c.value),
+                format!("{:.4e}", c.limit),
+                if c.pass { "pass" } else { "FAIL" }.to_string(),
+            ]
+        })
+        .collect();
+    html.paragraph(&format!(
+        "Verdict: {}. Minimum distance between the robot bodies {:.3} m (collision below {:.3} m); \
+         wheel voltages saturated in {:.2} % of the control periods. The last column of the \
+         table above is the same run with ideal wheels (speeds equal their references at once): \
+         the difference is what the wheel dynamics cost.",
+        s.verdict.to_uppercase(),
+        s.min_distance_m,
+        s.collision_distance_m,
+        100.0 * s.saturation_fraction
+    ));
+    html.table(&["check", "value", "limit", "result"], &checks);
+    for f in &run.figures {
+        html.figure(&f.svg, &f.caption, Some(&format!("formation/{}", f.file)));
+    }
 }

@@ -4,6 +4,7 @@ pub mod demo;
 pub mod identify;
 pub mod region;
 pub mod roots;
+pub mod simulate;
 pub mod step;
 pub mod synth;
 pub mod tune;

@@ -1,5 +1,5 @@
-//! A small, seeded, platform-independent random number generator: SplitMix64
-//! (Steele, Lea & Flood, OOPSLA 2014), plus Gaussian samples by Box–Muller.
+//! Seeded, platform-independent noise for simulated measurements and synthetic records:
+//! SplitMix64 (Steele, Lea & Flood, OOPSLA 2014), plus Gaussian samples by Box–Muller.
 
 /// SplitMix64 generator; the same seed gives the same sequence everywhere.
 #[derive(Debug, Clone)]

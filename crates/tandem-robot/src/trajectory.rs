@@ -1,0 +1,396 @@
+//! Desired trajectories with analytic derivatives: the formation centre's path in the plane,
+//! and scalar time functions for the desired distance and bearing.
+
+use serde::Serialize;
+
+use crate::error::{finite, positive, RobotError};
+
+/// A planar path `c(t)` \[m\] with its analytic velocity `ċ(t)` \[m/s\].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PlanarPath {
+    /// The paper's path: `x = x0 + speed·t`, `y = y0 + amplitude·sin(omega·t)`.
+    Sine {
+        /// Start `(x0, y0)` \[m\].
+        start: [f64; 2],
+        /// Forward speed \[m/s\].
+        speed: f64,
+        /// Lateral amplitude \[m\].
+        amplitude: f64,
+        /// Angular frequency \[rad/s\].
+        omega: f64,
+    },
+    /// `c(t) = start + velocity·t`.
+    Line {
+        /// Start \[m\].
+        start: [f64; 2],
+        /// Constant velocity \[m/s\].
+        velocity: [f64; 2],
+    },
+    /// `c(t) = center + radius (cos(ω t + phase), sin(ω t + phase))`.
+    Circle {
+        /// Centre \[m\].
+        center: [f64; 2],
+        /// Radius \[m\].
+        radius: f64,
+        /// Angular rate \[rad/s\] (sign sets the direction).
+        omega: f64,
+        /// Phase at t = 0 \[rad\].
+        phase: f64,
+    },
+    /// Lemniscate of Gerono (a figure eight):
+    /// `c(t) = center + scale (sin(ω t), sin(ω t) cos(ω t))`.
+    Lemniscate {
+        /// Centre \[m\].
+        center: [f64; 2],
+        /// Half-width \[m\].
+        scale: f64,
+        /// Angular rate \[rad/s\].
+        omega: f64,
+    },
+    /// Timed waypoints joined by a natural cubic spline per axis (C² smooth); before the
+    /// first time the path waits at the first point, after the last at the last point.
+    Waypoints {
+        /// The spline through `(t_i, x_i)`.
+        x: Spline,
+        /// The spline through `(t_i, y_i)`.
+        y: Spline,
+    },
+}
+
+impl PlanarPath {
+    /// Check the parameters (finite; radius and scale > 0).
+    pub fn validate(&self) -> Result<(), RobotError> {
+        let all = |name: &str, v: &[f64]| -> Result<(), RobotError> {
+            for &x in v {
+                finite(name, x)?;
+            }
+            Ok(())
+        };
+        match self {
+            Self::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => all(
+                "trajectory",
+                &[start[0], start[1], *speed, *amplitude, *omega],
+            ),
+            Self::Line { start, velocity } => all(
+                "trajectory",
+                &[start[0], start[1], velocity[0], velocity[1]],
+            ),
+            Self::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => {
+                all("trajectory", &[center[0], center[1], *omega, *phase])?;
+                positive("trajectory.radius", *radius).map(|_| ())
+            }
+            Self::Lemniscate {
+                center,
+                scale,
+                omega,
+            } => {
+                all("trajectory", &[center[0], center[1], *omega])?;
+                positive("trajectory.scale", *scale).map(|_| ())
+            }
+            Self::Waypoints { .. } => Ok(()),
+        }
+    }
+
+    /// Position `c(t)` \[m\] and velocity `ċ(t)` \[m/s\].
+    #[inline]
+    #[must_use]
+    pub fn eval(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Self::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => {
+                let (s, c) = (omega * t).sin_cos();
+                (
+                    [start[0] + speed * t, start[1] + amplitude * s],
+                    [speed, amplitude * omega * c],
+                )
+            }
+            Self::Line { start, velocity } => (
+                [start[0] + velocity[0] * t, start[1] + velocity[1] * t],
+                velocity,
+            ),
+            Self::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => {
+                let (s, c) = (omega * t + phase).sin_cos();
+                (
+                    [center[0] + radius * c, center[1] + radius * s],
+                    [-radius * omega * s, radius * omega * c],
+                )
+            }
+            Self::Lemniscate {
+                center,
+                scale,
+                omega,
+            } => {
+                let (s, c) = (omega * t).sin_cos();
+                (
+                    [center[0] + scale * s, center[1] + scale * s * c],
+                    [scale * omega * c, scale * omega * (c * c - s * s)],
+                )
+            }
+            Self::Waypoints { ref x, ref y } => {
+                let (px, vx) = x.eval(t);
+                let (py, vy) = y.eval(t);
+                ([px, py], [vx, vy])
+            }
+        }
+    }
+}
+
+/// A scalar time function `f(t)` with analytic derivative, for the desired `D` \[m\] and
+/// `Φ_C` \[rad\].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Scalar {
+    /// `f = value`.
+    Constant {
+        /// The value.
+        value: f64,
+    },
+    /// `f = start + rate·t`.
+    Line {
+        /// Value at t = 0.
+        start: f64,
+        /// Rate per second.
+        rate: f64,
+    },
+    /// `f = offset + amplitude·sin(omega·t + phase)`.
+    Sine {
+        /// Mean value.
+        offset: f64,
+        /// Amplitude.
+        amplitude: f64,
+        /// Angular frequency \[rad/s\].
+        omega: f64,
+        /// Phase \[rad\].
+        phase: f64,
+    },
+    /// Timed values joined by a natural cubic spline.
+    Waypoints {
+        /// The spline.
+        spline: Spline,
+    },
+}
+
+impl Scalar {
+    /// Value and derivative at `t`.
+    #[inline]
+    #[must_use]
+    pub fn eval(&self, t: f64) -> (f64, f64) {
+        match *self {
+            Self::Constant { value } => (value, 0.0),
+            Self::Line { start, rate } => (start + rate * t, rate),
+            Self::Sine {
+                offset,
+                amplitude,
+                omega,
+                phase,
+            } => {
+                let (s, c) = (omega * t + phase).sin_cos();
+                (offset + amplitude * s, amplitude * omega * c)
+            }
+            Self::Waypoints { ref spline } => spline.eval(t),
+        }
+    }
+
+    /// Check the parameters are finite.
+    pub fn validate(&self, name: &str) -> Result<(), RobotError> {
+        match *self {
+            Self::Constant { value } => finite(name, value).map(|_| ()),
+            Self::Line { start, rate } => {
+                finite(name, start)?;
+                finite(name, rate).map(|_| ())
+            }
+            Self::Sine {
+                offset,
+                amplitude,
+                omega,
+                phase,
+            } => {
+                for v in [offset, amplitude, omega, phase] {
+                    finite(name, v)?;
+                }
+                Ok(())
+            }
+            Self::Waypoints { .. } => Ok(()),
+        }
+    }
+}
+
+/// Natural cubic spline through `(t_i, y_i)`, strictly increasing `t_i`; constant outside.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Spline {
+    t: Vec<f64>,
+    y: Vec<f64>,
+    /// Second derivatives at the knots.
+    m: Vec<f64>,
+}
+
+impl Spline {
+    /// Build from at least two knots; `name` labels errors. Solves the tridiagonal system
+    /// for the knot curvatures with `m_0 = m_n = 0` (natural end conditions).
+    pub fn new(t: &[f64], y: &[f64], name: &str) -> Result<Self, RobotError> {
+        if t.len() != y.len() || t.len() < 2 {
+            return Err(RobotError::Invalid {
+                name: name.to_string(),
+                reason: format!("needs at least 2 waypoints, got {}", t.len().min(y.len())),
+            });
+        }
+        for (i, (&ti, &yi)) in t.iter().zip(y).enumerate() {
+            finite(&format!("{name}[{i}] time"), ti)?;
+            finite(&format!("{name}[{i}] value"), yi)?;
+            if i > 0 && ti <= t[i - 1] {
+                return Err(RobotError::Invalid {
+                    name: format!("{name}[{i}]"),
+                    reason: format!(
+                        "waypoint times must increase strictly, got {ti} after {}",
+                        t[i - 1]
+                    ),
+                });
+            }
+        }
+        let n = t.len();
+        let mut m = vec![0.0; n];
+        if n > 2 {
+            // Thomas algorithm on the interior equations.
+            let k = n - 2;
+            let mut c = vec![0.0; k];
+            let mut d = vec![0.0; k];
+            for i in 0..k {
+                let (h0, h1) = (t[i + 1] - t[i], t[i + 2] - t[i + 1]);
+                let a = h0;
+                let b = 2.0 * (h0 + h1);
+                let cc = h1;
+                let rhs = 6.0 * ((y[i + 2] - y[i + 1]) / h1 - (y[i + 1] - y[i]) / h0);
+                if i == 0 {
+                    c[i] = cc / b;
+                    d[i] = rhs / b;
+                } else {
+                    let den = b - a * c[i - 1];
+                    c[i] = cc / den;
+                    d[i] = (rhs - a * d[i - 1]) / den;
+                }
+            }
+            for i in (0..k).rev() {
+                m[i + 1] = d[i] - if i + 1 < k { c[i] * m[i + 2] } else { 0.0 };
+            }
+        }
+        Ok(Self {
+            t: t.to_vec(),
+            y: y.to_vec(),
+            m,
+        })
+    }
+
+    /// Value and derivative at `t`.
+    #[must_use]
+    pub fn eval(&self, t: f64) -> (f64, f64) {
+        let n = self.t.len();
+        if t <= self.t[0] {
+            return (self.y[0], 0.0);
+        }
+        if t >= self.t[n - 1] {
+            return (self.y[n - 1], 0.0);
+        }
+        let i = self
+            .t
+            .partition_point(|&x| x <= t)
+            .saturating_sub(1)
+            .min(n - 2);
+        let h = self.t[i + 1] - self.t[i];
+        let (a, b) = ((self.t[i + 1] - t) / h, (t - self.t[i]) / h);
+        let (m0, m1) = (self.m[i], self.m[i + 1]);
+        let (y0, y1) = (self.y[i], self.y[i + 1]);
+        let val = a * y0 + b * y1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
+        let der = (y1 - y0) / h + ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
+        (val, der)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fd_check(f: impl Fn(f64) -> ([f64; 2], [f64; 2]), t: f64) {
+        let h = 1e-6;
+        let (a, _) = f(t - h);
+        let (b, _) = f(t + h);
+        let (_, v) = f(t);
+        for i in 0..2 {
+            let fd = (b[i] - a[i]) / (2.0 * h);
+            assert!((fd - v[i]).abs() < 1e-7, "t={t} i={i}: {fd} vs {}", v[i]);
+        }
+    }
+
+    #[test]
+    fn analytic_velocities_match_finite_differences() {
+        let x = Spline::new(&[0.0, 2.0, 5.0, 9.0], &[0.0, 1.0, -0.5, 2.0], "x").unwrap();
+        let y = Spline::new(&[0.0, 2.0, 5.0, 9.0], &[0.0, 0.3, 1.0, 1.5], "y").unwrap();
+        let paths = [
+            PlanarPath::Sine {
+                start: [0.0, 0.0],
+                speed: 0.1,
+                amplitude: 0.5,
+                omega: 0.1,
+            },
+            PlanarPath::Line {
+                start: [1.0, 2.0],
+                velocity: [0.2, -0.1],
+            },
+            PlanarPath::Circle {
+                center: [0.0, 1.0],
+                radius: 2.0,
+                omega: 0.3,
+                phase: 0.2,
+            },
+            PlanarPath::Lemniscate {
+                center: [0.0, 0.0],
+                scale: 1.5,
+                omega: 0.2,
+            },
+            PlanarPath::Waypoints { x, y },
+        ];
+        for p in &paths {
+            for t in [0.3, 1.7, 3.3, 6.1, 8.5] {
+                fd_check(|t| p.eval(t), t);
+            }
+        }
+    }
+
+    #[test]
+    fn spline_interpolates_and_is_c2() {
+        let ts = [0.0, 1.0, 2.5, 4.0];
+        let ys = [1.0, 3.0, 2.0, 0.0];
+        let s = Spline::new(&ts, &ys, "w").unwrap();
+        for (t, y) in ts.iter().zip(&ys) {
+            assert!((s.eval(*t).0 - y).abs() < 1e-12);
+        }
+        // Derivative continuous across an interior knot.
+        let (_, dl) = s.eval(1.0 - 1e-9);
+        let (_, dr) = s.eval(1.0 + 1e-9);
+        assert!((dl - dr).abs() < 1e-6);
+        // A straight line through collinear points is reproduced exactly.
+        let l = Spline::new(&[0.0, 1.0, 3.0], &[0.0, 2.0, 6.0], "l").unwrap();
+        assert!((l.eval(2.2).0 - 4.4).abs() < 1e-12 && (l.eval(2.2).1 - 2.0).abs() < 1e-12);
+        assert!(Spline::new(&[0.0, 0.0], &[1.0, 2.0], "bad").is_err());
+        assert!(Spline::new(&[0.0], &[1.0], "bad").is_err());
+    }
+}

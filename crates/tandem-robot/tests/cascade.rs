@@ -1,0 +1,188 @@
+//! The cascade against closed forms and its own refinements.
+mod common;
+
+use common::paper_config;
+use tandem_plant::Fopdt;
+use tandem_robot::cascade::Sample;
+use tandem_robot::{simulate, FormationGains, InnerLoop, Scalar};
+
+/// With ideal wheels, eq. (7) makes `ė = −K e` exactly in continuous time, so each error
+/// component is `e_i(0) e^{−k_i t}`. The simulation holds the body rates over each control
+/// period, so it matches to O(dt): check the size at 1 ms and the first-order convergence.
+#[test]
+fn ideal_inner_loop_errors_decay_as_exp_minus_kt() {
+    let k = [0.5, 1.0, 2.0, 1.5];
+    let run = |dt: f64| {
+        let mut cfg = paper_config();
+        cfg.inner_loop = InnerLoop::Ideal;
+        cfg.duration = 6.0;
+        cfg.step = dt;
+        cfg.control_period = dt;
+        cfg.sample_period = 0.01;
+        cfg.settling_time = 0.0;
+        cfg.gains = FormationGains::new(k).unwrap();
+        simulate(&cfg, |_| {}).unwrap()
+    };
+    let dev = |s: &[Sample]| {
+        let e0 = s[0].error;
+        let mut worst = [0.0f64; 4];
+        for r in s {
+            for i in 0..4 {
+                let exact = e0[i] * (-k[i] * r.t).exp();
+                worst[i] = worst[i].max((r.error[i] - exact).abs() / e0[i].abs());
+            }
+        }
+        worst
+    };
+    let a = run(2e-3);
+    let b = run(1e-3);
+    let (da, db) = (dev(&a.samples), dev(&b.samples));
+    eprintln!("max |e - e0 exp(-kt)| / |e0| per component: dt 2 ms {da:?}, 1 ms {db:?}");
+    for i in 0..4 {
+        // Relative deviation ≈ k² t dt / 2 at its worst: a few 1e-3 at dt = 1 ms.
+        assert!(db[i] < 5e-3, "component {i}: deviation {} of e(0)", db[i]);
+        let ratio = da[i] / db[i];
+        assert!(
+            (1.7..2.3).contains(&ratio),
+            "component {i}: ratio {ratio} ({} / {})",
+            da[i],
+            db[i]
+        );
+    }
+    assert!(!a.summary.collision && a.summary.saturation_fraction == 0.0);
+}
+
+/// With the PI-sigma wheel loops of the paper the errors stay small and converge.
+#[test]
+fn pi_cascade_tracks_the_paper_sine_and_converges() {
+    let cfg = paper_config();
+    let out = simulate(&cfg, |_| {}).unwrap();
+    let s = &out.summary;
+    let e0 = out.samples[0].error;
+    assert!(!s.collision && s.singular_time_s.is_none());
+    for (st, e0) in [
+        (s.errors.xc, e0[0]),
+        (s.errors.yc, e0[1]),
+        (s.errors.distance, e0[2]),
+        (s.errors.bearing, e0[3]),
+    ] {
+        assert!(st.max_abs <= e0.abs() * 1.5 + 0.02, "{st:?} e0 {e0}");
+        assert!(st.max_abs_after_settling < 1e-3, "{st:?}");
+    }
+    // Converged: the last 20 s are below the earlier settled peak level.
+    let tail = out.samples.iter().filter(|r| r.t > 180.0);
+    for r in tail {
+        assert!(r.error[0].abs() < 5e-4 && r.error[2].abs() < 1e-4);
+    }
+    // No sample carries a NaN.
+    assert!(out
+        .samples
+        .iter()
+        .all(|r| r.error.iter().all(|e| e.is_finite())
+            && r.robots
+                .iter()
+                .all(|b| [b.x, b.y, b.phi, b.v, b.w, b.ur, b.ul]
+                    .iter()
+                    .all(|v| v.is_finite()))));
+    assert_eq!(out.samples.len(), 20_001);
+}
+
+/// The wheel plants are exact and the kinematics second order, so with the control period
+/// fixed the trajectory error against a fine-step reference falls like dt². (Where the
+/// delayed voltage switches inside a step, at a fraction that depends on dt, the error
+/// constant varies a little between refinements; the fitted order over a factor 8 in dt is
+/// what is checked.)
+#[test]
+fn kinematics_integration_converges_at_second_order() {
+    let run = |dt: f64| {
+        let mut cfg = paper_config();
+        cfg.duration = 20.0;
+        cfg.step = dt;
+        cfg.control_period = 4e-3;
+        cfg.sample_period = 0.02;
+        simulate(&cfg, |_| {}).unwrap().samples
+    };
+    let reference = run(1.25e-5);
+    let err = |p: &[Sample]| {
+        p.iter()
+            .zip(&reference)
+            .map(|(r, s)| {
+                (r.robots[0].x - s.robots[0].x)
+                    .abs()
+                    .max((r.robots[1].y - s.robots[1].y).abs())
+            })
+            .fold(0.0, f64::max)
+    };
+    let (e_coarse, e_fine) = (err(&run(2e-3)), err(&run(2.5e-4)));
+    let order = (e_coarse / e_fine).log2() / 3.0;
+    eprintln!("position error dt 2 ms {e_coarse:.3e} m, 0.25 ms {e_fine:.3e} m, order {order:.2}");
+    assert!(e_coarse < 1e-5, "{e_coarse}");
+    assert!(
+        (1.7..2.4).contains(&order),
+        "order {order} ({e_coarse} -> {e_fine})"
+    );
+}
+
+/// Large initial errors saturate the motors: voltages are scaled together (the larger one
+/// sits on the limit), the run stays finite and the formation still converges.
+#[test]
+fn saturation_scales_both_wheels_and_recovers() {
+    let mut cfg = paper_config();
+    cfg.duration = 40.0;
+    cfg.gains = FormationGains::new([5.0; 4]).unwrap();
+    cfg.robots[0].point = [-1.5, -1.0];
+    cfg.robots[1].point = [1.0, 1.5];
+    let out = simulate(&cfg, |_| {}).unwrap();
+    assert!(out.summary.saturation_fraction > 0.0, "{:?}", out.summary);
+    let mut seen = 0;
+    for r in &out.samples {
+        for (i, b) in r.robots.iter().enumerate() {
+            let m = b.ur.abs().max(b.ul.abs());
+            assert!(m <= cfg.robots[i].voltage_limit + 1e-12);
+            if b.saturated {
+                seen += 1;
+                assert!((m - cfg.robots[i].voltage_limit).abs() < 1e-9);
+            }
+        }
+    }
+    assert!(seen > 0);
+    assert!(out.summary.errors.distance.max_abs_after_settling < 1e-3);
+}
+
+/// Noise is seeded; a mismatched plant still converges; D → 0 is reported, never a NaN.
+#[test]
+fn noise_mismatch_and_singular_formation() {
+    let mut cfg = paper_config();
+    cfg.duration = 30.0;
+    for r in &mut cfg.robots {
+        r.speed_noise = 0.05;
+        r.right.actual = Fopdt::new(
+            1.2 * r.right.design.k(),
+            1.3 * r.right.design.h(),
+            0.8 * r.right.design.t(),
+        )
+        .unwrap();
+    }
+    let a = simulate(&cfg, |_| {}).unwrap();
+    let b = simulate(&cfg, |_| {}).unwrap();
+    assert_eq!(a.samples, b.samples);
+    cfg.seed = 2;
+    let c = simulate(&cfg, |_| {}).unwrap();
+    assert_ne!(a.samples, c.samples);
+    assert!(
+        a.summary.errors.distance.rms_after_settling < 5e-3,
+        "{:?}",
+        a.summary.errors
+    );
+
+    let mut cfg = paper_config();
+    cfg.duration = 20.0;
+    cfg.distance = Scalar::Constant { value: 0.0 };
+    let s = simulate(&cfg, |_| {}).unwrap();
+    assert!(s.summary.collision && s.summary.singular_time_s.is_some());
+    assert!(!s.summary.passed);
+    assert!(s
+        .samples
+        .iter()
+        .all(|r| r.error.iter().all(|e| e.is_finite())));
+}
