@@ -30,7 +30,7 @@ use tandem_plant::{DelayedFopdt, Fopdt};
 use crate::error::{finite, positive, RobotError};
 use crate::formation::{control_law, geometry, tracking_error, FormationGains, FormationState};
 use crate::kinematics::{CachedPose, DiffDrive};
-use crate::trajectory::{PlanarPath, Scalar};
+use crate::trajectory::{PathStepper, PlanarPath, Scalar};
 
 /// How the wheel speeds respond to their references.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -540,8 +540,10 @@ impl Robot {
     }
 }
 
-fn desired(cfg: &CascadeConfig, t: f64) -> (FormationState, [f64; 4]) {
-    let (c, cd) = cfg.trajectory.eval(t);
+#[inline(always)]
+fn desired(cfg: &CascadeConfig, path: &mut PathStepper, n: usize) -> (FormationState, [f64; 4]) {
+    let t = n as f64 * cfg.step;
+    let (c, cd) = path.at(n as u64);
     let (d, dd) = cfg.distance.eval(t);
     let (b, bd) = cfg.bearing.eval(t);
     (
@@ -563,6 +565,7 @@ pub fn simulate(cfg: &CascadeConfig, mut progress: impl FnMut(f64)) -> Result<Ou
         Robot::new(&cfg.robots[1], cfg)?,
     ];
     let mut rng = SplitMix64::new(cfg.seed);
+    let mut path = PathStepper::new(&cfg.trajectory, cfg.step);
     let mut acc = [Acc::default(); 4];
     let collision_distance = cfg.robots[0].radius + cfg.robots[1].radius;
     let (mut min_body2, mut min_body_t, mut min_point) = (f64::INFINITY, 0.0, f64::INFINITY);
@@ -579,6 +582,7 @@ pub fn simulate(cfg: &CascadeConfig, mut progress: impl FnMut(f64)) -> Result<Ou
         },
         [0.0; 4],
     );
+    let mut last_pd = last.0;
 
     for n in 0..=steps {
         let t = n as f64 * cfg.step;
@@ -587,7 +591,7 @@ pub fn simulate(cfg: &CascadeConfig, mut progress: impl FnMut(f64)) -> Result<Ou
             let (x2, y2) = robots[1].point();
             let q = [x1, y1, x2, y2];
             let p = geometry(&q);
-            let (pd, pd_dot) = desired(cfg, t);
+            let (pd, pd_dot) = desired(cfg, &mut path, n);
             let e = tracking_error(&pd, &p);
             let settled = t >= cfg.settling_time;
             for i in 0..4 {
@@ -620,16 +624,17 @@ pub fn simulate(cfg: &CascadeConfig, mut progress: impl FnMut(f64)) -> Result<Ou
                 n_scaled += usize::from(scaled);
             }
             last = (p, e);
+            last_pd = pd;
         }
         if n % ns == 0 {
-            let (pd, _) = desired(cfg, t);
-            let (p, e) = if n % nc == 0 {
-                last
+            let (pd, p, e) = if n % nc == 0 {
+                (last_pd, last.0, last.1)
             } else {
+                let (pd, _) = desired(cfg, &mut path, n);
                 let (x1, y1) = robots[0].point();
                 let (x2, y2) = robots[1].point();
                 let p = geometry(&[x1, y1, x2, y2]);
-                (p, tracking_error(&pd, &p))
+                (pd, p, tracking_error(&pd, &p))
             };
             samples.push(Sample {
                 t,

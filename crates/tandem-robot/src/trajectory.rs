@@ -155,6 +155,96 @@ impl PlanarPath {
     }
 }
 
+/// Evaluates a [`PlanarPath`] on the uniform grid `t_n = n·dt`, as the cascade does every
+/// control period. For the periodic kinds the angle `θ_n = ω t_n + φ` advances by a fixed
+/// rotation `(sin ωdt, cos ωdt)` instead of a new `sin_cos` per step, and is recomputed from
+/// `θ_n` every 256 steps, so the values equal [`PlanarPath::eval`] to ~1e-14 at a fraction of
+/// the cost. Any other `n` than the next one is evaluated directly.
+#[derive(Debug, Clone)]
+pub struct PathStepper<'a> {
+    path: &'a PlanarPath,
+    dt: f64,
+    /// `(omega, phase)` of the periodic kinds.
+    angle: Option<(f64, f64)>,
+    next: u64,
+    s: f64,
+    c: f64,
+    sd: f64,
+    cd: f64,
+}
+
+impl<'a> PathStepper<'a> {
+    /// A stepper for `path` on the grid `n·dt`.
+    #[must_use]
+    pub fn new(path: &'a PlanarPath, dt: f64) -> Self {
+        let angle = match *path {
+            PlanarPath::Sine { omega, .. } | PlanarPath::Lemniscate { omega, .. } => {
+                Some((omega, 0.0))
+            }
+            PlanarPath::Circle { omega, phase, .. } => Some((omega, phase)),
+            _ => None,
+        };
+        let (sd, cd) = angle.map_or((0.0, 1.0), |(w, _)| (w * dt).sin_cos());
+        Self {
+            path,
+            dt,
+            angle,
+            next: u64::MAX,
+            s: 0.0,
+            c: 1.0,
+            sd,
+            cd,
+        }
+    }
+
+    /// Position and velocity at `t = n·dt`.
+    #[inline(always)]
+    pub fn at(&mut self, n: u64) -> ([f64; 2], [f64; 2]) {
+        let t = n as f64 * self.dt;
+        let Some((omega, phase)) = self.angle else {
+            return self.path.eval(t);
+        };
+        if n == self.next && n % 256 != 0 {
+            let (s, c) = (self.s, self.c);
+            self.s = s * self.cd + c * self.sd;
+            self.c = c * self.cd - s * self.sd;
+        } else {
+            (self.s, self.c) = (omega * t + phase).sin_cos();
+        }
+        self.next = n.wrapping_add(1);
+        let (s, c) = (self.s, self.c);
+        match *self.path {
+            PlanarPath::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => (
+                [start[0] + speed * t, start[1] + amplitude * s],
+                [speed, amplitude * omega * c],
+            ),
+            PlanarPath::Circle {
+                center,
+                radius,
+                omega,
+                ..
+            } => (
+                [center[0] + radius * c, center[1] + radius * s],
+                [-radius * omega * s, radius * omega * c],
+            ),
+            PlanarPath::Lemniscate {
+                center,
+                scale,
+                omega,
+            } => (
+                [center[0] + scale * s, center[1] + scale * s * c],
+                [scale * omega * c, scale * omega * (c * c - s * s)],
+            ),
+            _ => self.path.eval(t),
+        }
+    }
+}
+
 /// A scalar time function `f(t)` with analytic derivative, for the desired `D` \[m\] and
 /// `Φ_C` \[rad\].
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -372,6 +462,47 @@ mod tests {
             for t in [0.3, 1.7, 3.3, 6.1, 8.5] {
                 fd_check(|t| p.eval(t), t);
             }
+        }
+    }
+
+    #[test]
+    fn stepper_equals_direct_evaluation() {
+        for p in [
+            PlanarPath::Sine {
+                start: [0.5, -1.0],
+                speed: 0.1,
+                amplitude: 0.5,
+                omega: 0.1,
+            },
+            PlanarPath::Circle {
+                center: [0.0, 1.0],
+                radius: 2.0,
+                omega: -0.3,
+                phase: 0.2,
+            },
+            PlanarPath::Lemniscate {
+                center: [0.0, 0.0],
+                scale: 1.5,
+                omega: 0.7,
+            },
+            PlanarPath::Line {
+                start: [1.0, 2.0],
+                velocity: [0.2, -0.1],
+            },
+        ] {
+            let dt = 1e-3;
+            let mut st = PathStepper::new(&p, dt);
+            let mut worst: f64 = 0.0;
+            for n in (0..300_000u64).chain([5, 7, 299_999]) {
+                let (a, b) = st.at(n);
+                let (c, d) = p.eval(n as f64 * dt);
+                for i in 0..2 {
+                    worst = worst.max((a[i] - c[i]).abs()).max((b[i] - d[i]).abs());
+                }
+            }
+            // The direct evaluation itself rounds ω t (ulp(210 rad) ≈ 3e-14 at the end), so the
+            // two routes agree to a few ulp of the angle times the path's scale.
+            assert!(worst < 1e-12, "{p:?}: {worst}");
         }
     }
 
