@@ -1,6 +1,6 @@
 //! An animated SVG of bodies moving in the plane (SMIL `animateTransform`, no scripts): static
 //! paths drawn underneath, each body a disc with a heading tick, moving through keyframes.
-//! Opens in any browser; the animation loops.
+//! Opens in any browser; the animation loops. Viewers without SMIL show the first frame.
 
 use std::fmt::Write;
 
@@ -156,9 +156,12 @@ pub fn animation_svg(anim: &Animation, width: u32, height: u32) -> Result<String
         let c = COLORS[b.color % COLORS.len()];
         write!(
             s,
-            r#"<g><animateTransform attributeName="transform" type="translate" dur="{dur}s" repeatCount="indefinite" values="{tr}"/><g><animateTransform attributeName="transform" type="rotate" dur="{dur}s" repeatCount="indefinite" values="{rot}"/><circle r="{r:.1}" fill="{c}" fill-opacity="0.35" stroke="{c}" stroke-width="1.5"/><line x1="0" y1="0" x2="{r:.1}" y2="0" stroke="{c}" stroke-width="2"/></g><text y="{ty:.1}" font-size="12" text-anchor="middle">{}</text></g>"#,
+            r#"<g transform="translate({x0:.1} {y0:.1})"><animateTransform attributeName="transform" type="translate" dur="{dur}s" repeatCount="indefinite" values="{tr}"/><g transform="rotate({r0:.2})"><animateTransform attributeName="transform" type="rotate" dur="{dur}s" repeatCount="indefinite" values="{rot}"/><circle r="{r:.1}" fill="{c}" fill-opacity="0.35" stroke="{c}" stroke-width="1.5"/><line x1="0" y1="0" x2="{r:.1}" y2="0" stroke="{c}" stroke-width="2"/></g><text y="{ty:.1}" font-size="12" text-anchor="middle">{}</text></g>"#,
             escape(&b.name),
             ty = -r - 4.0,
+            x0 = px(b.frames[0].0),
+            y0 = py(b.frames[0].1),
+            r0 = -b.frames[0].2.to_degrees(),
         )
         .map_err(fmt_err)?;
     }

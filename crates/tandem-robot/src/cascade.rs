@@ -123,6 +123,9 @@ pub struct CascadeConfig {
     pub thresholds: Thresholds,
 }
 
+/// Most rows a run records (about 0.6 GB in memory, 1.3 GB of CSV).
+pub const MAX_ROWS: usize = 2_000_000;
+
 /// Distance of the two points below which the bearing is undefined \[m\].
 pub const SINGULAR_DISTANCE: f64 = 1e-3;
 
@@ -164,6 +167,17 @@ impl CascadeConfig {
         }
         let nc = multiple("simulation.control_period", self.control_period, self.step)?;
         let ns = multiple("output.sample_period", self.sample_period, self.step)?;
+        let rows = steps as usize / ns + 1;
+        if rows > MAX_ROWS {
+            return Err(RobotError::Invalid {
+                name: "output.sample_period".into(),
+                reason: format!(
+                    "{rows} recorded rows would not fit in memory (at most {MAX_ROWS}); use a \
+                     sample period of at least {:.3e} s",
+                    self.duration / MAX_ROWS as f64
+                ),
+            });
+        }
         self.trajectory.validate()?;
         self.distance.validate("formation.distance")?;
         self.bearing.validate("formation.bearing")?;

@@ -670,6 +670,8 @@ mod tests {
         );
         let e = err(&DEFAULT_TOML.replacen("tuning = \"sigma\"", "tuning = \"pid\"", 1));
         assert!(e.contains("tuning"), "{e}");
+        let e = err(&DEFAULT_TOML.replace("duration = 200.0", "duration = 1e5"));
+        assert!(e.contains("sample_period") && e.contains("memory"), "{e}");
         let e = err(&DEFAULT_TOML.replacen("h = 0.084", "h = -0.084", 1));
         assert!(e.contains("right_wheel"), "{e}");
     }
