@@ -107,50 +107,63 @@ impl PlanarPath {
     #[must_use]
     pub fn eval(&self, t: f64) -> ([f64; 2], [f64; 2]) {
         match *self {
-            Self::Sine {
-                start,
-                speed,
-                amplitude,
-                omega,
-            } => {
-                let (s, c) = (omega * t).sin_cos();
-                (
-                    [start[0] + speed * t, start[1] + amplitude * s],
-                    [speed, amplitude * omega * c],
-                )
-            }
             Self::Line { start, velocity } => (
                 [start[0] + velocity[0] * t, start[1] + velocity[1] * t],
                 velocity,
             ),
-            Self::Circle {
-                center,
-                radius,
-                omega,
-                phase,
-            } => {
-                let (s, c) = (omega * t + phase).sin_cos();
-                (
-                    [center[0] + radius * c, center[1] + radius * s],
-                    [-radius * omega * s, radius * omega * c],
-                )
-            }
-            Self::Lemniscate {
-                center,
-                scale,
-                omega,
-            } => {
-                let (s, c) = (omega * t).sin_cos();
-                (
-                    [center[0] + scale * s, center[1] + scale * s * c],
-                    [scale * omega * c, scale * omega * (c * c - s * s)],
-                )
-            }
             Self::Waypoints { ref x, ref y } => {
                 let (px, vx) = x.eval(t);
                 let (py, vy) = y.eval(t);
                 ([px, py], [vx, vy])
             }
+            _ => {
+                let (omega, phase) = self.angle().unwrap_or((0.0, 0.0));
+                let (s, c) = (omega * t + phase).sin_cos();
+                self.periodic_at(t, s, c)
+            }
+        }
+    }
+
+    /// `(ω, phase)` of the angle `θ = ω t + phase` of the periodic kinds.
+    fn angle(&self) -> Option<(f64, f64)> {
+        match *self {
+            Self::Sine { omega, .. } | Self::Lemniscate { omega, .. } => Some((omega, 0.0)),
+            Self::Circle { omega, phase, .. } => Some((omega, phase)),
+            _ => None,
+        }
+    }
+
+    /// Position and velocity of a periodic kind from `sin θ, cos θ` (the other kinds: `eval`).
+    #[inline(always)]
+    fn periodic_at(&self, t: f64, s: f64, c: f64) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Self::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => (
+                [start[0] + speed * t, start[1] + amplitude * s],
+                [speed, amplitude * omega * c],
+            ),
+            Self::Circle {
+                center,
+                radius,
+                omega,
+                ..
+            } => (
+                [center[0] + radius * c, center[1] + radius * s],
+                [-radius * omega * s, radius * omega * c],
+            ),
+            Self::Lemniscate {
+                center,
+                scale,
+                omega,
+            } => (
+                [center[0] + scale * s, center[1] + scale * s * c],
+                [scale * omega * c, scale * omega * (c * c - s * s)],
+            ),
+            _ => self.eval(t),
         }
     }
 }
@@ -177,13 +190,7 @@ impl<'a> PathStepper<'a> {
     /// A stepper for `path` on the grid `n·dt`.
     #[must_use]
     pub fn new(path: &'a PlanarPath, dt: f64) -> Self {
-        let angle = match *path {
-            PlanarPath::Sine { omega, .. } | PlanarPath::Lemniscate { omega, .. } => {
-                Some((omega, 0.0))
-            }
-            PlanarPath::Circle { omega, phase, .. } => Some((omega, phase)),
-            _ => None,
-        };
+        let angle = path.angle();
         let (sd, cd) = angle.map_or((0.0, 1.0), |(w, _)| (w * dt).sin_cos());
         Self {
             path,
@@ -212,36 +219,7 @@ impl<'a> PathStepper<'a> {
             (self.s, self.c) = (omega * t + phase).sin_cos();
         }
         self.next = n.wrapping_add(1);
-        let (s, c) = (self.s, self.c);
-        match *self.path {
-            PlanarPath::Sine {
-                start,
-                speed,
-                amplitude,
-                omega,
-            } => (
-                [start[0] + speed * t, start[1] + amplitude * s],
-                [speed, amplitude * omega * c],
-            ),
-            PlanarPath::Circle {
-                center,
-                radius,
-                omega,
-                ..
-            } => (
-                [center[0] + radius * c, center[1] + radius * s],
-                [-radius * omega * s, radius * omega * c],
-            ),
-            PlanarPath::Lemniscate {
-                center,
-                scale,
-                omega,
-            } => (
-                [center[0] + scale * s, center[1] + scale * s * c],
-                [scale * omega * c, scale * omega * (c * c - s * s)],
-            ),
-            _ => self.path.eval(t),
-        }
+        self.path.periodic_at(t, self.s, self.c)
     }
 }
 
