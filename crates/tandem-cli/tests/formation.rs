@@ -230,6 +230,29 @@ fn bad_scenarios_fail_cleanly_without_output() {
         assert!(!err.contains("panicked"), "case {i}: {err}");
         assert!(!out.exists(), "case {i}: output written for a bad scenario");
     }
+    // --set on the built-in scenario: a typo is refused, a valid override runs.
+    let a = tandem()
+        .args(["simulate", "--set", "simulation.durration=3", "--out"])
+        .arg(dir.path().join("set_bad"))
+        .assert()
+        .code(2);
+    assert!(String::from_utf8_lossy(&a.get_output().stderr).contains("durration"));
+    let a = tandem()
+        .args([
+            "simulate",
+            "--set",
+            "simulation.duration=12",
+            "--set",
+            "simulation.inner_loop=ideal",
+            "--json",
+            "--out",
+        ])
+        .arg(dir.path().join("set_ok"))
+        .assert()
+        .success();
+    let j: Value = serde_json::from_slice(&a.get_output().stdout).unwrap();
+    assert_eq!(j["duration_s"], 12.0);
+    assert_eq!(j["inner_loop"], "ideal");
     let a = tandem()
         .args(["simulate", "/nonexistent/s.toml"])
         .assert()

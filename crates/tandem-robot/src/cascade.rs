@@ -180,6 +180,24 @@ impl CascadeConfig {
         }
         self.trajectory.validate()?;
         self.distance.validate("formation.distance")?;
+        // A desired distance that reaches 0 asks for a singular formation: refuse it up front
+        // (checked on a 1000-point grid of the run for time functions).
+        let (t_min, d_min) = (0..=1000)
+            .map(|i| {
+                let t = self.duration * f64::from(i) / 1000.0;
+                (t, self.distance.eval(t).0)
+            })
+            .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+        if d_min <= 0.0 {
+            return Err(RobotError::OutOfRange {
+                name: "formation.distance".into(),
+                value: d_min,
+                accepted: format!(
+                    "> 0 m at every time (it reaches {d_min} m at t = {t_min} s; the bearing \
+                     of two coincident points is undefined)"
+                ),
+            });
+        }
         self.bearing.validate("formation.bearing")?;
         finite("evaluation.settling_time", self.settling_time)?;
         if !(0.0..=self.duration).contains(&self.settling_time) {

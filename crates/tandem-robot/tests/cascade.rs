@@ -178,6 +178,10 @@ fn noise_mismatch_and_singular_formation() {
     let mut cfg = paper_config();
     cfg.duration = 20.0;
     cfg.distance = Scalar::Constant { value: 0.0 };
+    let e = simulate(&cfg, |_| {}).unwrap_err().to_string();
+    assert!(e.contains("formation.distance"), "{e}");
+    // A tiny positive target drives D into the singular neighbourhood.
+    cfg.distance = Scalar::Constant { value: 2e-4 };
     let s = simulate(&cfg, |_| {}).unwrap();
     assert!(s.summary.collision && s.summary.singular_time_s.is_some());
     assert!(!s.summary.passed);

@@ -365,6 +365,26 @@ impl Scenario {
         toml::from_str(text).map_err(|e| ScenarioError::Toml(e.to_string().trim().to_string()))
     }
 
+    /// Parse a scenario's TOML text after applying overrides `key=value`, where `key` is a
+    /// dotted path (`simulation.duration`, `robots.1.tuning`, `formation.gains`) and `value`
+    /// a TOML value (`20.0`, `[2.0, 2.0, 1.0, 1.0]`, `"ideal"`; a bare word is taken as a
+    /// string). Every override must name an existing key, so a typo is an error.
+    pub fn parse_with_overrides(text: &str, overrides: &[String]) -> Result<Self, ScenarioError> {
+        if overrides.is_empty() {
+            return Self::parse(text);
+        }
+        let mut doc: toml::Table = toml::from_str(text)
+            .map_err(|e| ScenarioError::Toml(e.to_string().trim().to_string()))?;
+        for o in overrides {
+            apply_override(&mut doc, o)?;
+        }
+        let text = toml::to_string(&doc).map_err(|e| ScenarioError::Toml(e.to_string()))?;
+        Self::parse(&text).map_err(|e| ScenarioError::Invalid {
+            key: "--set".into(),
+            reason: format!("after the overrides: {e}"),
+        })
+    }
+
     /// The built-in default scenario.
     pub fn builtin() -> Result<Self, ScenarioError> {
         Self::parse(DEFAULT_TOML)
@@ -505,6 +525,54 @@ impl Scenario {
         };
         cfg.validate()?;
         Ok((cfg, designs))
+    }
+}
+
+/// Set one `key=value` in a parsed document.
+fn apply_override(doc: &mut toml::Table, spec: &str) -> Result<(), ScenarioError> {
+    let bad = |reason: String| ScenarioError::Invalid {
+        key: format!("--set {spec}"),
+        reason,
+    };
+    let (key, raw) = spec
+        .split_once('=')
+        .ok_or_else(|| bad("expected KEY=VALUE, e.g. simulation.duration=20".into()))?;
+    let key = key.trim();
+    let raw = raw.trim();
+    // A TOML value, or a bare word as a string.
+    let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    let parts: Vec<&str> = key.split('.').collect();
+    let Some((last, path)) = parts.split_last() else {
+        return Err(bad("empty key".into()));
+    };
+    let mut cur: &mut toml::Value = doc
+        .get_mut(path.first().copied().unwrap_or(last))
+        .ok_or_else(|| bad(format!("no key '{}' in the scenario", parts[0])))?;
+    if path.is_empty() {
+        *cur = value;
+        return Ok(());
+    }
+    for p in &path[1..] {
+        cur = step(cur, p).ok_or_else(|| bad(format!("no key '{p}' under '{key}'")))?;
+    }
+    let slot = step(cur, last).ok_or_else(|| {
+        bad(format!(
+            "no key '{last}' there: only existing keys can be set (add optional keys to the file)"
+        ))
+    })?;
+    *slot = value;
+    Ok(())
+}
+
+/// A table's field or an array's element, by name or index.
+fn step<'a>(v: &'a mut toml::Value, p: &str) -> Option<&'a mut toml::Value> {
+    match v {
+        toml::Value::Table(t) => t.get_mut(p),
+        toml::Value::Array(a) => p.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
+        _ => None,
     }
 }
 
@@ -674,6 +742,32 @@ mod tests {
         assert!(e.contains("sample_period") && e.contains("memory"), "{e}");
         let e = err(&DEFAULT_TOML.replacen("h = 0.084", "h = -0.084", 1));
         assert!(e.contains("right_wheel"), "{e}");
+    }
+
+    #[test]
+    fn overrides_set_existing_keys_only() {
+        let sets = [
+            "simulation.duration=20".to_string(),
+            "simulation.inner_loop=ideal".to_string(),
+            "robots.1.tuning=\"lambda\"".to_string(),
+            "formation.gains=[2.0, 2.0, 1.0, 1.0]".to_string(),
+        ];
+        let s = Scenario::parse_with_overrides(DEFAULT_TOML, &sets).unwrap();
+        assert!((s.simulation.duration - 20.0).abs() < 1e-12);
+        assert_eq!(s.simulation.inner_loop, "ideal");
+        assert_eq!(s.robots[1].tuning, "lambda");
+        assert!((s.formation.gains[0] - 2.0).abs() < 1e-12);
+        for (bad, want) in [
+            ("simulation.durration=3", "durration"),
+            ("robots.5.tuning=sigma", "'5'"),
+            ("nonsense", "KEY=VALUE"),
+            ("simulation.duration=\"long\"", "duration"),
+        ] {
+            let e = Scenario::parse_with_overrides(DEFAULT_TOML, &[bad.to_string()])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{bad}: {e}");
+        }
     }
 
     #[test]

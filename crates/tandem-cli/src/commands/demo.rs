@@ -293,7 +293,7 @@ pub fn run(a: &Args) -> Result<()> {
         &ident_rows,
     );
     // Sections 2, 4 and 5 of the paper: the formation on the PI-sigma wheel loops.
-    let formation = super::simulate::run_formation(None, false)?;
+    let formation = super::simulate::run_formation(None, &[], false)?;
     let mut ideal_scn = tandem_scenario::Scenario::builtin()?;
     ideal_scn.simulation.inner_loop = "ideal".into();
     let ideal = super::simulate::run_loaded(

@@ -26,6 +26,10 @@ pub struct Args {
     /// Print the summary as JSON on stdout instead of a table.
     #[arg(long)]
     json: bool,
+    /// Override a scenario key, e.g. --set simulation.duration=20 --set robots.1.tuning=lambda
+    /// (dotted path; arrays by index; the value in TOML syntax or a bare word). Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
 }
 
 /// Arguments of `tandem scenario`.
@@ -67,16 +71,22 @@ pub struct FormationRun {
 }
 
 /// Load, validate, simulate, draw. Nothing is written here, so a failure leaves no files.
-pub fn run_formation(scenario: Option<&Path>, progress: bool) -> Result<FormationRun> {
-    let (source, scn) = match scenario {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read {}", p.display()))?;
-            let s = Scenario::parse(&text).with_context(|| format!("{}", p.display()))?;
-            (p.display().to_string(), s)
-        }
-        None => ("built-in default".to_string(), Scenario::builtin()?),
+pub fn run_formation(
+    scenario: Option<&Path>,
+    sets: &[String],
+    progress: bool,
+) -> Result<FormationRun> {
+    let (mut source, text) = match scenario {
+        Some(p) => (
+            p.display().to_string(),
+            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?,
+        ),
+        None => ("built-in default".to_string(), DEFAULT_TOML.to_string()),
     };
+    let scn = Scenario::parse_with_overrides(&text, sets).with_context(|| source.clone())?;
+    if !sets.is_empty() {
+        source = format!("{source} with --set {}", sets.join(" --set "));
+    }
     run_loaded(source, &scn, progress)
 }
 
@@ -326,7 +336,7 @@ pub fn summary_text(run: &FormationRun) -> String {
 
 /// `tandem simulate`.
 pub fn run(a: &Args) -> Result<()> {
-    let run = run_formation(a.scenario.as_deref(), true)?;
+    let run = run_formation(a.scenario.as_deref(), &a.sets, true)?;
     let names = write_formation(&run, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&run.summary_json)?);
