@@ -9,6 +9,23 @@
 //!   plant (exact delay).
 //!
 //! Units: SI and radians (m, s, rad, rad/s, V).
+//!
+//! ```
+//! use tandem_robot::formation::{control_law, geometry, tracking_error};
+//! use tandem_robot::{FormationGains, FormationState};
+//!
+//! // Two points 0.6 m apart on the x axis; the formation should be 0.5 m apart, bearing π/2.
+//! let q = [-0.3, 0.0, 0.3, 0.0];
+//! let p = geometry(&q);
+//! assert!((p.distance - 0.6).abs() < 1e-12 && p.bearing.abs() < 1e-12);
+//! let desired = FormationState { xc: 0.0, yc: 0.0, distance: 0.5, bearing: std::f64::consts::FRAC_PI_2 };
+//! let e = tracking_error(&desired, &p);
+//! let k = FormationGains::new([1.0; 4]).unwrap();
+//! // Eq. (7) with a resting target: the points move to close the distance and turn the pair.
+//! let qd = control_law(&q, &e, &[0.0; 4], &k);
+//! assert!(qd[0] > 0.0 && qd[2] < 0.0); // towards each other along x
+//! assert!(qd[1] < 0.0 && qd[3] > 0.0); // and rotating counter-clockwise
+//! ```
 #![warn(missing_docs)]
 
 pub mod cascade;
