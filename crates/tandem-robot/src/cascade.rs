@@ -605,16 +605,14 @@ pub fn simulate(cfg: &CascadeConfig, mut progress: impl FnMut(f64)) -> Result<Ou
     let (mut n_sat, mut n_scaled, mut n_ctl) = (0usize, 0usize, 0usize);
     let mut samples = Vec::with_capacity(steps / ns + 1);
     let every = (steps / 100).max(1);
-    let mut last = (
-        FormationState {
-            xc: 0.0,
-            yc: 0.0,
-            distance: 0.0,
-            bearing: 0.0,
-        },
-        [0.0; 4],
-    );
-    let mut last_pd = last.0;
+    // (desired, actual, error) at the latest control update, reused by a row recorded then.
+    let zero = FormationState {
+        xc: 0.0,
+        yc: 0.0,
+        distance: 0.0,
+        bearing: 0.0,
+    };
+    let mut last = (zero, zero, [0.0; 4]);
 
     for n in 0..=steps {
         let t = n as f64 * cfg.step;
@@ -655,12 +653,11 @@ pub fn simulate(cfg: &CascadeConfig, mut progress: impl FnMut(f64)) -> Result<Ou
                 n_sat += usize::from(sat);
                 n_scaled += usize::from(scaled);
             }
-            last = (p, e);
-            last_pd = pd;
+            last = (pd, p, e);
         }
         if n % ns == 0 {
             let (pd, p, e) = if n % nc == 0 {
-                (last_pd, last.0, last.1)
+                last
             } else {
                 let (pd, _) = desired(cfg, &mut path, n);
                 let (x1, y1) = robots[0].point();
