@@ -257,12 +257,15 @@ pub fn summary_text(run: &FormationRun) -> String {
     let s = &run.outcome.summary;
     let c = &run.config;
     let mut out = format!(
-        "formation run ({}): {} s at step {} s, control period {} s, inner loop {:?}; {} steps in {:.3} s\n\n",
+        "formation run ({}): {} s at step {} s, control period {} s, inner loop {}; {} steps in {:.3} s\n\n",
         run.source,
         c.duration,
         c.step,
         c.control_period,
-        c.inner_loop,
+        match c.inner_loop {
+            tandem_robot::InnerLoop::Pi => "pi (digital PI on FOPDT wheels)",
+            tandem_robot::InnerLoop::Ideal => "ideal (wheel speeds = references)",
+        },
         s.steps,
         run.compute_s
     );
