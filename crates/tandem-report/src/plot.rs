@@ -292,8 +292,12 @@ where
                 chart.draw_series(LineSeries::new(run, style)).map_err(&e)?
             };
             if k == 0 && !s.name.is_empty() {
+                // Two segments either way (one type for both); a gap shows a dashed series.
+                let gap = if s.dashed { (7, 12) } else { (9, 9) };
                 anno.label(s.name.clone()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                    let seg =
+                        |a: i32, b: i32| PathElement::new(vec![(a, 0), (b, 0)], c.stroke_width(2));
+                    EmptyElement::at((x, y)) + seg(0, gap.0) + seg(gap.1, 19)
                 });
             }
         }
