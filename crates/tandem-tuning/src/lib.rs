@@ -6,7 +6,7 @@
 //! * [`closed_loop`] — the characteristic quasi-polynomial `Δ(s) = T s² + s + k e^{−hs}(Kp s + Ki)`
 //!   and its rightmost roots.
 //! * [`region`] — D-partition stability regions in the (Kp, Ki) plane for decay levels σ.
-//! * [`margins`] — gain, phase and delay margins, maximum sensitivity.
+//! * [`margins`](mod@margins) — gain, phase and delay margins, maximum sensitivity.
 //! * [`analysis`] — everything above for one design, ready for tables and JSON.
 //!
 //! Units: seconds, rad/s, volts; `Kp` in V/(rad/s), `Ki` in V/rad.
