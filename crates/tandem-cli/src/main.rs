@@ -3,6 +3,9 @@
 //! The only crate of the workspace that prints or exits. Every error becomes one line on
 //! stderr and exit status 2; results go to stdout or to the files the user names.
 
+// Doc comments here are clap's help texts, where `[s]` is a unit, not a link.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 mod commands;
 mod figures;
 mod formation_figures;
