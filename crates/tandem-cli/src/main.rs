@@ -3,8 +3,8 @@
 //! The only crate of the workspace that prints or exits. Every error becomes one line on
 //! stderr and exit status 2; results go to stdout or to the files the user names.
 
-// Doc comments here are clap's help texts, where `[s]` is a unit, not a link.
-#![allow(rustdoc::broken_intra_doc_links)]
+// Doc comments here are clap's help texts: `[s]` is a unit and `y_<m>` a column pattern.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 
 mod commands;
 mod figures;
