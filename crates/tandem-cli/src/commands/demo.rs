@@ -146,7 +146,9 @@ pub fn run(a: &Args) -> Result<()> {
         .map(run_plant)
         .collect::<Result<Vec<_>>>()?;
 
-    let mut html = HtmlReport::new("tandem demo: fastest with no-overshoot PI velocity control");
+    let mut html = HtmlReport::new(
+        "tandem demo: fastest with no-overshoot PI velocity control of a two-robot formation",
+    );
     html.paragraph(
         "Wheel-speed plants G(s) = k e^(-hs)/(Ts+1) of the paper's eq. (3), PI controllers \
          C(s) = Kp + Ki/s tuned by sigma-stability (PI-sigma), lambda tuning (lambda = 3T), Haalman, \
