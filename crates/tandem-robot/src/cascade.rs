@@ -166,6 +166,23 @@ impl CascadeConfig {
             });
         }
         let nc = multiple("simulation.control_period", self.control_period, self.step)?;
+        // Sampled every Tc with the rates held, eq. (7) gives e[n+1] ≈ (1 − k Tc) e[n]: Theorem 1
+        // (continuous time) holds for the sampled law only while k Tc < 2.
+        for (i, k) in self.gains.diagonal().iter().enumerate() {
+            if k * self.control_period >= 2.0 {
+                return Err(RobotError::OutOfRange {
+                    name: format!("formation.gains[{i}]"),
+                    value: *k,
+                    accepted: format!(
+                        "< 2 / control_period = {:.4} 1/s: sampled every {} s, the error \
+                         e[n+1] = (1 - k Tc) e[n] diverges for k Tc >= 2 (k Tc < 1 avoids \
+                         oscillation)",
+                        2.0 / self.control_period,
+                        self.control_period
+                    ),
+                });
+            }
+        }
         let ns = multiple("output.sample_period", self.sample_period, self.step)?;
         let rows = steps as usize / ns + 1;
         if rows > MAX_ROWS {
