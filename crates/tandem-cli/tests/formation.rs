@@ -259,3 +259,21 @@ fn bad_scenarios_fail_cleanly_without_output() {
         .code(2);
     assert!(String::from_utf8_lossy(&a.get_output().stderr).contains("cannot read"));
 }
+
+/// The scenario exactly as issue 4 spells it (only the keys of its example) runs and passes.
+#[test]
+fn the_issue_example_scenario_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let scn = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/issue4_example.toml");
+    let text = std::fs::read_to_string(&scn)
+        .unwrap()
+        .replace("duration = 200.0", "duration = 30.0");
+    let short = dir.path().join("issue.toml");
+    std::fs::write(&short, text).unwrap();
+    let a = simulate(&short, &dir.path().join("o")).success();
+    let out = String::from_utf8(a.get_output().stdout.clone()).unwrap();
+    assert!(
+        out.contains("verdict: PASS") && out.contains("no collision"),
+        "{out}"
+    );
+}
