@@ -13,6 +13,7 @@ use tandem_robot::cascade::{RobotSetup, Thresholds, WheelSetup};
 use tandem_robot::{
     CascadeConfig, DiffDrive, FormationGains, InnerLoop, PlanarPath, Scalar, Spline,
 };
+use tandem_tuning::closed_loop::is_sigma_stable;
 use tandem_tuning::rules::{tune, Method};
 use thiserror::Error;
 
@@ -322,9 +323,22 @@ pub struct Robot {
     /// Body radius for the collision check \[m\] (default 0.13).
     #[serde(default = "default_radius")]
     pub radius: f64,
-    /// Wheel PI tuning: sigma (default), lambda, haalman, simc, amigo.
+    /// Wheel PI tuning: sigma (default), lambda, haalman, simc, amigo, or manual (then
+    /// `right_gains` and `left_gains` are required).
     #[serde(default = "default_tuning")]
     pub tuning: String,
+    /// λ \[s\] for `tuning = "lambda"` (default 3T of each wheel).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    /// τc \[s\] for `tuning = "simc"` (default h of each wheel).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tau_c: Option<f64>,
+    /// `[Kp, Ki]` of the right wheel for `tuning = "manual"` \[V/(rad/s), V/rad\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_gains: Option<[f64; 2]>,
+    /// `[Kp, Ki]` of the left wheel for `tuning = "manual"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_gains: Option<[f64; 2]>,
     /// Right wheel plant (design).
     pub right_wheel: Plant,
     /// Left wheel plant (design).
@@ -432,15 +446,36 @@ impl Scenario {
             let key = format!("robots[{i}] ({})", r.name);
             let drive = DiffDrive::new(r.wheel_radius, r.half_track, r.point_offset)
                 .map_err(|e| prefix(&key, e))?;
-            let method = Method::parse_rule(&r.tuning).map_err(|_| {
-                inv(
-                    &format!("{key}.tuning"),
-                    format!(
-                        "unknown method '{}': accepted sigma, lambda, haalman, simc, amigo",
-                        r.tuning
-                    ),
-                )
-            })?;
+            let rule = match r.tuning.as_str() {
+                "manual" => None,
+                name => Some(match Method::parse_rule(name) {
+                    Ok(Method::Lambda { .. }) => Method::Lambda { lambda: r.lambda },
+                    Ok(Method::Simc { .. }) => Method::Simc { tau_c: r.tau_c },
+                    Ok(m) => m,
+                    Err(_) => {
+                        return Err(inv(
+                            &format!("{key}.tuning"),
+                            format!(
+                                "unknown method '{name}': accepted sigma, lambda, haalman, \
+                                 simc, amigo, manual"
+                            ),
+                        ))
+                    }
+                }),
+            };
+            for (k, v, used) in [
+                ("lambda", r.lambda.is_some(), r.tuning == "lambda"),
+                ("tau_c", r.tau_c.is_some(), r.tuning == "simc"),
+                ("right_gains", r.right_gains.is_some(), rule.is_none()),
+                ("left_gains", r.left_gains.is_some(), rule.is_none()),
+            ] {
+                if v && !used {
+                    return Err(inv(
+                        &format!("{key}.{k}"),
+                        format!("is not used by tuning = \"{}\"", r.tuning),
+                    ));
+                }
+            }
             let mut wheel = |name: &'static str,
                              design: &Plant,
                              actual: &Option<Plant>|
@@ -451,6 +486,23 @@ impl Scenario {
                     Some(p) => fopdt(p, &format!("{key}.{name}_wheel_actual"))?,
                     None => dp,
                 };
+                let method = match (
+                    &rule,
+                    if name == "right" {
+                        r.right_gains
+                    } else {
+                        r.left_gains
+                    },
+                ) {
+                    (Some(m), _) => *m,
+                    (None, Some([kp, ki])) => Method::Manual { kp, ki },
+                    (None, None) => {
+                        return Err(inv(
+                            &format!("{key}.{name}_gains"),
+                            "= [Kp, Ki] is required with tuning = \"manual\"".into(),
+                        ))
+                    }
+                };
                 let d = tune(&dp, &method).map_err(|source| ScenarioError::Tuning {
                     robot: key.clone(),
                     wheel: if name == "right" {
@@ -460,6 +512,31 @@ impl Scenario {
                     },
                     source,
                 })?;
+                if rule.is_none() {
+                    let stable = is_sigma_stable(&dp, &d.gains, 0.0).map_err(|source| {
+                        ScenarioError::Tuning {
+                            robot: key.clone(),
+                            wheel: if name == "right" {
+                                "right_wheel"
+                            } else {
+                                "left_wheel"
+                            },
+                            source,
+                        }
+                    })?;
+                    if !stable {
+                        return Err(inv(
+                            &format!("{key}.{name}_gains"),
+                            format!(
+                                "Kp = {}, Ki = {} do not stabilise the {name} wheel's design \
+                                 plant (a closed-loop root has Re s >= 0; `tandem region` shows \
+                                 the stable gains)",
+                                d.gains.kp(),
+                                d.gains.ki()
+                            ),
+                        ));
+                    }
+                }
                 designs.push(WheelDesign {
                     robot: r.name.clone(),
                     wheel: name,
@@ -742,6 +819,35 @@ mod tests {
         assert!(e.contains("sample_period") && e.contains("memory"), "{e}");
         let e = err(&DEFAULT_TOML.replacen("h = 0.084", "h = -0.084", 1));
         assert!(e.contains("right_wheel"), "{e}");
+    }
+
+    #[test]
+    fn manual_gains_and_rule_parameters() {
+        let manual = DEFAULT_TOML.replacen(
+            "tuning = \"sigma\"",
+            "tuning = \"manual\"\nright_gains = [0.2, 4.0]\nleft_gains = [0.15, 3.5]",
+            1,
+        );
+        let (_, d) = Scenario::parse(&manual).unwrap().build().unwrap();
+        assert_eq!(d[0].method, "manual");
+        assert!((d[0].kp - 0.2).abs() < 1e-15 && (d[1].ki - 3.5).abs() < 1e-15);
+        let unstable = manual.replace("right_gains = [0.2, 4.0]", "right_gains = [2.0, 40.0]");
+        let e = err(&unstable);
+        assert!(e.contains("right_gains") && e.contains("stabilise"), "{e}");
+        let missing = DEFAULT_TOML.replacen("tuning = \"sigma\"", "tuning = \"manual\"", 1);
+        assert!(err(&missing).contains("right_gains"));
+        let lam = DEFAULT_TOML.replacen(
+            "tuning = \"sigma\"",
+            "tuning = \"lambda\"\nlambda = 0.05",
+            1,
+        );
+        let (_, d) = Scenario::parse(&lam).unwrap().build().unwrap();
+        // Kc = T / (k (h + λ)) with λ = 0.05 on seed-right.
+        let kc = 0.056 / (1.0646 * (0.084 + 0.05));
+        assert!((d[0].kp - kc).abs() < 1e-12, "{} vs {kc}", d[0].kp);
+        let stray =
+            DEFAULT_TOML.replacen("tuning = \"sigma\"", "tuning = \"sigma\"\ntau_c = 0.1", 1);
+        assert!(err(&stray).contains("tau_c"));
     }
 
     #[test]
