@@ -128,6 +128,9 @@ fn scenario_round_trip_and_output_contract() {
     assert!(std::fs::read_to_string(out.join("animation.svg"))
         .unwrap()
         .contains("animateTransform"));
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("Verdict: PASS") && html.matches("<svg").count() == 7);
+    assert!(!html.contains("<script") && !html.contains("src=\"http"));
 
     // --json prints the same summary.
     let a = tandem()

@@ -349,7 +349,6 @@ fn formation_section(
     run: &super::simulate::FormationRun,
     ideal: &super::simulate::FormationRun,
 ) {
-    let s = &run.outcome.summary;
     html.heading(
         2,
         "Formation (paper sections 2, 4, 5): two robots on PI-sigma wheel loops",
@@ -362,61 +361,10 @@ fn formation_section(
          pi/2, gains K = diag(1, 1, 1, 1). The cascade runs at a 1 ms step: formation law \
          q_ref' = J^+ (p_d' + K e), inverse kinematics, wheel-speed references, digital PI, \
          voltage limit, FOPDT wheel plants with exact delay, robot kinematics. {} s simulated \
-         in {:.3} s.",
+         in {:.3} s. The last column of the error table is the same run with ideal wheels \
+         (speeds equal their references at once): the difference is what the wheel dynamics \
+         cost.",
         run.config.duration, run.compute_s
     ));
-    let rows: Vec<Vec<String>> = [
-        ("x_C [m]", s.errors.xc, ideal.outcome.summary.errors.xc),
-        ("y_C [m]", s.errors.yc, ideal.outcome.summary.errors.yc),
-        (
-            "D [m]",
-            s.errors.distance,
-            ideal.outcome.summary.errors.distance,
-        ),
-        (
-            "Phi_C [rad]",
-            s.errors.bearing,
-            ideal.outcome.summary.errors.bearing,
-        ),
-    ]
-    .iter()
-    .map(|(n, p, i)| {
-        vec![
-            (*n).to_string(),
-            format!("{:.3e}", p.rms),
-            format!("{:.3e}", p.max_abs),
-            format!("{:.3e}", p.max_abs_after_settling),
-            format!("{:.3e}", i.max_abs_after_settling),
-        ]
-    })
-    .collect();
-    let after = format!("max |e| after {} s", s.settling_time_s);
-    let after_ideal = format!("ideal wheels: max |e| after {} s", s.settling_time_s);
-    html.table(&["error", "RMS", "max |e|", &after, &after_ideal], &rows);
-    let checks: Vec<Vec<String>> = s
-        .checks
-        .iter()
-        .map(|c| {
-            vec![
-                c.name.clone(),
-                format!("{:.4e}", c.value),
-                format!("{:.4e}", c.limit),
-                if c.pass { "pass" } else { "FAIL" }.to_string(),
-            ]
-        })
-        .collect();
-    html.paragraph(&format!(
-        "Verdict: {}. Minimum distance between the robot bodies {:.3} m (collision below {:.3} m); \
-         wheel voltages saturated in {:.2} % of the control periods. The last column of the \
-         table above is the same run with ideal wheels (speeds equal their references at once): \
-         the difference is what the wheel dynamics cost.",
-        s.verdict.to_uppercase(),
-        s.min_distance_m,
-        s.collision_distance_m,
-        100.0 * s.saturation_fraction
-    ));
-    html.table(&["check", "value", "limit", "result"], &checks);
-    for f in &run.figures {
-        html.figure(&f.svg, &f.caption, Some(&format!("formation/{}", f.file)));
-    }
+    super::simulate::html_section(html, run, Some(ideal), "formation/");
 }

@@ -7,7 +7,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use tandem_robot::cascade::{simulate, Outcome, Sample};
+use tandem_report::HtmlReport;
+use tandem_robot::cascade::{simulate, Outcome, Sample, Summary};
 use tandem_robot::CascadeConfig;
 use tandem_scenario::{Scenario, WheelDesign, DEFAULT_TOML};
 
@@ -155,6 +156,8 @@ pub fn write_formation(run: &FormationRun, dir: &Path) -> Result<Vec<String>> {
         write_file(&dir.join(&f.file), &f.svg)?;
         names.push(f.file.clone());
     }
+    write_file(&dir.join("report.html"), &report_html(run))?;
+    names.push("report.html".to_string());
     Ok(names)
 }
 
@@ -252,6 +255,13 @@ fn timeseries_csv(samples: &[Sample]) -> Result<String> {
     Ok(s)
 }
 
+fn inner_loop_words(l: tandem_robot::InnerLoop) -> &'static str {
+    match l {
+        tandem_robot::InnerLoop::Pi => "pi (digital PI on FOPDT wheels)",
+        tandem_robot::InnerLoop::Ideal => "ideal (wheel speeds = references)",
+    }
+}
+
 /// The readable summary printed by `simulate` and `demo`.
 pub fn summary_text(run: &FormationRun) -> String {
     let s = &run.outcome.summary;
@@ -262,10 +272,7 @@ pub fn summary_text(run: &FormationRun) -> String {
         c.duration,
         c.step,
         c.control_period,
-        match c.inner_loop {
-            tandem_robot::InnerLoop::Pi => "pi (digital PI on FOPDT wheels)",
-            tandem_robot::InnerLoop::Ideal => "ideal (wheel speeds = references)",
-        },
+        inner_loop_words(c.inner_loop),
         s.steps,
         run.compute_s
     );
@@ -335,6 +342,132 @@ pub fn summary_text(run: &FormationRun) -> String {
     }
     out += &format!("verdict: {}\n", s.verdict.to_uppercase());
     out
+}
+
+/// The run's tables, verdict and figures in a report; `ideal`, when given, adds a column with
+/// the same run on ideal wheels; figure links get `prefix`.
+pub fn html_section(
+    html: &mut HtmlReport,
+    run: &FormationRun,
+    ideal: Option<&FormationRun>,
+    prefix: &str,
+) {
+    let s = &run.outcome.summary;
+    let designs: Vec<Vec<String>> = run
+        .designs
+        .iter()
+        .map(|d| {
+            vec![
+                format!("{} {}", d.robot, d.wheel),
+                format!(
+                    "k = {}, h = {} s, T = {} s",
+                    d.plant.k, d.plant.h, d.plant.t
+                ),
+                d.method.to_string(),
+                format!("{:.4}", d.kp),
+                format!("{:.4}", d.ki),
+                d.sigma_star.map_or("-".into(), |x| format!("{x:.3}")),
+            ]
+        })
+        .collect();
+    html.table(
+        &[
+            "wheel",
+            "design plant",
+            "tuning",
+            "Kp",
+            "Ki",
+            "sigma* [1/s]",
+        ],
+        &designs,
+    );
+    let pick = |o: &Summary| {
+        [
+            ("x_C [m]", o.errors.xc),
+            ("y_C [m]", o.errors.yc),
+            ("D [m]", o.errors.distance),
+            ("Phi_C [rad]", o.errors.bearing),
+        ]
+    };
+    let ideal_rows = ideal.map(|i| pick(&i.outcome.summary));
+    let rows: Vec<Vec<String>> = pick(s)
+        .iter()
+        .enumerate()
+        .map(|(k, (n, p))| {
+            let mut r = vec![
+                (*n).to_string(),
+                format!("{:.3e}", p.rms),
+                format!("{:.3e}", p.max_abs),
+                format!("{:.3e}", p.rms_after_settling),
+                format!("{:.3e}", p.max_abs_after_settling),
+            ];
+            if let Some(ir) = &ideal_rows {
+                r.push(format!("{:.3e}", ir[k].1.max_abs_after_settling));
+            }
+            r
+        })
+        .collect();
+    let rms_after = format!("RMS after {} s", s.settling_time_s);
+    let after = format!("max |e| after {} s", s.settling_time_s);
+    let after_ideal = format!("ideal wheels: max |e| after {} s", s.settling_time_s);
+    let mut header = vec![
+        "error",
+        "RMS",
+        "max |e|",
+        rms_after.as_str(),
+        after.as_str(),
+    ];
+    if ideal.is_some() {
+        header.push(after_ideal.as_str());
+    }
+    html.table(&header, &rows);
+    html.paragraph(&format!(
+        "Verdict: {}. Minimum distance between the robot bodies {:.3} m (collision below {:.3} m); \
+         wheel voltages saturated in {:.2} % of the control periods, references scaled in {:.2} %.",
+        s.verdict.to_uppercase(),
+        s.min_distance_m,
+        s.collision_distance_m,
+        100.0 * s.saturation_fraction,
+        100.0 * s.reference_scaled_fraction
+    ));
+    let checks: Vec<Vec<String>> = s
+        .checks
+        .iter()
+        .map(|c| {
+            vec![
+                c.name.clone(),
+                format!("{:.4e}", c.value),
+                format!("{:.4e}", c.limit),
+                if c.pass { "pass" } else { "FAIL" }.to_string(),
+            ]
+        })
+        .collect();
+    html.table(&["check", "value", "limit", "result"], &checks);
+    for f in &run.figures {
+        html.figure(&f.svg, &f.caption, Some(&format!("{prefix}{}", f.file)));
+    }
+}
+
+/// `report.html` of a `simulate` run: what was run, then [`html_section`].
+fn report_html(run: &FormationRun) -> String {
+    let c = &run.config;
+    let mut html = HtmlReport::new("tandem simulate: two-robot formation");
+    html.paragraph(&format!(
+        "Scenario: {}. {} s at a {} s step, control period {} s, inner loop {}, formation \
+         gains K = diag({:?}) 1/s; robots {} and {}. Simulated in {:.3} s. Units: m, s, rad, \
+         rad/s, V.",
+        run.source,
+        c.duration,
+        c.step,
+        c.control_period,
+        inner_loop_words(c.inner_loop),
+        c.gains.diagonal(),
+        c.robots[0].name,
+        c.robots[1].name,
+        run.compute_s
+    ));
+    html_section(&mut html, run, None, "");
+    html.render()
 }
 
 /// `tandem simulate`.
