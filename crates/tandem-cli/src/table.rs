@@ -8,6 +8,21 @@ pub fn num(v: Option<f64>, prec: usize) -> String {
     }
 }
 
+/// `v` to 7 significant digits without trailing zeros (1.0646 stays 1.0646, an identified
+/// 1.063262089560803 becomes 1.063262).
+pub fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (6 - v.abs().log10().floor() as i32).clamp(0, 15) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
 /// Render rows under a header with right-aligned columns (the first left-aligned).
 pub fn render(header: &[&str], rows: &[Vec<String>]) -> String {
     let n = header.len();
@@ -40,4 +55,19 @@ pub fn render(header: &[&str], rows: &[Vec<String>]) -> String {
         out.push('\n');
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sig;
+
+    #[test]
+    fn significant_digits() {
+        assert_eq!(sig(1.0646), "1.0646");
+        assert_eq!(sig(1.063262089560803), "1.063262");
+        assert_eq!(sig(0.08386809386035944), "0.08386809");
+        assert_eq!(sig(0.084), "0.084");
+        assert_eq!(sig(-12.5), "-12.5");
+        assert_eq!(sig(123456789.0), "123456789");
+    }
 }

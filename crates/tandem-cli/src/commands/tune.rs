@@ -55,9 +55,9 @@ pub fn run(a: &Args) -> Result<()> {
     }
     println!(
         "plant {name}: G(s) = {} e^(-{} s) / ({} s + 1)   [k (rad/s)/V, h s, T s]\n",
-        plant.k(),
-        plant.h(),
-        plant.t()
+        crate::table::sig(plant.k()),
+        crate::table::sig(plant.h()),
+        crate::table::sig(plant.t())
     );
     print!("{}", design_table(&analyses));
     print_notes(&analyses, &skipped, ctx.sigma_star, d_partition);
