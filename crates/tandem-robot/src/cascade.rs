@@ -18,9 +18,9 @@
 //!    `V_max / max(|u_R|, |u_L|)`. Each [`DigitalPi`] is then told the voltage actually applied
 //!    ([`DigitalPi::commit`]), so its anti-windup (conditional integration by default) stops
 //!    integrating in the direction that pushes further into the limit. A wheel whose voltage
-//!    was scaled down only because its partner saturated is treated by the same rule: its
-//!    integral is held while its output is limited, which keeps the two integrators from
-//!    drifting apart.
+//!    was scaled down only because its partner saturated is treated by the same rule: it
+//!    stops integrating whenever integrating would raise its (reduced) output further, which
+//!    keeps the two integrators from drifting apart.
 
 use serde::Serialize;
 use tandem_pi::{AntiWindup, DigitalPi, PiConfig, PiGains};
