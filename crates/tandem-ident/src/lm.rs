@@ -49,7 +49,7 @@ pub fn levenberg_marquardt(
     let mut iterations = 0;
     let mut accepted = 0;
     let mut trial = Vec::new();
-    while iterations < max_iter {
+    'outer: while iterations < max_iter {
         iterations += 1;
         let jt = j.transpose();
         let jtj = &jt * &j;
@@ -82,14 +82,7 @@ pub fn levenberg_marquardt(
                 improved = true;
                 j = jacobian(&p, &r);
                 if rel < 1e-14 || moved < 1e-13 {
-                    return LmResult {
-                        params: p,
-                        initial_cost,
-                        cost,
-                        iterations,
-                        accepted,
-                        jacobian: j,
-                    };
+                    break 'outer;
                 }
                 break;
             }

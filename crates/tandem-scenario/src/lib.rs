@@ -503,7 +503,7 @@ impl Scenario {
                         ))
                     }
                 };
-                let d = tune(&dp, &method).map_err(|source| ScenarioError::Tuning {
+                let tuning_err = |source| ScenarioError::Tuning {
                     robot: key.clone(),
                     wheel: if name == "right" {
                         "right_wheel"
@@ -511,19 +511,10 @@ impl Scenario {
                         "left_wheel"
                     },
                     source,
-                })?;
+                };
+                let d = tune(&dp, &method).map_err(tuning_err)?;
                 if rule.is_none() {
-                    let stable = is_sigma_stable(&dp, &d.gains, 0.0).map_err(|source| {
-                        ScenarioError::Tuning {
-                            robot: key.clone(),
-                            wheel: if name == "right" {
-                                "right_wheel"
-                            } else {
-                                "left_wheel"
-                            },
-                            source,
-                        }
-                    })?;
+                    let stable = is_sigma_stable(&dp, &d.gains, 0.0).map_err(tuning_err)?;
                     if !stable {
                         return Err(inv(
                             &format!("{key}.{name}_gains"),
