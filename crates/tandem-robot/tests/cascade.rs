@@ -190,3 +190,64 @@ fn noise_mismatch_and_singular_formation() {
         .iter()
         .all(|r| r.error.iter().all(|e| e.is_finite())));
 }
+
+/// The summary's statistics, accumulated in the loop, equal the same statistics recomputed
+/// from the recorded rows when every control update is recorded.
+#[test]
+fn summary_statistics_match_the_recorded_rows() {
+    let mut cfg = paper_config();
+    cfg.duration = 15.0;
+    cfg.sample_period = cfg.step;
+    cfg.settling_time = 5.0;
+    let out = simulate(&cfg, |_| {}).unwrap();
+    let s = &out.summary;
+    let rows = &out.samples;
+    assert_eq!(rows.len(), s.control_updates + 1);
+    let stats = |i: usize, from: f64| {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.t >= from)
+            .map(|r| r.error[i])
+            .collect();
+        let rms = (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();
+        let max = v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        (rms, max)
+    };
+    for (i, st) in [
+        s.errors.xc,
+        s.errors.yc,
+        s.errors.distance,
+        s.errors.bearing,
+    ]
+    .iter()
+    .enumerate()
+    {
+        let (rms, max) = stats(i, 0.0);
+        let (rms_s, max_s) = stats(i, 5.0);
+        assert!((rms - st.rms).abs() <= 1e-12 * rms && (max - st.max_abs).abs() == 0.0);
+        assert!((rms_s - st.rms_after_settling).abs() <= 1e-12 * rms_s);
+        assert!((max_s - st.max_abs_after_settling).abs() == 0.0);
+    }
+    // Minimum body distance from the recorded poses (axle midpoint = P − a (cos φ, sin φ)).
+    let a = cfg.robots[0].drive.point_offset();
+    let min_body = rows
+        .iter()
+        .map(|r| {
+            let c = |b: &tandem_robot::cascade::RobotSample| {
+                (b.x - a * b.phi.cos(), b.y - a * b.phi.sin())
+            };
+            let (p, q) = (c(&r.robots[0]), c(&r.robots[1]));
+            (p.0 - q.0).hypot(p.1 - q.1)
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        (min_body - s.min_distance_m).abs() < 1e-12,
+        "{min_body} vs {}",
+        s.min_distance_m
+    );
+    let min_d = rows
+        .iter()
+        .map(|r| r.actual.distance)
+        .fold(f64::INFINITY, f64::min);
+    assert!((min_d - s.min_point_distance_m).abs() == 0.0);
+}

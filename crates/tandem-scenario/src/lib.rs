@@ -806,6 +806,19 @@ mod tests {
         );
         let e = err(&DEFAULT_TOML.replacen("tuning = \"sigma\"", "tuning = \"pid\"", 1));
         assert!(e.contains("tuning"), "{e}");
+        let three = format!(
+            "{DEFAULT_TOML}\n{}",
+            &DEFAULT_TOML[DEFAULT_TOML.rfind("[[robots]]").unwrap()..]
+        )
+        .replace(
+            "name = \"r2\"\npose = [0.05, 0.3, 0.0]",
+            "name = \"r3\"\npose = [1.0, 1.0, 0.0]",
+        );
+        let e = err(&three);
+        assert!(
+            e.contains("exactly two robots") && e.contains("got 3"),
+            "{e}"
+        );
         let e = err(&DEFAULT_TOML.replace("duration = 200.0", "duration = 1e5"));
         assert!(e.contains("sample_period") && e.contains("memory"), "{e}");
         let e = err(&DEFAULT_TOML.replacen("h = 0.084", "h = -0.084", 1));
