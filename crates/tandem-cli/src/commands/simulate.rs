@@ -255,6 +255,29 @@ fn timeseries_csv(samples: &[Sample]) -> Result<String> {
     Ok(s)
 }
 
+/// One row per wheel: name, (design plant,) tuning, Kp, Ki, σ*.
+fn design_rows(run: &FormationRun, with_plant: bool) -> Vec<Vec<String>> {
+    run.designs
+        .iter()
+        .map(|d| {
+            let mut r = vec![format!("{} {}", d.robot, d.wheel)];
+            if with_plant {
+                r.push(format!(
+                    "k = {}, h = {} s, T = {} s",
+                    d.plant.k, d.plant.h, d.plant.t
+                ));
+            }
+            r.extend([
+                d.method.to_string(),
+                format!("{:.4}", d.kp),
+                format!("{:.4}", d.ki),
+                d.sigma_star.map_or("-".into(), |x| format!("{x:.3}")),
+            ]);
+            r
+        })
+        .collect()
+}
+
 fn inner_loop_words(l: tandem_robot::InnerLoop) -> &'static str {
     match l {
         tandem_robot::InnerLoop::Pi => "pi (digital PI on FOPDT wheels)",
@@ -276,19 +299,7 @@ pub fn summary_text(run: &FormationRun) -> String {
         s.steps,
         run.compute_s
     );
-    let drows: Vec<Vec<String>> = run
-        .designs
-        .iter()
-        .map(|d| {
-            vec![
-                format!("{} {}", d.robot, d.wheel),
-                d.method.to_string(),
-                format!("{:.4}", d.kp),
-                format!("{:.4}", d.ki),
-                d.sigma_star.map_or("-".into(), |x| format!("{x:.3}")),
-            ]
-        })
-        .collect();
+    let drows = design_rows(run, false);
     out += &render(&["wheel", "tuning", "Kp", "Ki", "sigma* [1/s]"], &drows);
     out.push('\n');
     let e = &s.errors;
@@ -353,23 +364,7 @@ pub fn html_section(
     prefix: &str,
 ) {
     let s = &run.outcome.summary;
-    let designs: Vec<Vec<String>> = run
-        .designs
-        .iter()
-        .map(|d| {
-            vec![
-                format!("{} {}", d.robot, d.wheel),
-                format!(
-                    "k = {}, h = {} s, T = {} s",
-                    d.plant.k, d.plant.h, d.plant.t
-                ),
-                d.method.to_string(),
-                format!("{:.4}", d.kp),
-                format!("{:.4}", d.ki),
-                d.sigma_star.map_or("-".into(), |x| format!("{x:.3}")),
-            ]
-        })
-        .collect();
+    let designs = design_rows(run, true);
     html.table(
         &[
             "wheel",
