@@ -155,7 +155,9 @@ pub fn run(a: &Args) -> Result<()> {
          SIMC (tau_c = h) and AMIGO. Every analysis is exact in the delay: closed-loop roots by a \
          spectral method verified by the argument principle, stability regions by D-partition \
          verified by root counting, responses by exact sampled-data simulation of the digital PI \
-         at dt = (h+|T|)/2000. Units: s, rad/s, V.",
+         at dt = (h+|T|)/2000. Then each wheel is identified from a noisy record by PSO \
+         (paper section 3), and the two-robot formation runs on the PI-sigma loops (sections 2, \
+         4 and 5). Units: m, s, rad, rad/s, V.",
     );
     html.code("reproduce: tandem demo --out tandem-out");
     let mut json_plants = Vec::new();
