@@ -42,7 +42,7 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Print the built-in default scenario (TOML) to start your own from.
     Scenario(commands::simulate::ScenarioArgs),
-    /// The paper's sections 3 and 5 for both seed plants: HTML report, SVG, JSON and CSV.
+    /// The whole paper on its seed plants (PI designs, identification, formation): HTML report, SVG, JSON, CSV.
     Demo(commands::demo::Args),
 }
 

@@ -1,4 +1,4 @@
-//! `tandem demo`: the paper's sections 3 and 5 for both seed plants, as files.
+//! `tandem demo`: the whole paper on its seed plants (PI designs, identification, formation), as files.
 
 use std::path::PathBuf;
 
