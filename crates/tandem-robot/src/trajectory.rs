@@ -499,6 +499,14 @@ mod tests {
         // A straight line through collinear points is reproduced exactly.
         let l = Spline::new(&[0.0, 1.0, 3.0], &[0.0, 2.0, 6.0], "l").unwrap();
         assert!((l.eval(2.2).0 - 4.4).abs() < 1e-12 && (l.eval(2.2).1 - 2.0).abs() < 1e-12);
+        // Hand-solved natural spline through (0,0), (1,1), (2,0): m1 = 6(−1 − 1)/(2·2) = −3, so
+        // S(0.5) = 0.5 + (0.125 − 0.5)(−3)/6 = 0.6875 and S'(0.5) = 1 + (3·0.25 − 1)(−3)/6 = 1.125.
+        let hat = Spline::new(&[0.0, 1.0, 2.0], &[0.0, 1.0, 0.0], "hat").unwrap();
+        let (v, d) = hat.eval(0.5);
+        assert!(
+            (v - 0.6875).abs() < 1e-15 && (d - 1.125).abs() < 1e-15,
+            "{v} {d}"
+        );
         assert!(Spline::new(&[0.0, 0.0], &[1.0, 2.0], "bad").is_err());
         assert!(Spline::new(&[0.0], &[1.0], "bad").is_err());
     }
