@@ -304,6 +304,7 @@ pub fn run(a: &Args) -> Result<()> {
         "built-in default, ideal inner loop".into(),
         &ideal_scn,
         false,
+        false,
     )?;
     let fdir = out.join("formation");
     for name in super::simulate::write_formation(&formation, &fdir)? {

@@ -88,11 +88,17 @@ pub fn run_formation(
     if !sets.is_empty() {
         source = format!("{source} with --set {}", sets.join(" --set "));
     }
-    run_loaded(source, &scn, progress)
+    run_loaded(source, &scn, progress, true)
 }
 
-/// [`run_formation`] for a scenario already in memory.
-pub fn run_loaded(source: String, scn: &Scenario, progress: bool) -> Result<FormationRun> {
+/// [`run_formation`] for a scenario already in memory; `draw = false` skips the figures
+/// (for a run that only feeds a comparison).
+pub fn run_loaded(
+    source: String,
+    scn: &Scenario,
+    progress: bool,
+    draw: bool,
+) -> Result<FormationRun> {
     let (config, designs) = scn.build().with_context(|| source.clone())?;
     let bar = (progress && std::io::stderr().is_terminal()).then(|| {
         let b = ProgressBar::new(1000);
@@ -127,7 +133,11 @@ pub fn run_loaded(source: String, scn: &Scenario, progress: bool) -> Result<Form
         .map(|r| r.name.clone())
         .collect::<Vec<_>>());
     summary_json["wheel_designs"] = json!(designs);
-    let figures = figures(&config, &outcome)?;
+    let figures = if draw {
+        figures(&config, &outcome)?
+    } else {
+        Vec::new()
+    };
     Ok(FormationRun {
         source,
         config,
