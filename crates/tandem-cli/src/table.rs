@@ -1,10 +1,23 @@
 //! Plain-text tables for the terminal.
 
-/// Format an optional number with `prec` decimals, `-` when absent.
+/// Format an optional number with `prec` decimals, `-` when absent; in scientific notation
+/// (`prec` digits after the point) when fixed notation would hide it: a non-zero value that
+/// rounds to zero, or one of 1e7 or more.
 pub fn num(v: Option<f64>, prec: usize) -> String {
     match v {
-        Some(x) if x.is_finite() => format!("{x:.prec$}"),
+        Some(x) if x.is_finite() => fixed_or_sci(x, prec),
         _ => "-".to_string(),
+    }
+}
+
+/// `x` with `prec` decimals, or `{:.prec$e}` when that would print it as zero or with more
+/// than seven integer digits.
+pub fn fixed_or_sci(x: f64, prec: usize) -> String {
+    let tiny = x != 0.0 && x.abs() < 0.5 * 10f64.powi(-(prec.min(300) as i32));
+    if tiny || x.abs() >= 1e7 || !x.is_finite() {
+        format!("{x:.prec$e}")
+    } else {
+        format!("{x:.prec$}")
     }
 }
 
@@ -13,6 +26,9 @@ pub fn num(v: Option<f64>, prec: usize) -> String {
 pub fn sig(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
+    }
+    if !(1e-4..1e9).contains(&v.abs()) {
+        return format!("{v:.6e}");
     }
     let digits = (6 - v.abs().log10().floor() as i32).clamp(0, 15) as usize;
     let s = format!("{v:.digits$}");
@@ -59,7 +75,20 @@ pub fn render(header: &[&str], rows: &[Vec<String>]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::sig;
+    use super::{fixed_or_sci, num, sig};
+
+    #[test]
+    fn regression_issue7_extreme_numbers_in_scientific_notation() {
+        assert_eq!(num(Some(1e300), 4), "1.0000e300");
+        assert_eq!(num(Some(1e-300), 4), "1.0000e-300");
+        assert_eq!(num(Some(0.0), 4), "0.0000");
+        assert_eq!(num(Some(0.2384), 4), "0.2384");
+        assert_eq!(num(Some(-3.2e-5), 4), "-3.2000e-5");
+        assert_eq!(num(Some(f64::NAN), 4), "-");
+        assert_eq!(fixed_or_sci(12_345_678.0, 1), "1.2e7");
+        assert_eq!(sig(1e300), "1.000000e300");
+        assert_eq!(sig(-2.5e-300), "-2.500000e-300");
+    }
 
     #[test]
     fn significant_digits() {
