@@ -11,7 +11,7 @@ fn decimate(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
     let n = t.len().min(y.len());
     let stride = n.div_ceil(MAX_POINTS).max(1);
     let mut pts: Vec<(f64, f64)> = (0..n).step_by(stride).map(|i| (t[i], y[i])).collect();
-    if n > 0 && (n - 1) % stride != 0 {
+    if n > 0 && !(n - 1).is_multiple_of(stride) {
         pts.push((t[n - 1], y[n - 1]));
     }
     pts

@@ -8,7 +8,6 @@
 
 mod commands;
 mod figures;
-mod formation_figures;
 mod plant_args;
 mod table;
 

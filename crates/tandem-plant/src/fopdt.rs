@@ -14,12 +14,33 @@ use crate::error::{finite, PlantError};
 /// // Open-loop unit step: k (1 - e^{-(t-h)/T}) after the dead time.
 /// assert!((g.open_loop_step(0.084 + 0.056) - 1.0646 * (1.0 - (-1.0f64).exp())).abs() < 1e-12);
 /// ```
+///
+/// (De)serialises as `{ k, h, T }`; deserialising checks the ranges of [`Fopdt::new`], and
+/// unknown fields are refused.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "FopdtParams")]
 pub struct Fopdt {
     k: f64,
     h: f64,
     #[serde(rename = "T")]
     t: f64,
+}
+
+/// The unchecked fields, as read.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FopdtParams {
+    k: f64,
+    h: f64,
+    #[serde(rename = "T")]
+    t: f64,
+}
+
+impl TryFrom<FopdtParams> for Fopdt {
+    type Error = PlantError;
+    fn try_from(p: FopdtParams) -> Result<Self, PlantError> {
+        Self::new(p.k, p.h, p.t)
+    }
 }
 
 /// Built-in plants: eq. (3) of the paper (right and left wheel of the experimental robot).

@@ -182,7 +182,8 @@ fn plain_loop(cfg: &CascadeConfig) -> (f64, f64, usize) {
 fn bench(c: &mut Criterion) {
     let cfg = paper_config();
     // The two must agree (same cascade); a cheap guard that the reference is the same work.
-    let out = simulate(&cfg, |_| {}).expect("runs");
+    let valid = cfg.clone().validate().expect("valid");
+    let out = common::run(cfg.clone()).expect("runs");
     let (_, min_d, _) = plain_loop(&cfg);
     assert!(
         (out.summary.min_distance_m - min_d).abs() < 1e-6,
@@ -192,7 +193,11 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("cascade");
     g.sample_size(20);
     g.bench_function("tandem_simulate_200s_1ms_pi", |b| {
-        b.iter(|| simulate(black_box(&cfg), |_| {}).expect("runs"))
+        b.iter(|| {
+            let mut rows = Vec::with_capacity(valid.rows());
+            simulate(black_box(&valid), &mut rows, |_| {}).expect("runs");
+            rows
+        })
     });
     g.bench_function("plain_loop_200s_1ms_pi", |b| {
         b.iter(|| plain_loop(black_box(&cfg)))

@@ -5,7 +5,7 @@
 //! `D = √((x2−x1)² + (y2−y1)²)` \[m\] and the bearing `Φ_C = atan2(y2 − y1, x2 − x1)` \[rad\].
 
 use nalgebra::{Matrix4, Vector4};
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::error::{finite, RobotError};
 
@@ -146,10 +146,10 @@ impl FormationGains {
     pub fn new(k: [f64; 4]) -> Result<Self, RobotError> {
         const NAMES: [&str; 4] = ["x_C", "y_C", "D", "Phi_C"];
         for (i, &v) in k.iter().enumerate() {
-            finite(&format!("formation.gains[{i}] ({})", NAMES[i]), v)?;
+            finite(&format!("gains[{i}] ({})", NAMES[i]), v)?;
             if v <= 0.0 {
                 return Err(RobotError::OutOfRange {
-                    name: format!("formation.gains[{i}] ({})", NAMES[i]),
+                    name: format!("gains[{i}] ({})", NAMES[i]),
                     value: v,
                     accepted: "> 0: Theorem 1 needs K positive definite diagonal, otherwise the \
                                error e' = -K e does not converge"
@@ -164,6 +164,14 @@ impl FormationGains {
     #[must_use]
     pub fn diagonal(&self) -> [f64; 4] {
         self.0
+    }
+}
+
+impl<'de> Deserialize<'de> for FormationGains {
+    /// Exactly four numbers, checked by [`FormationGains::new`].
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let k: [f64; 4] = crate::strict::array(d)?;
+        Self::new(k).map_err(serde::de::Error::custom)
     }
 }
 

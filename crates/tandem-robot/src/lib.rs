@@ -32,10 +32,13 @@ pub mod cascade;
 mod error;
 pub mod formation;
 pub mod kinematics;
+pub mod strict;
 pub mod trajectory;
 
-pub use cascade::{simulate, CascadeConfig, InnerLoop, Outcome, RobotSetup, Summary, WheelSetup};
-pub use error::RobotError;
+pub use cascade::{
+    simulate, CascadeConfig, InnerLoop, RobotSetup, SampleSink, Summary, ValidCascade, WheelSetup,
+};
+pub use error::{RobotError, MAX_COORDINATE};
 pub use formation::{FormationGains, FormationState};
 pub use kinematics::DiffDrive;
-pub use trajectory::{PlanarPath, Scalar, Spline};
+pub use trajectory::{PlanarPath, PlanarSpline, Scalar, Spline};

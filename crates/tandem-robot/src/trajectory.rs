@@ -1,17 +1,23 @@
 //! Desired trajectories with analytic derivatives: the formation centre's path in the plane,
 //! and scalar time functions for the desired distance and bearing.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use crate::error::{finite, positive, RobotError};
+use crate::error::{coordinate, finite, positive, RobotError};
+use crate::strict::Rows;
 
 /// A planar path `c(t)` \[m\] with its analytic velocity `ċ(t)` \[m/s\].
-#[derive(Debug, Clone, PartialEq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+///
+/// Deserialises from a table tagged by `kind` (`sine`, `line`, `circle`, `lemniscate`,
+/// `waypoints`); unknown kinds and fields are refused by name. Call
+/// [`PlanarPath::validate`] after deserialising.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum PlanarPath {
     /// The paper's path: `x = x0 + speed·t`, `y = y0 + amplitude·sin(omega·t)`.
     Sine {
-        /// Start `(x0, y0)` \[m\].
+        /// Start `(x0, y0)` \[m\] (default the origin).
+        #[serde(default)]
         start: [f64; 2],
         /// Forward speed \[m/s\].
         speed: f64,
@@ -22,26 +28,30 @@ pub enum PlanarPath {
     },
     /// `c(t) = start + velocity·t`.
     Line {
-        /// Start \[m\].
+        /// Start \[m\] (default the origin).
+        #[serde(default)]
         start: [f64; 2],
         /// Constant velocity \[m/s\].
         velocity: [f64; 2],
     },
     /// `c(t) = center + radius (cos(ω t + phase), sin(ω t + phase))`.
     Circle {
-        /// Centre \[m\].
+        /// Centre \[m\] (default the origin).
+        #[serde(default)]
         center: [f64; 2],
         /// Radius \[m\].
         radius: f64,
         /// Angular rate \[rad/s\] (sign sets the direction).
         omega: f64,
-        /// Phase at t = 0 \[rad\].
+        /// Phase at t = 0 \[rad\] (default 0).
+        #[serde(default)]
         phase: f64,
     },
     /// Lemniscate of Gerono (a figure eight):
     /// `c(t) = center + scale (sin(ω t), sin(ω t) cos(ω t))`.
     Lemniscate {
-        /// Centre \[m\].
+        /// Centre \[m\] (default the origin).
+        #[serde(default)]
         center: [f64; 2],
         /// Half-width \[m\].
         scale: f64,
@@ -51,21 +61,18 @@ pub enum PlanarPath {
     /// Timed waypoints joined by a natural cubic spline per axis (C² smooth); before the
     /// first time the path waits at the first point, after the last at the last point.
     Waypoints {
-        /// The spline through `(t_i, x_i)`.
-        x: Spline,
-        /// The spline through `(t_i, y_i)`.
-        y: Spline,
+        /// `[[t, x, y], ...]` \[s, m, m\], times strictly increasing.
+        points: PlanarSpline,
     },
 }
 
 impl PlanarPath {
-    /// Check the parameters (finite; radius and scale > 0).
+    /// Check the parameters: finite, positions within ±[`crate::error::MAX_COORDINATE`],
+    /// radius and scale > 0. Error names are the field names (`speed`, `radius`, ...).
     pub fn validate(&self) -> Result<(), RobotError> {
-        let all = |name: &str, v: &[f64]| -> Result<(), RobotError> {
-            for &x in v {
-                finite(name, x)?;
-            }
-            Ok(())
+        let point = |name: &str, p: &[f64; 2]| -> Result<(), RobotError> {
+            coordinate(&format!("{name}[0]"), p[0])?;
+            coordinate(&format!("{name}[1]"), p[1]).map(|_| ())
         };
         match self {
             Self::Sine {
@@ -73,30 +80,36 @@ impl PlanarPath {
                 speed,
                 amplitude,
                 omega,
-            } => all(
-                "trajectory",
-                &[start[0], start[1], *speed, *amplitude, *omega],
-            ),
-            Self::Line { start, velocity } => all(
-                "trajectory",
-                &[start[0], start[1], velocity[0], velocity[1]],
-            ),
+            } => {
+                point("start", start)?;
+                finite("speed", *speed)?;
+                coordinate("amplitude", *amplitude)?;
+                finite("omega", *omega).map(|_| ())
+            }
+            Self::Line { start, velocity } => {
+                point("start", start)?;
+                finite("velocity[0]", velocity[0])?;
+                finite("velocity[1]", velocity[1]).map(|_| ())
+            }
             Self::Circle {
                 center,
                 radius,
                 omega,
                 phase,
             } => {
-                all("trajectory", &[center[0], center[1], *omega, *phase])?;
-                positive("trajectory.radius", *radius).map(|_| ())
+                point("center", center)?;
+                finite("omega", *omega)?;
+                finite("phase", *phase)?;
+                coordinate("radius", positive("radius", *radius)?).map(|_| ())
             }
             Self::Lemniscate {
                 center,
                 scale,
                 omega,
             } => {
-                all("trajectory", &[center[0], center[1], *omega])?;
-                positive("trajectory.scale", *scale).map(|_| ())
+                point("center", center)?;
+                finite("omega", *omega)?;
+                coordinate("scale", positive("scale", *scale)?).map(|_| ())
             }
             Self::Waypoints { .. } => Ok(()),
         }
@@ -111,11 +124,7 @@ impl PlanarPath {
                 [start[0] + velocity[0] * t, start[1] + velocity[1] * t],
                 velocity,
             ),
-            Self::Waypoints { ref x, ref y } => {
-                let (px, vx) = x.eval(t);
-                let (py, vy) = y.eval(t);
-                ([px, py], [vx, vy])
-            }
+            Self::Waypoints { ref points } => points.eval(t),
             _ => {
                 let (omega, phase) = self.angle().unwrap_or((0.0, 0.0));
                 let (s, c) = (omega * t + phase).sin_cos();
@@ -211,7 +220,7 @@ impl<'a> PathStepper<'a> {
         let Some((omega, phase)) = self.angle else {
             return self.path.eval(t);
         };
-        if n == self.next && n % 256 != 0 {
+        if n == self.next && !n.is_multiple_of(256) {
             let (s, c) = (self.s, self.c);
             self.s = s * self.cd + c * self.sd;
             self.c = c * self.cd - s * self.sd;
@@ -225,6 +234,9 @@ impl<'a> PathStepper<'a> {
 
 /// A scalar time function `f(t)` with analytic derivative, for the desired `D` \[m\] and
 /// `Φ_C` \[rad\].
+///
+/// Deserialises from a bare number (a constant) or a table tagged by `kind` (`constant`,
+/// `line`, `sine`, `waypoints`). Call [`Scalar::validate`] after deserialising.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Scalar {
@@ -248,14 +260,84 @@ pub enum Scalar {
         amplitude: f64,
         /// Angular frequency \[rad/s\].
         omega: f64,
-        /// Phase \[rad\].
+        /// Phase \[rad\] (default 0).
+        #[serde(default)]
         phase: f64,
     },
-    /// Timed values joined by a natural cubic spline.
+    /// Timed values `[[t, value], ...]` joined by a natural cubic spline.
     Waypoints {
         /// The spline.
-        spline: Spline,
+        points: Spline,
     },
+}
+
+/// The tagged-table form of [`Scalar`] (serde's derive for the table; [`Scalar`]'s own
+/// `Deserialize` also takes a bare number).
+#[derive(Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+enum ScalarTable {
+    Constant {
+        value: f64,
+    },
+    Line {
+        start: f64,
+        rate: f64,
+    },
+    Sine {
+        offset: f64,
+        amplitude: f64,
+        omega: f64,
+        #[serde(default)]
+        phase: f64,
+    },
+    Waypoints {
+        points: Spline,
+    },
+}
+
+impl<'de> Deserialize<'de> for Scalar {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Scalar;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a number or a time-function table { kind = \"constant\" | \"line\" | \
+                     \"sine\" | \"waypoints\", ... }",
+                )
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Scalar, E> {
+                Ok(Scalar::Constant { value: v })
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Scalar, E> {
+                Ok(Scalar::Constant { value: v as f64 })
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Scalar, E> {
+                Ok(Scalar::Constant { value: v as f64 })
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<Scalar, A::Error> {
+                let t =
+                    ScalarTable::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(match t {
+                    ScalarTable::Constant { value } => Scalar::Constant { value },
+                    ScalarTable::Line { start, rate } => Scalar::Line { start, rate },
+                    ScalarTable::Sine {
+                        offset,
+                        amplitude,
+                        omega,
+                        phase,
+                    } => Scalar::Sine {
+                        offset,
+                        amplitude,
+                        omega,
+                        phase,
+                    },
+                    ScalarTable::Waypoints { points } => Scalar::Waypoints { points },
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Scalar {
@@ -275,7 +357,7 @@ impl Scalar {
                 let (s, c) = (omega * t + phase).sin_cos();
                 (offset + amplitude * s, amplitude * omega * c)
             }
-            Self::Waypoints { ref spline } => spline.eval(t),
+            Self::Waypoints { ref points } => points.eval(t),
         }
     }
 
@@ -304,7 +386,10 @@ impl Scalar {
 }
 
 /// Natural cubic spline through `(t_i, y_i)`, strictly increasing `t_i`; constant outside.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+///
+/// (De)serialises as its knots `[[t, y], ...]`, validated by [`Spline::new`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Rows<2>", into = "Vec<[f64; 2]>")]
 pub struct Spline {
     t: Vec<f64>,
     y: Vec<f64>,
@@ -368,6 +453,12 @@ impl Spline {
         })
     }
 
+    /// The knots `[t, y]`.
+    #[must_use]
+    pub fn knots(&self) -> Vec<[f64; 2]> {
+        self.t.iter().zip(&self.y).map(|(&t, &y)| [t, y]).collect()
+    }
+
     /// Value and derivative at `t`.
     #[must_use]
     pub fn eval(&self, t: f64) -> (f64, f64) {
@@ -390,6 +481,74 @@ impl Spline {
         let val = a * y0 + b * y1 + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
         let der = (y1 - y0) / h + ((1.0 - 3.0 * a * a) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
         (val, der)
+    }
+}
+
+impl TryFrom<Rows<2>> for Spline {
+    type Error = RobotError;
+    fn try_from(Rows(points): Rows<2>) -> Result<Self, RobotError> {
+        let t: Vec<f64> = points.iter().map(|p| p[0]).collect();
+        let y: Vec<f64> = points.iter().map(|p| p[1]).collect();
+        Self::new(&t, &y, "points")
+    }
+}
+
+impl From<Spline> for Vec<[f64; 2]> {
+    fn from(s: Spline) -> Self {
+        s.knots()
+    }
+}
+
+/// Timed planar waypoints `[[t, x, y], ...]` joined by one natural cubic [`Spline`] per
+/// axis; (de)serialises as those rows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Rows<3>", into = "Vec<[f64; 3]>")]
+pub struct PlanarSpline {
+    x: Spline,
+    y: Spline,
+}
+
+impl PlanarSpline {
+    /// Build from at least two rows `[t, x, y]` with strictly increasing `t` and positions
+    /// within ±[`crate::error::MAX_COORDINATE`]; errors name `points[i]`.
+    pub fn new(points: &[[f64; 3]]) -> Result<Self, RobotError> {
+        for (i, p) in points.iter().enumerate() {
+            coordinate(&format!("points[{i}] x"), p[1])?;
+            coordinate(&format!("points[{i}] y"), p[2])?;
+        }
+        let t: Vec<f64> = points.iter().map(|p| p[0]).collect();
+        let x: Vec<f64> = points.iter().map(|p| p[1]).collect();
+        let y: Vec<f64> = points.iter().map(|p| p[2]).collect();
+        Ok(Self {
+            x: Spline::new(&t, &x, "points")?,
+            y: Spline::new(&t, &y, "points")?,
+        })
+    }
+
+    /// Position \[m\] and velocity \[m/s\] at `t`.
+    #[must_use]
+    pub fn eval(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        let (px, vx) = self.x.eval(t);
+        let (py, vy) = self.y.eval(t);
+        ([px, py], [vx, vy])
+    }
+}
+
+impl TryFrom<Rows<3>> for PlanarSpline {
+    type Error = RobotError;
+    fn try_from(Rows(points): Rows<3>) -> Result<Self, RobotError> {
+        Self::new(&points)
+    }
+}
+
+impl From<PlanarSpline> for Vec<[f64; 3]> {
+    fn from(s: PlanarSpline) -> Self {
+        s.x.t
+            .iter()
+            .zip(&s.x.y)
+            .zip(&s.y.y)
+            .map(|((&t, &x), &y)| [t, x, y])
+            .collect()
     }
 }
 
@@ -434,7 +593,9 @@ mod tests {
                 scale: 1.5,
                 omega: 0.2,
             },
-            PlanarPath::Waypoints { x, y },
+            PlanarPath::Waypoints {
+                points: PlanarSpline { x, y },
+            },
         ];
         for p in &paths {
             for t in [0.3, 1.7, 3.3, 6.1, 8.5] {

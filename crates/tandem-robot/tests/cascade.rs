@@ -4,7 +4,7 @@ mod common;
 use common::paper_config;
 use tandem_plant::Fopdt;
 use tandem_robot::cascade::Sample;
-use tandem_robot::{simulate, FormationGains, InnerLoop, Scalar};
+use tandem_robot::{FormationGains, InnerLoop, Scalar};
 
 /// With ideal wheels, eq. (7) makes `ė = −K e` exactly in continuous time, so each error
 /// component is `e_i(0) e^{−k_i t}`. The simulation holds the body rates over each control
@@ -21,7 +21,7 @@ fn ideal_inner_loop_errors_decay_as_exp_minus_kt() {
         cfg.sample_period = 0.01;
         cfg.settling_time = 0.0;
         cfg.gains = FormationGains::new(k).unwrap();
-        simulate(&cfg, |_| {}).unwrap()
+        common::run(cfg.clone()).unwrap()
     };
     let dev = |s: &[Sample]| {
         let e0 = s[0].error;
@@ -56,7 +56,7 @@ fn ideal_inner_loop_errors_decay_as_exp_minus_kt() {
 #[test]
 fn pi_cascade_tracks_the_paper_sine_and_converges() {
     let cfg = paper_config();
-    let out = simulate(&cfg, |_| {}).unwrap();
+    let out = common::run(cfg.clone()).unwrap();
     let s = &out.summary;
     let e0 = out.samples[0].error;
     assert!(!s.collision && s.singular_time_s.is_none());
@@ -100,7 +100,7 @@ fn kinematics_integration_converges_at_second_order() {
         cfg.step = dt;
         cfg.control_period = 4e-3;
         cfg.sample_period = 0.02;
-        simulate(&cfg, |_| {}).unwrap().samples
+        common::run(cfg.clone()).unwrap().samples
     };
     let reference = run(1.25e-5);
     let err = |p: &[Sample]| {
@@ -132,7 +132,7 @@ fn saturation_scales_both_wheels_and_recovers() {
     cfg.gains = FormationGains::new([5.0; 4]).unwrap();
     cfg.robots[0].point = [-1.5, -1.0];
     cfg.robots[1].point = [1.0, 1.5];
-    let out = simulate(&cfg, |_| {}).unwrap();
+    let out = common::run(cfg.clone()).unwrap();
     assert!(out.summary.saturation_fraction > 0.0, "{:?}", out.summary);
     let mut seen = 0;
     for r in &out.samples {
@@ -163,11 +163,11 @@ fn noise_mismatch_and_singular_formation() {
         )
         .unwrap();
     }
-    let a = simulate(&cfg, |_| {}).unwrap();
-    let b = simulate(&cfg, |_| {}).unwrap();
+    let a = common::run(cfg.clone()).unwrap();
+    let b = common::run(cfg.clone()).unwrap();
     assert_eq!(a.samples, b.samples);
     cfg.seed = 2;
-    let c = simulate(&cfg, |_| {}).unwrap();
+    let c = common::run(cfg.clone()).unwrap();
     assert_ne!(a.samples, c.samples);
     assert!(
         a.summary.errors.distance.rms_after_settling < 5e-3,
@@ -178,11 +178,14 @@ fn noise_mismatch_and_singular_formation() {
     let mut cfg = paper_config();
     cfg.duration = 20.0;
     cfg.distance = Scalar::Constant { value: 0.0 };
-    let e = simulate(&cfg, |_| {}).unwrap_err().to_string();
-    assert!(e.contains("formation.distance"), "{e}");
+    let e = common::run(cfg.clone()).unwrap_err();
+    assert!(
+        matches!(&e, tandem_robot::RobotError::DistanceNotPositive { name, .. } if name == "distance"),
+        "{e}"
+    );
     // A tiny positive target drives D into the singular neighbourhood.
     cfg.distance = Scalar::Constant { value: 2e-4 };
-    let s = simulate(&cfg, |_| {}).unwrap();
+    let s = common::run(cfg.clone()).unwrap();
     assert!(s.summary.collision && s.summary.singular_time_s.is_some());
     assert!(!s.summary.passed);
     assert!(s
@@ -199,7 +202,7 @@ fn summary_statistics_match_the_recorded_rows() {
     cfg.duration = 15.0;
     cfg.sample_period = cfg.step;
     cfg.settling_time = 5.0;
-    let out = simulate(&cfg, |_| {}).unwrap();
+    let out = common::run(cfg.clone()).unwrap();
     let s = &out.summary;
     let rows = &out.samples;
     assert_eq!(rows.len(), s.control_updates + 1);

@@ -33,7 +33,7 @@ fn cheb(nn: usize) -> (Vec<f64>, DMatrix<f64>) {
         .collect();
     let c = |i: usize| {
         let base = if i == 0 || i == nn { 2.0 } else { 1.0 };
-        if i % 2 == 0 {
+        if i.is_multiple_of(2) {
             base
         } else {
             -base

@@ -138,9 +138,8 @@ fn verdict(r: &PlantResult) -> String {
 }
 
 pub fn run(a: &Args) -> Result<()> {
-    let out = &a.out;
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output directory {}", out.display()))?;
+    let out_dir = tandem_run::OutputDir::begin(&a.out)?;
+    let out = out_dir.path();
     let results = ["seed-right", "seed-left"]
         .into_iter()
         .map(run_plant)
@@ -297,25 +296,27 @@ pub fn run(a: &Args) -> Result<()> {
         &ident_rows,
     );
     // Sections 2, 4 and 5 of the paper: the formation on the PI-sigma wheel loops.
-    let formation = super::simulate::run_formation(None, &[], false)?;
-    let mut ideal_scn = tandem_scenario::Scenario::builtin()?;
-    ideal_scn.simulation.inner_loop = "ideal".into();
-    let ideal = super::simulate::run_loaded(
-        "built-in default, ideal inner loop".into(),
-        &ideal_scn,
-        false,
-        false,
-    )?;
+    let (source, valid) = super::simulate::load(None, &[])?;
     let fdir = out.join("formation");
-    for name in super::simulate::write_formation(&formation, &fdir)? {
+    std::fs::create_dir(&fdir).with_context(|| format!("cannot create {}", fdir.display()))?;
+    let formation = tandem_run::write_run(&valid, &source, &fdir, true, |_| {})?;
+    for name in &formation.files {
         written.push(format!("formation/{name}"));
     }
+    let mut ideal_scn = tandem_scenario::Scenario::builtin()?;
+    ideal_scn.simulation.inner_loop = tandem_robot::InnerLoop::Ideal;
+    let ideal = tandem_run::run(
+        &ideal_scn.validate()?,
+        "built-in default, ideal inner loop",
+        &mut tandem_robot::cascade::Discard,
+        |_| {},
+    )?;
     formation_section(&mut html, &formation, &ideal);
     write_file(
         &out.join("designs.json"),
         &serde_json::to_string_pretty(
             &json!({"plants": json_plants, "identification": json_ident,
-                    "formation": formation.summary_json, "formation_ideal_inner_loop": ideal.summary_json}),
+                    "formation": formation.report, "formation_ideal_inner_loop": ideal}),
         )?,
     )?;
     written.push("designs.json".into());
@@ -333,15 +334,16 @@ pub fn run(a: &Args) -> Result<()> {
         print!("{}", super::tune::design_table(&r.analyses));
         println!("{}\n", verdict(r));
     }
-    print!("{}", super::simulate::summary_text(&formation));
+    out_dir.commit()?;
+    print!("{}", super::simulate::summary_text(&formation.report));
     println!();
     println!(
         "wrote {} files to {}: {}",
         written.len(),
-        out.display(),
+        a.out.display(),
         written.join(", ")
     );
-    println!("open {}", out.join("report.html").display());
+    println!("open {}", a.out.join("report.html").display());
     Ok(())
 }
 
@@ -349,8 +351,8 @@ pub fn run(a: &Args) -> Result<()> {
 /// ideal wheels, every figure and the verdict.
 fn formation_section(
     html: &mut HtmlReport,
-    run: &super::simulate::FormationRun,
-    ideal: &super::simulate::FormationRun,
+    run: &tandem_run::WrittenRun,
+    ideal: &tandem_run::RunReport,
 ) {
     html.heading(
         2,
@@ -367,7 +369,7 @@ fn formation_section(
          in {:.3} s. The last column of the error table is the same run with ideal wheels \
          (speeds equal their references at once): the difference is what the wheel dynamics \
          cost.",
-        run.config.duration, run.compute_s
+        run.report.duration_s, run.report.compute_time_s
     ));
-    super::simulate::html_section(html, run, Some(ideal), "formation/");
+    tandem_run::html_section(html, &run.report, &run.figures, Some(ideal), "formation/");
 }

@@ -48,3 +48,18 @@ pub fn paper_config() -> CascadeConfig {
         thresholds: Thresholds::default(),
     }
 }
+
+/// A finished run with every row kept.
+#[derive(Debug)]
+pub struct Run {
+    pub samples: Vec<tandem_robot::cascade::Sample>,
+    pub summary: tandem_robot::Summary,
+}
+
+/// Validate and simulate `cfg`, keeping every row.
+pub fn run(cfg: CascadeConfig) -> Result<Run, tandem_robot::RobotError> {
+    let valid = cfg.validate()?;
+    let mut samples = Vec::new();
+    let summary = tandem_robot::simulate(&valid, &mut samples, |_| {})?;
+    Ok(Run { samples, summary })
+}

@@ -1,14 +1,18 @@
 //! Plots of a formation run: paths, errors (the paper's Fig. 6), wheel speeds, voltages,
 //! distances with the collision limit, and the animated SVG.
 
-use anyhow::Result;
+use serde::Serialize;
 use tandem_report::{
-    animation_svg, line_plot_svg, stacked_svg, Animation, Body, LinePlot, Marker, Series, Track,
+    animation_svg, line_plot_svg, stacked_svg, Animation, Body, LinePlot, Marker, ReportError,
+    Series, Track,
 };
-use tandem_robot::cascade::{Outcome, Sample};
+use tandem_robot::cascade::Sample;
 use tandem_robot::CascadeConfig;
 
+type Result<T> = std::result::Result<T, ReportError>;
+
 /// An SVG figure and the file it goes to.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Figure {
     /// File name.
     pub file: String,
@@ -24,7 +28,7 @@ fn series(s: &[Sample], f: impl Fn(&Sample) -> (f64, f64)) -> Vec<(f64, f64)> {
     let stride = s.len().div_ceil(MAX_POINTS).max(1);
     let mut v: Vec<(f64, f64)> = s.iter().step_by(stride).map(&f).collect();
     if let Some(last) = s.last() {
-        if (s.len() - 1) % stride != 0 {
+        if !(s.len() - 1).is_multiple_of(stride) {
             v.push(f(last));
         }
     }
@@ -42,9 +46,8 @@ fn body_distance(cfg: &CascadeConfig, s: &Sample) -> f64 {
     (p.0 - q.0).hypot(p.1 - q.1)
 }
 
-/// Every figure of a run.
-pub fn figures(cfg: &CascadeConfig, out: &Outcome) -> Result<Vec<Figure>> {
-    let s = &out.samples;
+/// Every figure of a run, from its (decimated) samples.
+pub fn figures(cfg: &CascadeConfig, s: &[Sample]) -> Result<Vec<Figure>> {
     let n1 = &cfg.robots[0].name;
     let n2 = &cfg.robots[1].name;
     let mut figs = Vec::new();

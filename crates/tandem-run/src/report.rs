@@ -1,0 +1,92 @@
+//! The run itself and its typed result, `summary.json`.
+
+use std::time::Instant;
+
+use serde::Serialize;
+use tandem_robot::cascade::SampleSink;
+use tandem_robot::{InnerLoop, Summary};
+use tandem_scenario::{ValidScenario, WheelDesign};
+
+use crate::RunError;
+
+/// Everything `summary.json` holds: the cascade's [`Summary`] (flattened: `min_distance_m`,
+/// `collision`, `errors`, `checks`, `verdict`, ...), what was run and how long it took.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    /// What the cascade measured, and the verdict.
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// Where the scenario came from (a path, "built-in default", and any overrides).
+    pub scenario: String,
+    /// Wheel model of the run.
+    pub inner_loop: InnerLoop,
+    /// Simulated time \[s\].
+    pub duration_s: f64,
+    /// Integration step \[s\].
+    pub step_s: f64,
+    /// Control period \[s\].
+    pub control_period_s: f64,
+    /// Period of the recorded rows \[s\].
+    pub sample_period_s: f64,
+    /// Rows recorded.
+    pub rows: usize,
+    /// Diagonal of the formation gain K for `(x_C, y_C, D, Φ_C)` \[1/s\].
+    pub formation_gains: [f64; 4],
+    /// Robot names, in scenario order.
+    pub robots: Vec<String>,
+    /// Each wheel's PI design.
+    pub wheel_designs: Vec<WheelDesign>,
+    /// Wall time of the simulation alone \[s\] (varies from run to run).
+    pub compute_time_s: f64,
+}
+
+/// Simulate a validated scenario, streaming every recorded row to `sink`; `progress(t)` is
+/// called about a hundred times. Memory does not grow with the run's length.
+///
+/// ```
+/// use tandem_scenario::Scenario;
+/// use tandem_robot::cascade::Discard;
+///
+/// let scn = Scenario::parse_with_overrides(
+///     tandem_scenario::DEFAULT_TOML,
+///     &["simulation.duration=20".into(), "evaluation.settling_time=5".into()],
+/// )?;
+/// let report = tandem_run::run(&scn.validate()?, "doc example", &mut Discard, |_| {})?;
+/// assert!(!report.summary.collision);
+/// assert_eq!(report.rows, 2001); // 20 s at the default 0.01 s sample period
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn run(
+    valid: &ValidScenario,
+    source: &str,
+    sink: &mut (impl SampleSink + ?Sized),
+    progress: impl FnMut(f64),
+) -> Result<RunReport, RunError> {
+    let cfg = valid.config();
+    let start = Instant::now();
+    let summary = tandem_robot::simulate(valid.cascade(), sink, progress)?;
+    let compute_time_s = start.elapsed().as_secs_f64();
+    Ok(RunReport {
+        summary,
+        scenario: source.to_string(),
+        inner_loop: cfg.inner_loop,
+        duration_s: cfg.duration,
+        step_s: cfg.step,
+        control_period_s: cfg.control_period,
+        sample_period_s: cfg.sample_period,
+        rows: valid.cascade().rows(),
+        formation_gains: cfg.gains.diagonal(),
+        robots: cfg.robots.iter().map(|r| r.name.clone()).collect(),
+        wheel_designs: valid.designs().to_vec(),
+        compute_time_s,
+    })
+}
+
+/// The inner loop in words, for reports.
+#[must_use]
+pub fn inner_loop_words(l: InnerLoop) -> &'static str {
+    match l {
+        InnerLoop::Pi => "pi (digital PI on FOPDT wheels)",
+        InnerLoop::Ideal => "ideal (wheel speeds = references)",
+    }
+}

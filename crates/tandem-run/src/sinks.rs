@@ -1,0 +1,270 @@
+//! Where a run's samples go: `timeseries.csv` as a stream, and a bounded, decimated copy for
+//! plots and previews.
+
+use std::io::Write;
+
+use serde::Serialize;
+use tandem_robot::cascade::{RobotSample, Sample, SampleSink};
+use tandem_robot::RobotError;
+
+/// Per-robot columns of `timeseries.csv`, suffixed `_1`, `_2` (a contract).
+pub const ROBOT_COLUMNS: [&str; 12] = [
+    "x",
+    "y",
+    "phi",
+    "v",
+    "w",
+    "wr_ref",
+    "wl_ref",
+    "wr",
+    "wl",
+    "ur",
+    "ul",
+    "saturated",
+];
+
+/// Formation columns of `timeseries.csv` (a contract).
+pub const FORMATION_COLUMNS: [&str; 13] = [
+    "t",
+    "xc",
+    "yc",
+    "distance",
+    "bearing",
+    "xc_d",
+    "yc_d",
+    "distance_d",
+    "bearing_d",
+    "e_xc",
+    "e_yc",
+    "e_distance",
+    "e_bearing",
+];
+
+/// The columns of `timeseries.csv` for `robots` robots.
+#[must_use]
+pub fn timeseries_header(robots: usize) -> Vec<String> {
+    let mut h: Vec<String> = FORMATION_COLUMNS.iter().map(|s| (*s).to_string()).collect();
+    for i in 1..=robots {
+        h.extend(ROBOT_COLUMNS.iter().map(|c| format!("{c}_{i}")));
+    }
+    h
+}
+
+/// One robot's part of a row, in [`ROBOT_COLUMNS`] order.
+#[derive(Serialize)]
+struct RobotRow {
+    x: f64,
+    y: f64,
+    phi: f64,
+    v: f64,
+    w: f64,
+    wr_ref: f64,
+    wl_ref: f64,
+    wr: f64,
+    wl: f64,
+    ur: f64,
+    ul: f64,
+    saturated: u8,
+}
+
+impl From<&RobotSample> for RobotRow {
+    fn from(r: &RobotSample) -> Self {
+        Self {
+            x: r.x,
+            y: r.y,
+            phi: r.phi,
+            v: r.v,
+            w: r.w,
+            wr_ref: r.wr_ref,
+            wl_ref: r.wl_ref,
+            wr: r.wr,
+            wl: r.wl,
+            ur: r.ur,
+            ul: r.ul,
+            saturated: u8::from(r.saturated),
+        }
+    }
+}
+
+/// A row of `timeseries.csv`, in [`timeseries_header`] order.
+#[derive(Serialize)]
+struct Row {
+    formation: [f64; 13],
+    robots: [RobotRow; 2],
+}
+
+/// Writes each sample as a CSV row through `csv::Writer::serialize`, header first.
+#[derive(Debug)]
+pub struct CsvSink<W: Write> {
+    w: csv::Writer<W>,
+    header_written: bool,
+}
+
+impl<W: Write> CsvSink<W> {
+    /// A sink writing to `out` (wrap a file in a `BufWriter`).
+    pub fn new(out: W) -> Self {
+        Self {
+            w: csv::WriterBuilder::new()
+                .has_headers(false)
+                .from_writer(out),
+            header_written: false,
+        }
+    }
+
+    /// Flush and return the writer.
+    pub fn finish(self) -> Result<W, RobotError> {
+        self.w
+            .into_inner()
+            .map_err(|e| RobotError::Sink(e.error().to_string()))
+    }
+}
+
+impl<W: Write> SampleSink for CsvSink<W> {
+    fn record(&mut self, s: &Sample) -> Result<(), RobotError> {
+        let sink = |e: csv::Error| RobotError::Sink(e.to_string());
+        if !self.header_written {
+            self.w
+                .write_record(timeseries_header(s.robots.len()))
+                .map_err(sink)?;
+            self.header_written = true;
+        }
+        let (a, d, e) = (&s.actual, &s.desired, &s.error);
+        self.w
+            .serialize(Row {
+                formation: [
+                    s.t, a.xc, a.yc, a.distance, a.bearing, d.xc, d.yc, d.distance, d.bearing,
+                    e[0], e[1], e[2], e[3],
+                ],
+                robots: [(&s.robots[0]).into(), (&s.robots[1]).into()],
+            })
+            .map_err(sink)
+    }
+}
+
+/// Keeps at most `capacity` evenly spaced samples of a run of any length, plus the last one:
+/// when full it drops every other sample and doubles its stride. Memory: `capacity + 1`
+/// samples (about 300 bytes each).
+#[derive(Debug, Clone)]
+pub struct Decimated {
+    capacity: usize,
+    stride: usize,
+    seen: usize,
+    kept: Vec<Sample>,
+    last: Option<Sample>,
+}
+
+impl Decimated {
+    /// A buffer of at most `capacity` (at least 2) samples.
+    #[must_use]
+    pub fn new(capacity: usize) -> Self {
+        let capacity = capacity.max(2);
+        Self {
+            capacity,
+            stride: 1,
+            seen: 0,
+            kept: Vec::with_capacity(capacity),
+            last: None,
+        }
+    }
+
+    /// The kept samples in time order, ending with the run's last sample.
+    #[must_use]
+    pub fn into_samples(mut self) -> Vec<Sample> {
+        if let Some(last) = self.last {
+            if self.kept.last().is_none_or(|k| k.t < last.t) {
+                self.kept.push(last);
+            }
+        }
+        self.kept
+    }
+}
+
+impl SampleSink for Decimated {
+    fn record(&mut self, s: &Sample) -> Result<(), RobotError> {
+        if self.seen.is_multiple_of(self.stride) {
+            if self.kept.len() == self.capacity {
+                let mut i = 0;
+                self.kept.retain(|_| {
+                    i += 1;
+                    (i - 1) % 2 == 0
+                });
+                self.stride *= 2;
+            }
+            if self.seen.is_multiple_of(self.stride) {
+                self.kept.push(*s);
+            }
+        }
+        self.seen += 1;
+        self.last = Some(*s);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_robot::FormationState;
+
+    fn sample(t: f64) -> Sample {
+        let z = FormationState {
+            xc: t,
+            yc: 0.0,
+            distance: 0.5,
+            bearing: 1e-20,
+        };
+        Sample {
+            t,
+            actual: z,
+            desired: z,
+            error: [0.0; 4],
+            robots: [RobotSample {
+                saturated: true,
+                ..RobotSample::default()
+            }; 2],
+        }
+    }
+
+    #[test]
+    fn csv_rows_match_the_header_and_parse_back() {
+        let mut sink = CsvSink::new(Vec::new());
+        for i in 0..3 {
+            sink.record(&sample(f64::from(i) * 0.01)).unwrap();
+        }
+        let text = String::from_utf8(sink.finish().unwrap()).unwrap();
+        let mut r = csv::Reader::from_reader(text.as_bytes());
+        let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+        assert_eq!(header, timeseries_header(2));
+        assert_eq!(header.len(), 13 + 24);
+        let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+        assert_eq!(rows.len(), 3);
+        assert!(rows.iter().all(|row| row.len() == header.len()));
+        let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+        assert_eq!(rows[2][col("t")].parse::<f64>().unwrap(), 0.02);
+        assert_eq!(&rows[0][col("saturated_2")], "1");
+        assert_eq!(rows[0][col("bearing")].parse::<f64>().unwrap(), 1e-20);
+    }
+
+    #[test]
+    fn decimation_is_bounded_even_and_keeps_the_ends() {
+        let mut d = Decimated::new(100);
+        for i in 0..100_001 {
+            d.record(&sample(f64::from(i))).unwrap();
+        }
+        let kept = d.into_samples();
+        assert!(kept.len() <= 101, "{}", kept.len());
+        assert!(kept.len() > 50, "{}", kept.len());
+        assert_eq!(kept[0].t, 0.0);
+        assert_eq!(kept.last().unwrap().t, 100_000.0);
+        // Evenly spaced (one stride) apart from the appended last sample.
+        let dt = kept[1].t - kept[0].t;
+        for w in kept[..kept.len() - 1].windows(2) {
+            assert_eq!(w[1].t - w[0].t, dt);
+        }
+        // A short run is kept whole.
+        let mut d = Decimated::new(100);
+        for i in 0..10 {
+            d.record(&sample(f64::from(i))).unwrap();
+        }
+        assert_eq!(d.into_samples().len(), 10);
+    }
+}
