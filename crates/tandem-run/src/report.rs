@@ -1,10 +1,10 @@
 //! The run itself and its typed result, `summary.json`.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use tandem_robot::cascade::SampleSink;
-use tandem_robot::{InnerLoop, Summary};
+use tandem_robot::cascade::{Sample, SampleSink};
+use tandem_robot::{InnerLoop, RobotError, Summary};
 use tandem_scenario::{ValidScenario, WheelDesign};
 
 use crate::RunError;
@@ -36,8 +36,26 @@ pub struct RunReport {
     pub robots: Vec<String>,
     /// Each wheel's PI design.
     pub wheel_designs: Vec<WheelDesign>,
-    /// Wall time of the simulation alone \[s\] (varies from run to run).
+    /// Wall time of the simulation, without the time spent in the sinks \[s\] (varies from
+    /// run to run).
     pub compute_time_s: f64,
+    /// Wall time spent in the sinks: formatting and writing the rows \[s\].
+    pub sink_time_s: f64,
+}
+
+/// A sink that measures the time spent in another.
+struct Timed<'a, S: ?Sized> {
+    inner: &'a mut S,
+    spent: Duration,
+}
+
+impl<S: SampleSink + ?Sized> SampleSink for Timed<'_, S> {
+    fn record(&mut self, sample: &Sample) -> Result<(), RobotError> {
+        let t0 = Instant::now();
+        let r = self.inner.record(sample);
+        self.spent += t0.elapsed();
+        r
+    }
 }
 
 /// Simulate a validated scenario, streaming every recorded row to `sink`; `progress(t)` is
@@ -63,9 +81,15 @@ pub fn run(
     progress: impl FnMut(f64),
 ) -> Result<RunReport, RunError> {
     let cfg = valid.config();
+    let mut timed = Timed {
+        inner: sink,
+        spent: Duration::ZERO,
+    };
     let start = Instant::now();
-    let summary = tandem_robot::simulate(valid.cascade(), sink, progress)?;
-    let compute_time_s = start.elapsed().as_secs_f64();
+    let summary = tandem_robot::simulate(valid.cascade(), &mut timed, progress)?;
+    let total = start.elapsed();
+    let sink_time_s = timed.spent.as_secs_f64();
+    let compute_time_s = total.saturating_sub(timed.spent).as_secs_f64();
     Ok(RunReport {
         summary,
         scenario: source.to_string(),
@@ -79,6 +103,7 @@ pub fn run(
         robots: cfg.robots.iter().map(|r| r.name.clone()).collect(),
         wheel_designs: valid.designs().to_vec(),
         compute_time_s,
+        sink_time_s,
     })
 }
 

@@ -90,14 +90,15 @@ pub fn progress(duration: f64) -> (Option<ProgressBar>, impl Fn(Option<&Progress
 pub fn summary_text(r: &RunReport) -> String {
     let s = &r.summary;
     let mut out = format!(
-        "formation run ({}): {} s at step {} s, control period {} s, inner loop {}; {} steps in {:.3} s\n\n",
+        "formation run ({}): {} s at step {} s, control period {} s, inner loop {}; {} steps in {:.3} s (rows written in {:.3} s more)\n\n",
         r.scenario,
         r.duration_s,
         r.step_s,
         r.control_period_s,
         inner_loop_words(r.inner_loop),
         s.steps,
-        r.compute_time_s
+        r.compute_time_s,
+        r.sink_time_s
     );
     out += &render(
         &["wheel", "tuning", "Kp", "Ki", "sigma* [1/s]"],
