@@ -210,13 +210,14 @@ pub fn control_law(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use approx::assert_abs_diff_eq;
 
     #[test]
     fn geometry_and_points_are_inverse() {
         let q = [0.3, -0.2, -0.4, 0.9];
         let back = points(&geometry(&q));
         for i in 0..4 {
-            assert!((back[i] - q[i]).abs() < 1e-15);
+            assert_abs_diff_eq!(back[i], q[i], epsilon = 1e-15);
         }
     }
 
@@ -231,7 +232,8 @@ mod tests {
         let b = inv * Vector4::from(v);
         let c = dl * Vector4::from(v);
         for i in 0..4 {
-            assert!((a[i] - b[i]).abs() < 1e-13 && (a[i] - c[i]).abs() < 1e-12);
+            assert_abs_diff_eq!(a[i], b[i], epsilon = 1e-13);
+            assert_abs_diff_eq!(a[i], c[i], epsilon = 1e-12);
         }
         // D = 0: J is undefined, the law stays finite.
         let q0 = [0.5, 0.5, 0.5, 0.5];
@@ -252,8 +254,8 @@ mod tests {
     #[test]
     fn wrap() {
         use std::f64::consts::PI;
-        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(0.5 - 4.0 * PI) - 0.5).abs() < 1e-12);
+        assert_abs_diff_eq!(wrap_angle(3.0 * PI), PI, epsilon = 1e-12);
+        assert_abs_diff_eq!(wrap_angle(-PI), PI, epsilon = 1e-12);
+        assert_abs_diff_eq!(wrap_angle(0.5 - 4.0 * PI), 0.5, epsilon = 1e-12);
     }
 }

@@ -242,6 +242,7 @@ impl CachedPose {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use approx::assert_abs_diff_eq;
 
     #[test]
     fn rejects_bad_geometry() {
@@ -268,8 +269,8 @@ mod tests {
             p.advance(v, w, 1e-3);
         }
         let phi = phi0 + w * 10.0;
-        assert!((p.pose.x - (cx + rho * phi.sin())).abs() < 1e-11);
-        assert!((p.pose.y - (cy - rho * phi.cos())).abs() < 1e-11);
+        assert_abs_diff_eq!(p.pose.x, cx + rho * phi.sin(), epsilon = 1e-11);
+        assert_abs_diff_eq!(p.pose.y, cy - rho * phi.cos(), epsilon = 1e-11);
         // Straight line limit.
         let mut q = CachedPose::new(Pose {
             x: 0.0,
@@ -277,6 +278,7 @@ mod tests {
             phi: 0.3,
         });
         q.advance(2.0, 0.0, 0.5);
-        assert!((q.pose.x - 0.3f64.cos()).abs() < 1e-15 && (q.pose.y - 0.3f64.sin()).abs() < 1e-15);
+        assert_abs_diff_eq!(q.pose.x, 0.3f64.cos(), epsilon = 1e-15);
+        assert_abs_diff_eq!(q.pose.y, 0.3f64.sin(), epsilon = 1e-15);
     }
 }

@@ -555,6 +555,7 @@ impl From<PlanarSpline> for Vec<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use approx::assert_abs_diff_eq;
 
     fn fd_check(f: impl Fn(f64) -> ([f64; 2], [f64; 2]), t: f64) {
         let h = 1e-6;
@@ -563,7 +564,7 @@ mod tests {
         let (_, v) = f(t);
         for i in 0..2 {
             let fd = (b[i] - a[i]) / (2.0 * h);
-            assert!((fd - v[i]).abs() < 1e-7, "t={t} i={i}: {fd} vs {}", v[i]);
+            assert_abs_diff_eq!(fd, v[i], epsilon = 1e-7);
         }
     }
 
@@ -651,15 +652,16 @@ mod tests {
         let ys = [1.0, 3.0, 2.0, 0.0];
         let s = Spline::new(&ts, &ys, "w").unwrap();
         for (t, y) in ts.iter().zip(&ys) {
-            assert!((s.eval(*t).0 - y).abs() < 1e-12);
+            assert_abs_diff_eq!(s.eval(*t).0, y, epsilon = 1e-12);
         }
         // Derivative continuous across an interior knot.
         let (_, dl) = s.eval(1.0 - 1e-9);
         let (_, dr) = s.eval(1.0 + 1e-9);
-        assert!((dl - dr).abs() < 1e-6);
+        assert_abs_diff_eq!(dl, dr, epsilon = 1e-6);
         // A straight line through collinear points is reproduced exactly.
         let l = Spline::new(&[0.0, 1.0, 3.0], &[0.0, 2.0, 6.0], "l").unwrap();
-        assert!((l.eval(2.2).0 - 4.4).abs() < 1e-12 && (l.eval(2.2).1 - 2.0).abs() < 1e-12);
+        assert_abs_diff_eq!(l.eval(2.2).0, 4.4, epsilon = 1e-12);
+        assert_abs_diff_eq!(l.eval(2.2).1, 2.0, epsilon = 1e-12);
         // Hand-solved natural spline through (0,0), (1,1), (2,0): m1 = 6(−1 − 1)/(2·2) = −3, so
         // S(0.5) = 0.5 + (0.125 − 0.5)(−3)/6 = 0.6875 and S'(0.5) = 1 + (3·0.25 − 1)(−3)/6 = 1.125.
         let hat = Spline::new(&[0.0, 1.0, 2.0], &[0.0, 1.0, 0.0], "hat").unwrap();

@@ -1,6 +1,7 @@
 //! The cascade against closed forms and its own refinements.
 mod common;
 
+use approx::assert_abs_diff_eq;
 use common::paper_config;
 use tandem_plant::Fopdt;
 use tandem_robot::cascade::Sample;
@@ -141,7 +142,7 @@ fn saturation_scales_both_wheels_and_recovers() {
             assert!(m <= cfg.robots[i].voltage_limit + 1e-12);
             if b.saturated {
                 seen += 1;
-                assert!((m - cfg.robots[i].voltage_limit).abs() < 1e-9);
+                assert_abs_diff_eq!(m, cfg.robots[i].voltage_limit, epsilon = 1e-9);
             }
         }
     }

@@ -391,6 +391,7 @@ fn one_line(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use approx::assert_abs_diff_eq;
 
     #[test]
     fn default_parses_and_builds() {
@@ -400,7 +401,7 @@ mod tests {
         assert_eq!(designs.len(), 4);
         assert_eq!(valid.cascade().steps(), 200_000);
         // PI-sigma of seed-right, as in `tandem tune`.
-        assert!((designs[0].kp - 0.2384).abs() < 1e-4, "{:?}", designs[0]);
+        assert_abs_diff_eq!(designs[0].kp, 0.2384, epsilon = 1e-4);
     }
 
     fn err(text: &str) -> String {
@@ -575,7 +576,8 @@ mod tests {
         let v = Scenario::parse(&manual).unwrap().validate().unwrap();
         let d = v.designs();
         assert_eq!(d[0].method, "manual");
-        assert!((d[0].kp - 0.2).abs() < 1e-15 && (d[1].ki - 3.5).abs() < 1e-15);
+        assert_abs_diff_eq!(d[0].kp, 0.2, epsilon = 1e-15);
+        assert_abs_diff_eq!(d[1].ki, 3.5, epsilon = 1e-15);
         let unstable = manual.replace("right_gains = [0.2, 4.0]", "right_gains = [2.0, 40.0]");
         let e = err(&unstable);
         assert!(e.contains("right_gains") && e.contains("stabilise"), "{e}");
@@ -590,7 +592,7 @@ mod tests {
         let d = v.designs();
         // Kc = T / (k (h + λ)) with λ = 0.05 on seed-right.
         let kc = 0.056 / (1.0646 * (0.084 + 0.05));
-        assert!((d[0].kp - kc).abs() < 1e-12, "{} vs {kc}", d[0].kp);
+        approx::assert_relative_eq!(d[0].kp, kc, max_relative = 1e-12);
         let stray =
             DEFAULT_TOML.replacen("tuning = \"sigma\"", "tuning = \"sigma\"\ntau_c = 0.1", 1);
         assert!(err(&stray).contains("tau_c"));
@@ -605,7 +607,7 @@ mod tests {
             "formation.gains=[2.0, 2.0, 1.0, 1.0]".to_string(),
         ];
         let s = Scenario::parse_with_overrides(DEFAULT_TOML, &sets).unwrap();
-        assert!((s.simulation.duration - 20.0).abs() < 1e-12);
+        assert_abs_diff_eq!(s.simulation.duration, 20.0, epsilon = 1e-12);
         assert_eq!(s.simulation.inner_loop, InnerLoop::Ideal);
         assert_eq!(s.robots[1].tuning, WheelTuning::Lambda);
         assert_eq!(s.formation.gains.diagonal(), [2.0, 2.0, 1.0, 1.0]);
