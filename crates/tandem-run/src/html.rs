@@ -127,13 +127,18 @@ pub fn report_html(report: &RunReport, figures: &[Figure]) -> String {
     let mut html = HtmlReport::new("tandem simulate: two-robot formation");
     html.paragraph(&format!(
         "Scenario: {}. {} s at a {} s step, control period {} s, inner loop {}, formation \
-         gains K = diag({:?}) 1/s; robots {}. Simulated in {:.3} s. Units: m, s, rad, rad/s, V.",
+         gains K = diag({}) 1/s; robots {}. Simulated in {:.3} s. Units: m, s, rad, rad/s, V.",
         report.scenario,
         report.duration_s,
         report.step_s,
         report.control_period_s,
         inner_loop_words(report.inner_loop),
-        report.formation_gains,
+        report
+            .formation_gains
+            .iter()
+            .map(|k| k.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         report.robots.join(" and "),
         report.compute_time_s
     ));
