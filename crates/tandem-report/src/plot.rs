@@ -207,7 +207,11 @@ fn visible_runs(pts: &[(f64, f64)], xr: (f64, f64), yr: (f64, f64)) -> Vec<Vec<(
 fn draw_err<E: std::fmt::Display>(title: &str) -> impl Fn(E) -> ReportError + '_ {
     move |e| ReportError::Draw {
         title: title.to_string(),
-        message: e.to_string().split_whitespace().collect::<Vec<_>>().join(" "),
+        message: e
+            .to_string()
+            .split_whitespace()
+            .collect::<Vec<_>>()
+            .join(" "),
     }
 }
 

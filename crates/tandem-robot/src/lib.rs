@@ -32,6 +32,8 @@ pub mod cascade;
 mod error;
 pub mod formation;
 pub mod kinematics;
+pub mod safety;
+pub mod shape;
 pub mod strict;
 pub mod trajectory;
 

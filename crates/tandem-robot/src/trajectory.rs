@@ -133,6 +133,34 @@ impl PlanarPath {
         }
     }
 
+    /// Acceleration `c̈(t)` \[m/s²\] (analytic; for waypoints the spline's second
+    /// derivative, 0 outside the knots).
+    #[must_use]
+    pub fn accel(&self, t: f64) -> [f64; 2] {
+        match *self {
+            Self::Line { .. } => [0.0, 0.0],
+            Self::Sine {
+                amplitude, omega, ..
+            } => [0.0, -amplitude * omega * omega * (omega * t).sin()],
+            Self::Circle {
+                radius,
+                omega,
+                phase,
+                ..
+            } => {
+                let (s, c) = (omega * t + phase).sin_cos();
+                let w2 = omega * omega;
+                [-radius * w2 * c, -radius * w2 * s]
+            }
+            Self::Lemniscate { scale, omega, .. } => {
+                let (s, c) = (omega * t).sin_cos();
+                let w2 = omega * omega;
+                [-scale * w2 * s, -4.0 * scale * w2 * s * c]
+            }
+            Self::Waypoints { ref points } => [points.x.second(t), points.y.second(t)],
+        }
+    }
+
     /// `(ω, phase)` of the angle `θ = ω t + phase` of the periodic kinds.
     fn angle(&self) -> Option<(f64, f64)> {
         match *self {
@@ -453,6 +481,23 @@ impl Spline {
         })
     }
 
+    /// Second derivative at `t` (0 outside the knots, where the spline is constant).
+    #[must_use]
+    pub fn second(&self, t: f64) -> f64 {
+        let n = self.t.len();
+        if t <= self.t[0] || t >= self.t[n - 1] {
+            return 0.0;
+        }
+        let i = self
+            .t
+            .partition_point(|&x| x <= t)
+            .saturating_sub(1)
+            .min(n - 2);
+        let h = self.t[i + 1] - self.t[i];
+        let (a, b) = ((self.t[i + 1] - t) / h, (t - self.t[i]) / h);
+        a * self.m[i] + b * self.m[i + 1]
+    }
+
     /// The knots `[t, y]`.
     #[must_use]
     pub fn knots(&self) -> Vec<[f64; 2]> {
@@ -672,5 +717,47 @@ mod tests {
         );
         assert!(Spline::new(&[0.0, 0.0], &[1.0, 2.0], "bad").is_err());
         assert!(Spline::new(&[0.0], &[1.0], "bad").is_err());
+    }
+
+    #[test]
+    fn acceleration_matches_finite_differences_of_the_velocity() {
+        let x = Spline::new(&[0.0, 2.0, 5.0, 9.0], &[0.0, 1.0, -0.5, 2.0], "x").unwrap();
+        let y = Spline::new(&[0.0, 2.0, 5.0, 9.0], &[0.0, 0.3, 1.0, 1.5], "y").unwrap();
+        let paths = [
+            PlanarPath::Sine {
+                start: [0.0, 0.0],
+                speed: 0.1,
+                amplitude: 0.5,
+                omega: 0.3,
+            },
+            PlanarPath::Circle {
+                center: [1.0, 2.0],
+                radius: 2.0,
+                omega: -0.4,
+                phase: 0.7,
+            },
+            PlanarPath::Lemniscate {
+                center: [0.0, 0.0],
+                scale: 3.0,
+                omega: 0.2,
+            },
+            PlanarPath::Line {
+                start: [0.0, 0.0],
+                velocity: [0.3, -0.1],
+            },
+            PlanarPath::Waypoints {
+                points: PlanarSpline { x, y },
+            },
+        ];
+        let h = 1e-5;
+        for p in &paths {
+            for t in [0.3, 1.1, 3.7, 6.2] {
+                let a = p.accel(t);
+                for (k, ak) in a.iter().enumerate() {
+                    let fd = (p.eval(t + h).1[k] - p.eval(t - h).1[k]) / (2.0 * h);
+                    assert_abs_diff_eq!(*ak, fd, epsilon = 1e-6);
+                }
+            }
+        }
     }
 }

@@ -209,7 +209,7 @@ impl<A: SampleSink + ?Sized, B: SampleSink + ?Sized> SampleSink for Tee<'_, A, B
     }
 }
 
-struct Wheel {
+pub(crate) struct Wheel {
     pi: DigitalPi,
     plant: DelayedFopdt,
     inv_max_speed: f64,
@@ -218,7 +218,7 @@ struct Wheel {
     voltage: f64,
 }
 
-struct Robot {
+pub(crate) struct Robot {
     drive: DiffDrive,
     pose: CachedPose,
     right: Wheel,
@@ -228,21 +228,38 @@ struct Robot {
     saturated: bool,
 }
 
+impl Wheel {
+    pub(crate) fn new(
+        w: &WheelSetup,
+        voltage_limit: f64,
+        step: f64,
+        control_period: f64,
+    ) -> Result<Self, RobotError> {
+        let pc = PiConfig::new(w.gains, control_period)?
+            .with_limits(-voltage_limit, voltage_limit)?
+            .with_anti_windup(w.anti_windup)?;
+        Ok(Wheel {
+            pi: DigitalPi::new(pc),
+            plant: DelayedFopdt::new(&w.actual, step, 0.0, 0.0)?,
+            inv_max_speed: 1.0 / (w.design.k().abs() * voltage_limit),
+            speed: 0.0,
+            reference: 0.0,
+            voltage: 0.0,
+        })
+    }
+}
+
 impl Robot {
     fn new(s: &RobotSetup, cfg: &CascadeConfig) -> Result<Self, RobotError> {
-        let wheel = |w: &WheelSetup| -> Result<Wheel, RobotError> {
-            let pc = PiConfig::new(w.gains, cfg.control_period)?
-                .with_limits(-s.voltage_limit, s.voltage_limit)?
-                .with_anti_windup(w.anti_windup)?;
-            Ok(Wheel {
-                pi: DigitalPi::new(pc),
-                plant: DelayedFopdt::new(&w.actual, cfg.step, 0.0, 0.0)?,
-                inv_max_speed: 1.0 / (w.design.k().abs() * s.voltage_limit),
-                speed: 0.0,
-                reference: 0.0,
-                voltage: 0.0,
-            })
-        };
+        Self::with_periods(s, cfg.step, cfg.control_period)
+    }
+
+    pub(crate) fn with_periods(
+        s: &RobotSetup,
+        step: f64,
+        control_period: f64,
+    ) -> Result<Self, RobotError> {
+        let wheel = |w: &WheelSetup| Wheel::new(w, s.voltage_limit, step, control_period);
         Ok(Self {
             drive: s.drive,
             pose: CachedPose::new(s.drive.pose_from_point(s.point[0], s.point[1], s.heading)),
