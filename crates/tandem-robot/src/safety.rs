@@ -31,6 +31,7 @@ use crate::error::{finite, RobotError};
 pub struct SafetyFilter {
     margin: f64,
     gamma: f64,
+    gyroscopic: bool,
 }
 
 /// One body for the filter.
@@ -101,7 +102,18 @@ impl SafetyFilter {
                 accepted: "> 0 1/s".into(),
             });
         }
-        Ok(Self { margin, gamma })
+        Ok(Self {
+            margin,
+            gamma,
+            gyroscopic: true,
+        })
+    }
+
+    /// The plain QP, without the gyroscopic deadlock-breaking term.
+    #[must_use]
+    pub fn without_deadlock_breaking(mut self) -> Self {
+        self.gyroscopic = false;
+        self
     }
 
     /// Margin \[m\].
@@ -161,28 +173,22 @@ impl SafetyFilter {
             return Correction::default();
         }
         let nominal: Vec<[f64; 2]> = u.to_vec();
-        ws.lambda.clear();
-        ws.lambda.resize(ws.rows.len(), 0.0);
-        for _sweep in 0..500 {
-            let mut change = 0.0f64;
-            for (k, r) in ws.rows.iter().enumerate() {
-                if r.norm2 <= 1e-300 {
-                    continue;
-                }
-                let step = -r.slack(u) / r.norm2;
-                let new = (ws.lambda[k] + step).max(0.0);
-                let dl = new - ws.lambda[k];
-                if dl != 0.0 {
-                    ws.lambda[k] = new;
-                    u[r.i][0] += dl * r.gi[0];
-                    u[r.i][1] += dl * r.gi[1];
-                    u[r.j][0] += dl * r.gj[0];
-                    u[r.j][1] += dl * r.gj[1];
-                    change = change.max(dl.abs() * r.norm2.sqrt());
+        project(&ws.rows, u, &mut ws.lambda);
+        if self.gyroscopic {
+            let perp = |g: [f64; 2], l: f64| [-l * g[1], l * g[0]];
+            let mut any = false;
+            for (r, &l) in ws.rows.iter().zip(&ws.lambda) {
+                if l > 0.0 {
+                    any = true;
+                    let (a, b) = (perp(r.gi, l), perp(r.gj, l));
+                    u[r.i][0] += a[0];
+                    u[r.i][1] += a[1];
+                    u[r.j][0] += b[0];
+                    u[r.j][1] += b[1];
                 }
             }
-            if change < 1e-13 {
-                break;
+            if any {
+                project(&ws.rows, u, &mut ws.lambda);
             }
         }
         let norm = u
@@ -194,6 +200,35 @@ impl SafetyFilter {
         Correction {
             active: norm > 0.0,
             norm,
+        }
+    }
+}
+
+/// Hildreth's dual coordinate ascent: `u` becomes the projection of `u` onto `A u ≥ b`;
+/// `lambda` holds the multipliers.
+fn project(rows: &[Row], u: &mut [[f64; 2]], lambda: &mut Vec<f64>) {
+    lambda.clear();
+    lambda.resize(rows.len(), 0.0);
+    for _sweep in 0..500 {
+        let mut change = 0.0f64;
+        for (k, r) in rows.iter().enumerate() {
+            if r.norm2 <= 1e-300 {
+                continue;
+            }
+            let step = -r.slack(u) / r.norm2;
+            let new = (lambda[k] + step).max(0.0);
+            let dl = new - lambda[k];
+            if dl != 0.0 {
+                lambda[k] = new;
+                u[r.i][0] += dl * r.gi[0];
+                u[r.i][1] += dl * r.gi[1];
+                u[r.j][0] += dl * r.gj[0];
+                u[r.j][1] += dl * r.gj[1];
+                change = change.max(dl.abs() * r.norm2.sqrt());
+            }
+        }
+        if change < 1e-13 {
+            break;
         }
     }
 }
@@ -230,7 +265,9 @@ mod tests {
         // Two discs 1 m apart closing at 1 m/s each: h = 1 − 0.25 = 0.75, the condition
         // 2 d·(u1 − u2) ≥ −γ h with d = (−1, 0): 2 (−u1x + u2x) ≥ −γ h. Symmetric projection:
         // u1x = −u2x = γ h / 4.
-        let f = SafetyFilter::new(0.3, 2.0).unwrap();
+        let f = SafetyFilter::new(0.3, 2.0)
+            .unwrap()
+            .without_deadlock_breaking();
         let bodies = [disc(0.0, 0.0), disc(1.0, 0.0)];
         let mut u = [[1.0, 0.0], [-1.0, 0.0]];
         let c = f.apply(&bodies, &mut u, &mut Workspace::default());
@@ -310,7 +347,9 @@ mod tests {
 
     #[test]
     fn hildreth_matches_active_set_enumeration() {
-        let f = SafetyFilter::new(0.05, 5.0).unwrap();
+        let f = SafetyFilter::new(0.05, 5.0)
+            .unwrap()
+            .without_deadlock_breaking();
         let mut seed = 7u64;
         let mut rnd = || {
             seed = seed
@@ -370,5 +409,18 @@ mod tests {
         assert_abs_diff_eq!(b[1], v * s, epsilon = 1e-15);
         assert!(SafetyFilter::new(-0.1, 1.0).is_err());
         assert!(SafetyFilter::new(0.1, 0.0).is_err());
+    }
+
+    #[test]
+    fn deadlock_breaking_turns_a_head_on_pair_and_keeps_the_barrier() {
+        let f = SafetyFilter::new(0.3, 2.0).unwrap();
+        let bodies = [disc(0.0, 0.0), disc(1.0, 0.0)];
+        let mut u = [[1.0, 0.0], [-1.0, 0.0]];
+        f.apply(&bodies, &mut u, &mut Workspace::default());
+        // Turned aside in opposite directions (they pass each other)...
+        assert!(u[0][1].abs() > 0.1 && u[0][1] * u[1][1] < 0.0, "{u:?}");
+        // ...and the pair's condition holds: 2 d·(u1 − u2) ≥ −γ h, d = (−1, 0).
+        let h = 1.0 - 0.5f64.powi(2);
+        assert!(-2.0 * (u[0][0] - u[1][0]) >= -2.0 * h - 1e-12, "{u:?}");
     }
 }

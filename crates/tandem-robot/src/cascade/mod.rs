@@ -22,10 +22,12 @@
 //!    stops integrating whenever integrating would raise its (reduced) output further, which
 //!    keeps the two integrators from drifting apart.
 
+pub mod fleet;
 mod summary;
 mod validate;
 
 pub use summary::{Check, ErrorStats, FormationErrors, Summary};
+pub(crate) use validate::multiple_steps;
 pub use validate::{ValidCascade, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE};
 
 use serde::{Deserialize, Serialize};

@@ -72,35 +72,74 @@ fn multiple(name: &str, period: f64, step: f64) -> Result<usize, RobotError> {
     Ok(n as usize)
 }
 
+/// Steps of a run and per control period and sample, each checked: positive, whole
+/// multiples of the step, at most [`MAX_STEPS`] steps and [`MAX_ROWS`] rows.
+pub(crate) fn multiple_steps(
+    duration: f64,
+    step: f64,
+    control_period: f64,
+    sample_period: f64,
+) -> Result<(usize, usize, usize), RobotError> {
+    positive("duration", duration)?;
+    positive("step", step)?;
+    let steps = (duration / step).round();
+    if steps > MAX_STEPS {
+        return Err(RobotError::TooManySteps {
+            name: "step".into(),
+            steps,
+            max: MAX_STEPS,
+        });
+    }
+    if (steps * step - duration).abs() > 1e-9 * duration || steps < 1.0 {
+        return Err(RobotError::StepNotMultiple {
+            name: "duration".into(),
+            period: duration,
+            step,
+        });
+    }
+    let steps = steps as usize;
+    let nc = multiple("control_period", control_period, step)?;
+    if nc > steps {
+        return Err(RobotError::OutOfRange {
+            name: "control_period".into(),
+            value: control_period,
+            accepted: format!("<= duration = {} s", duration),
+        });
+    }
+    let ns = multiple("sample_period", sample_period, step)?;
+    if ns > steps {
+        return Err(RobotError::OutOfRange {
+            name: "sample_period".into(),
+            value: sample_period,
+            accepted: format!(
+                "<= duration = {} s (a longer period records only the first row)",
+                duration
+            ),
+        });
+    }
+    let rows = (steps / ns + 1) as u64;
+    if rows > MAX_ROWS {
+        // The smallest multiple of the step whose row count fits: steps / n + 1 <= MAX_ROWS.
+        let n_min = steps.div_ceil((MAX_ROWS - 1) as usize);
+        return Err(RobotError::TooManyRows {
+            name: "sample_period".into(),
+            rows,
+            max: MAX_ROWS,
+            min_period: n_min as f64 * step,
+        });
+    }
+    Ok((steps, nc, ns))
+}
+
 impl CascadeConfig {
     /// Check every field once; the result is what [`super::simulate`] runs.
     pub fn validate(self) -> Result<ValidCascade, RobotError> {
-        positive("duration", self.duration)?;
-        positive("step", self.step)?;
-        let steps = (self.duration / self.step).round();
-        if steps > MAX_STEPS {
-            return Err(RobotError::TooManySteps {
-                name: "step".into(),
-                steps,
-                max: MAX_STEPS,
-            });
-        }
-        if (steps * self.step - self.duration).abs() > 1e-9 * self.duration || steps < 1.0 {
-            return Err(RobotError::StepNotMultiple {
-                name: "duration".into(),
-                period: self.duration,
-                step: self.step,
-            });
-        }
-        let steps = steps as usize;
-        let nc = multiple("control_period", self.control_period, self.step)?;
-        if nc > steps {
-            return Err(RobotError::OutOfRange {
-                name: "control_period".into(),
-                value: self.control_period,
-                accepted: format!("<= duration = {} s", self.duration),
-            });
-        }
+        let (steps, nc, ns) = multiple_steps(
+            self.duration,
+            self.step,
+            self.control_period,
+            self.sample_period,
+        )?;
         // Sampled every Tc with the rates held, eq. (7) gives e[n+1] ≈ (1 − k Tc) e[n]: Theorem 1
         // (continuous time) holds for the sampled law only while k Tc < 2.
         for (i, k) in self.gains.diagonal().iter().enumerate() {
@@ -111,28 +150,6 @@ impl CascadeConfig {
                     control_period: self.control_period,
                 });
             }
-        }
-        let ns = multiple("sample_period", self.sample_period, self.step)?;
-        if ns > steps {
-            return Err(RobotError::OutOfRange {
-                name: "sample_period".into(),
-                value: self.sample_period,
-                accepted: format!(
-                    "<= duration = {} s (a longer period records only the first row)",
-                    self.duration
-                ),
-            });
-        }
-        let rows = (steps / ns + 1) as u64;
-        if rows > MAX_ROWS {
-            // The smallest multiple of the step whose row count fits: steps / n + 1 <= MAX_ROWS.
-            let n_min = steps.div_ceil((MAX_ROWS - 1) as usize);
-            return Err(RobotError::TooManyRows {
-                name: "sample_period".into(),
-                rows,
-                max: MAX_ROWS,
-                min_period: n_min as f64 * self.step,
-            });
         }
         self.trajectory
             .validate()
