@@ -29,12 +29,12 @@ fn main() -> Result<(), Box<dyn Error>> {
         omega: 0.05,
         phase: -std::f64::consts::FRAC_PI_2,
     };
-    scn.formation.distance = Scalar::Sine {
+    scn.formation.distance = Some(Scalar::Sine {
         offset: 0.6,
         amplitude: 0.1,
         omega: 0.2,
         phase: 0.0,
-    };
+    });
     scn.robots[0].pose = [-0.1, -2.3, 0.0];
     scn.robots[1].pose = [0.05, -1.7, 0.0];
     let valid = scn.validate()?; // every range checked once, each wheel's PI designed

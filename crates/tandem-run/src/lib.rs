@@ -22,12 +22,13 @@
 //! let out = tandem_run::OutputDir::begin("runs/my".as_ref())?;
 //! let written = tandem_run::write_run(&valid, "my.toml", out.path(), true, |_| {})?;
 //! out.commit()?;
-//! println!("verdict {}, files {:?}", written.report.summary.verdict, written.files);
+//! println!("verdict {}, files {:?}", written.report.verdict(), written.files);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![warn(missing_docs)]
 
 pub mod figures;
+pub mod fleet;
 mod html;
 pub mod outdir;
 mod report;
@@ -46,7 +47,7 @@ pub use report::{inner_loop_words, run, RunReport};
 pub use sinks::{timeseries_header, CsvSink, Decimated};
 
 use tandem_robot::cascade::Tee;
-use tandem_scenario::{ValidScenario, MAX_SCENARIO_BYTES};
+use tandem_scenario::{ValidRun, ValidScenario, MAX_SCENARIO_BYTES};
 
 /// Rows kept for the figures and previews (decimated evenly from the whole run).
 pub const PLOT_ROWS: usize = 4000;
@@ -80,6 +81,39 @@ pub enum RunError {
     /// The summary could not be encoded.
     #[error("summary.json: {0}")]
     Json(#[from] serde_json::Error),
+    /// [`run`] was given a fleet scenario.
+    #[error("this scenario is a fleet (a shape, a car-like robot or the safety filter): run it with fleet::run_fleet or write_run")]
+    NotAPair,
+}
+
+/// `summary.json` of either kind of run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(untagged)]
+pub enum Report {
+    /// Two differential robots under the pair law.
+    Pair(RunReport),
+    /// Any other fleet.
+    Fleet(fleet::FleetReport),
+}
+
+impl Report {
+    /// `"pass"` or `"fail"`.
+    #[must_use]
+    pub fn verdict(&self) -> &'static str {
+        match self {
+            Self::Pair(r) => r.summary.verdict,
+            Self::Fleet(r) => r.summary.verdict,
+        }
+    }
+
+    /// The pair report, if this is one.
+    #[must_use]
+    pub fn pair(&self) -> Option<&RunReport> {
+        match self {
+            Self::Pair(r) => Some(r),
+            Self::Fleet(_) => None,
+        }
+    }
 }
 
 fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> RunError + 'a {
@@ -115,7 +149,7 @@ pub fn read_scenario(path: &Path) -> Result<String, RunError> {
 #[derive(Debug, Clone)]
 pub struct WrittenRun {
     /// `summary.json`'s content.
-    pub report: RunReport,
+    pub report: Report,
     /// The figures (empty when not drawn), for reuse in other reports.
     pub figures: Vec<Figure>,
     /// Names of the files written, in order.
@@ -134,29 +168,56 @@ pub fn write_run(
 ) -> Result<WrittenRun, RunError> {
     let csv_path = dir.join("timeseries.csv");
     let file = File::create(&csv_path).map_err(io("cannot write", &csv_path))?;
-    let mut csv = CsvSink::new(BufWriter::with_capacity(1 << 16, file));
-    let mut plot = Decimated::new(PLOT_ROWS);
-    let report = run(valid, source, &mut Tee(&mut csv, &mut plot), progress)?;
-    csv.finish()?
-        .flush()
-        .map_err(io("cannot write", &csv_path))?;
-    let mut files = vec!["timeseries.csv".to_string()];
+    let out = BufWriter::with_capacity(1 << 16, file);
     let write = |name: &str, text: &str| -> Result<(), RunError> {
         let p = dir.join(name);
         std::fs::write(&p, text).map_err(io("cannot write", &p))
     };
-    write("summary.json", &serde_json::to_string_pretty(&report)?)?;
-    files.push("summary.json".into());
-    let figures = if draw {
-        figures::figures(valid.config(), &plot.into_samples())?
-    } else {
-        Vec::new()
+    let mut files = vec!["timeseries.csv".to_string(), "summary.json".to_string()];
+    let (report, figures, html) = match valid.run() {
+        ValidRun::Pair(cascade) => {
+            let mut csv = CsvSink::new(out);
+            let mut plot = Decimated::new(PLOT_ROWS);
+            let report = run(valid, source, &mut Tee(&mut csv, &mut plot), progress)?;
+            csv.finish()?
+                .flush()
+                .map_err(io("cannot write", &csv_path))?;
+            let figures = if draw {
+                figures::figures(cascade.config(), &plot.into_samples())?
+            } else {
+                Vec::new()
+            };
+            let html = report_html(&report, &figures);
+            (Report::Pair(report), figures, html)
+        }
+        ValidRun::Fleet(f) => {
+            let mut csv = fleet::FleetCsvSink::new(out, f.config());
+            let mut plot = fleet::FleetDecimated::new(PLOT_ROWS);
+            let report = fleet::run_fleet(
+                f,
+                valid.designs(),
+                source,
+                &mut fleet::FleetTee(&mut csv, &mut plot),
+                progress,
+            )?;
+            csv.finish()?
+                .flush()
+                .map_err(io("cannot write", &csv_path))?;
+            let figures = if draw {
+                fleet::fleet_figures(f.config(), &plot.into_rows())?
+            } else {
+                Vec::new()
+            };
+            let html = fleet::fleet_report_html(&report, &figures);
+            (Report::Fleet(report), figures, html)
+        }
     };
+    write("summary.json", &serde_json::to_string_pretty(&report)?)?;
     for f in &figures {
         write(&f.file, &f.svg)?;
         files.push(f.file.clone());
     }
-    write("report.html", &report_html(&report, &figures))?;
+    write("report.html", &html)?;
     files.push("report.html".into());
     Ok(WrittenRun {
         report,

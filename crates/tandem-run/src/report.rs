@@ -58,8 +58,10 @@ impl<S: SampleSink + ?Sized> SampleSink for Timed<'_, S> {
     }
 }
 
-/// Simulate a validated scenario, streaming every recorded row to `sink`; `progress(t)` is
-/// called about a hundred times. Memory does not grow with the run's length.
+/// Simulate a validated two-robot pair scenario, streaming every recorded row to `sink`;
+/// `progress(t)` is called about a hundred times. Memory does not grow with the run's
+/// length. Fleets (shapes, cars, the safety filter) run with [`crate::fleet::run_fleet`],
+/// and [`crate::write_run`] takes either.
 ///
 /// ```
 /// use tandem_scenario::Scenario;
@@ -80,13 +82,16 @@ pub fn run(
     sink: &mut (impl SampleSink + ?Sized),
     progress: impl FnMut(f64),
 ) -> Result<RunReport, RunError> {
-    let cfg = valid.config();
+    let Some(cascade) = valid.cascade() else {
+        return Err(RunError::NotAPair);
+    };
+    let cfg = cascade.config();
     let mut timed = Timed {
         inner: sink,
         spent: Duration::ZERO,
     };
     let start = Instant::now();
-    let summary = tandem_robot::simulate(valid.cascade(), &mut timed, progress)?;
+    let summary = tandem_robot::simulate(cascade, &mut timed, progress)?;
     let total = start.elapsed();
     let sink_time_s = timed.spent.as_secs_f64();
     let compute_time_s = total.saturating_sub(timed.spent).as_secs_f64();
@@ -98,7 +103,7 @@ pub fn run(
         step_s: cfg.step,
         control_period_s: cfg.control_period,
         sample_period_s: cfg.sample_period,
-        rows: valid.cascade().rows(),
+        rows: cascade.rows(),
         formation_gains: cfg.gains.diagonal(),
         robots: cfg.robots.iter().map(|r| r.name.clone()).collect(),
         wheel_designs: valid.designs().to_vec(),

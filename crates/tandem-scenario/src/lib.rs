@@ -19,7 +19,7 @@
 //!     &["simulation.duration=5".into(), "evaluation.settling_time=1".into()],
 //! )?;
 //! let valid = scn.validate()?;
-//! assert_eq!(valid.cascade().steps(), 5000);
+//! assert_eq!(valid.steps(), 5000);
 //! // PI-sigma on the paper's right wheel (eq. (3)): Kp = 0.2384 V/(rad/s).
 //! assert!((valid.designs()[0].kp - 0.2384).abs() < 1e-4);
 //! # Ok::<(), tandem_scenario::ScenarioError>(())
@@ -31,11 +31,12 @@ mod overrides;
 
 use serde::{Deserialize, Serialize};
 use tandem_plant::Fopdt;
+use tandem_robot::shape::Orientation;
 use tandem_robot::strict;
-use tandem_robot::{FormationGains, InnerLoop, PlanarPath, Scalar};
+use tandem_robot::{InnerLoop, PlanarPath, Scalar};
 use thiserror::Error;
 
-pub use build::{ValidScenario, WheelDesign};
+pub use build::{ValidRun, ValidScenario, WheelDesign};
 
 /// The built-in default scenario (the paper's two-robot formation).
 pub const DEFAULT_TOML: &str = include_str!("default.toml");
@@ -115,8 +116,77 @@ pub struct Scenario {
     /// `[evaluation]`.
     #[serde(default)]
     pub evaluation: Evaluation,
-    /// `[[robots]]`: exactly two.
+    /// `[safety]`: the collision-avoidance filter (off by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub safety: Option<Safety>,
+    /// `[[robots]]`: two for a pair, two or more for a shape.
     pub robots: Vec<Robot>,
+}
+
+/// `[safety]`: control barrier functions on every pair of bodies ([`tandem_robot::safety`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Safety {
+    /// Turn the filter on.
+    #[serde(default)]
+    pub enabled: bool,
+    /// Clearance kept beyond the sum of the body radii \[m\] (default 0.05).
+    #[serde(default = "default_margin")]
+    pub margin: f64,
+    /// Barrier decay rate γ \[1/s\] (default 2.0: well below 1/(h + T) of the paper's
+    /// wheels, so the margin absorbs the wheel loops' lag).
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+}
+
+fn default_margin() -> f64 {
+    0.05
+}
+fn default_gamma() -> f64 {
+    2.0
+}
+
+/// `[formation] kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FormationKind {
+    /// The paper's two-robot law, eq. (7): `distance` and `bearing` (the default).
+    #[default]
+    Pair,
+    /// N ≥ 2 robots holding their `offset`s in the formation frame ([`tandem_robot::shape`]).
+    Shape,
+}
+
+/// `[[robots]] kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotKind {
+    /// Differential drive, controlled at an off-axle point (the default).
+    #[default]
+    Differential,
+    /// Car-like (bicycle model), controlled at a point ahead of the rear axle.
+    Ackermann,
+}
+
+/// Formation gains: one number for every coordinate, or a list.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum Gains {
+    /// The same gain for every coordinate \[1/s\].
+    All(f64),
+    /// One per coordinate \[1/s\].
+    Each(Vec<f64>),
+}
+
+impl Gains {
+    /// The numbers given.
+    #[must_use]
+    pub fn values(&self) -> Vec<f64> {
+        match self {
+            Self::All(k) => vec![*k],
+            Self::Each(v) => v.clone(),
+        }
+    }
 }
 
 /// Anti-windup of every wheel PI.
@@ -188,12 +258,23 @@ impl Default for Output {
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Formation {
-    /// Desired distance D \[m\]: a number or a time function.
-    pub distance: Scalar,
-    /// Desired bearing Φ_C \[rad\]: a number or a time function.
-    pub bearing: Scalar,
-    /// Diagonal of K for `(x_C, y_C, D, Φ_C)` \[1/s\], exactly four, all > 0 (Theorem 1).
-    pub gains: FormationGains,
+    /// `"pair"` (default) or `"shape"`.
+    #[serde(default)]
+    pub kind: FormationKind,
+    /// Pair: desired distance D \[m\], a number or a time function.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance: Option<Scalar>,
+    /// Pair: desired bearing Φ_C \[rad\], a number or a time function.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bearing: Option<Scalar>,
+    /// Diagonal of K \[1/s\], all > 0 (Theorem 1). Pair: exactly four, for
+    /// `(x_C, y_C, D, Φ_C)`. Shape: one number, or one per coordinate (`2N`); default 1.0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gains: Option<Gains>,
+    /// Shape: the formation heading, `"path"` (the trajectory's tangent, default) or an
+    /// angle \[rad\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation: Option<Orientation>,
 }
 
 /// `[evaluation]`: the settling time and the optional verdict thresholds.
@@ -257,15 +338,41 @@ impl WheelTuning {
 pub struct Robot {
     /// Name.
     pub name: String,
+    /// `"differential"` (default) or `"ackermann"`.
+    #[serde(default)]
+    pub kind: RobotKind,
     /// `[x, y, heading]`: point P \[m\] and heading \[rad\], exactly three numbers.
     #[serde(deserialize_with = "strict::array")]
     pub pose: [f64; 3],
-    /// r \[m\].
+    /// Shape formations: `[x, y]` in the formation frame (x forward, y left) \[m\].
+    #[serde(
+        default,
+        deserialize_with = "strict::option_array",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub offset: Option<[f64; 2]>,
+    /// r \[m\]: the wheels' (differential) or the rear wheel's (ackermann) radius.
     pub wheel_radius: f64,
-    /// l \[m\] (2l = wheel separation).
-    pub half_track: f64,
-    /// a \[m\], non-zero.
+    /// Differential: l \[m\] (2l = wheel separation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_track: Option<f64>,
+    /// a \[m\], non-zero: P ahead of the wheel axle (differential) or rear axle (ackermann).
     pub point_offset: f64,
+    /// Ackermann: wheelbase L \[m\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheelbase: Option<f64>,
+    /// Ackermann: steering angle limit \[rad\], in (0, π/2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steering_angle: Option<f64>,
+    /// Ackermann: steering rate limit \[rad/s\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steering_rate: Option<f64>,
+    /// Ackermann: traction plant, voltage → rear-wheel speed \[(rad/s)/V, s, s\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive: Option<Fopdt>,
+    /// Ackermann: steering servo plant, voltage → steering angle \[rad/V, s, s\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steering: Option<Fopdt>,
     /// \[V\].
     pub voltage_limit: f64,
     /// Body radius for the collision check \[m\] (default 0.13).
@@ -294,10 +401,12 @@ pub struct Robot {
         skip_serializing_if = "Option::is_none"
     )]
     pub left_gains: Option<[f64; 2]>,
-    /// Right wheel plant (design).
-    pub right_wheel: Fopdt,
-    /// Left wheel plant (design).
-    pub left_wheel: Fopdt,
+    /// Differential: right wheel plant (design).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_wheel: Option<Fopdt>,
+    /// Differential: left wheel plant (design).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_wheel: Option<Fopdt>,
     /// Simulated right wheel, when it differs from the design plant (plant mismatch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub right_wheel_actual: Option<Fopdt>,
@@ -399,7 +508,7 @@ mod tests {
         let valid = s.validate().unwrap();
         let designs = valid.designs();
         assert_eq!(designs.len(), 4);
-        assert_eq!(valid.cascade().steps(), 200_000);
+        assert_eq!(valid.steps(), 200_000);
         // PI-sigma of seed-right, as in `tandem tune`.
         assert_abs_diff_eq!(designs[0].kp, 0.2384, epsilon = 1e-4);
     }
@@ -610,7 +719,10 @@ mod tests {
         assert_abs_diff_eq!(s.simulation.duration, 20.0, epsilon = 1e-12);
         assert_eq!(s.simulation.inner_loop, InnerLoop::Ideal);
         assert_eq!(s.robots[1].tuning, WheelTuning::Lambda);
-        assert_eq!(s.formation.gains.diagonal(), [2.0, 2.0, 1.0, 1.0]);
+        assert_eq!(
+            s.formation.gains,
+            Some(Gains::Each(vec![2.0, 2.0, 1.0, 1.0]))
+        );
         for (bad, want) in [
             ("simulation.durration=3", "durration"),
             ("robots.5.tuning=sigma", "'5'"),

@@ -300,6 +300,9 @@ pub fn run(a: &Args) -> Result<()> {
     let fdir = out.join("formation");
     std::fs::create_dir(&fdir).with_context(|| format!("cannot create {}", fdir.display()))?;
     let formation = tandem_run::write_run(&valid, &source, &fdir, true, |_| {})?;
+    let Some(pair) = formation.report.pair().cloned() else {
+        anyhow::bail!("the built-in scenario is not a two-robot pair");
+    };
     for name in &formation.files {
         written.push(format!("formation/{name}"));
     }
@@ -311,7 +314,7 @@ pub fn run(a: &Args) -> Result<()> {
         &mut tandem_robot::cascade::Discard,
         |_| {},
     )?;
-    formation_section(&mut html, &formation, &ideal);
+    formation_section(&mut html, &pair, &formation.figures, &ideal);
     write_file(
         &out.join("designs.json"),
         &serde_json::to_string_pretty(
@@ -335,7 +338,7 @@ pub fn run(a: &Args) -> Result<()> {
         println!("{}\n", verdict(r));
     }
     out_dir.commit()?;
-    print!("{}", super::simulate::summary_text(&formation.report));
+    print!("{}", super::simulate::summary_text(&pair));
     println!();
     println!(
         "wrote {} files to {}: {}",
@@ -351,7 +354,8 @@ pub fn run(a: &Args) -> Result<()> {
 /// ideal wheels, every figure and the verdict.
 fn formation_section(
     html: &mut HtmlReport,
-    run: &tandem_run::WrittenRun,
+    run: &tandem_run::RunReport,
+    figures: &[tandem_run::Figure],
     ideal: &tandem_run::RunReport,
 ) {
     html.heading(
@@ -369,7 +373,7 @@ fn formation_section(
          in {:.3} s. The last column of the error table is the same run with ideal wheels \
          (speeds equal their references at once): the difference is what the wheel dynamics \
          cost.",
-        run.report.duration_s, run.report.compute_time_s
+        run.duration_s, run.compute_time_s
     ));
-    tandem_run::html_section(html, &run.report, &run.figures, Some(ideal), "formation/");
+    tandem_run::html_section(html, run, figures, Some(ideal), "formation/");
 }

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use tandem_run::{design_rows, inner_loop_words, OutputDir, RunReport};
+use tandem_run::fleet::FleetReport;
+use tandem_run::{design_rows, inner_loop_words, OutputDir, Report, RunReport};
 use tandem_scenario::{Scenario, ValidScenario, DEFAULT_TOML};
 
 use super::write_file;
@@ -158,11 +159,91 @@ pub fn summary_text(r: &RunReport) -> String {
     out
 }
 
+/// The readable summary of a fleet run.
+pub fn fleet_text(r: &FleetReport) -> String {
+    let s = &r.summary;
+    let mut out = format!(
+        "{} formation of {} robots ({}): {} s at step {} s, control period {} s, inner loop {}, safety filter {}; {} steps in {:.3} s (rows written in {:.3} s more)\n\n",
+        s.formation,
+        s.robots.len(),
+        r.scenario,
+        r.duration_s,
+        r.step_s,
+        r.control_period_s,
+        inner_loop_words(r.inner_loop),
+        r.safety.map_or("off".to_string(), |f| format!(
+            "on (margin {} m, gamma {} 1/s)",
+            f.margin(),
+            f.gamma()
+        )),
+        s.steps,
+        r.compute_time_s,
+        r.sink_time_s
+    );
+    let rows: Vec<Vec<String>> = s
+        .robots
+        .iter()
+        .map(|b| {
+            vec![
+                b.name.clone(),
+                b.kind.to_string(),
+                format!("{:.3e}", b.rms),
+                format!("{:.3e}", b.max_abs),
+                format!("{:.3e}", b.max_abs_after_settling),
+                format!("{:.2}", 100.0 * b.saturation_fraction),
+            ]
+        })
+        .collect();
+    let after = format!("max after {} s", s.settling_time_s);
+    out += &render(
+        &[
+            "robot",
+            "kind",
+            "RMS |P-P_d| [m]",
+            "max [m]",
+            &after,
+            "limits [%]",
+        ],
+        &rows,
+    );
+    out += &format!(
+        "\nclosest bodies {} and {}: {:.4} m apart at t = {:.2} s, clearance {:.4} m: {}\n",
+        s.closest_pair[0],
+        s.closest_pair[1],
+        s.min_distance_m,
+        s.min_distance_time_s,
+        s.min_clearance_m,
+        if s.collision {
+            "COLLISION"
+        } else {
+            "no collision"
+        }
+    );
+    out += &format!(
+        "safety filter active {:.2} % of control periods (largest correction {:.3e} m/s); limits active {:.2} %, references scaled {:.2} %\n",
+        100.0 * s.safety_active_fraction,
+        s.safety_max_correction_mps,
+        100.0 * s.saturation_fraction,
+        100.0 * s.reference_scaled_fraction
+    );
+    for ch in &s.checks {
+        out += &format!(
+            "  [{}] {}: {:.4e} (limit {:.4e})\n",
+            if ch.pass { "pass" } else { "FAIL" },
+            ch.name,
+            ch.value,
+            ch.limit
+        );
+    }
+    out += &format!("verdict: {}\n", s.verdict.to_uppercase());
+    out
+}
+
 /// `tandem simulate`.
 pub fn run(a: &Args) -> Result<()> {
     let (source, valid) = load(a.scenario.as_deref(), &a.sets)?;
     let out = OutputDir::begin(&a.out)?;
-    let (bar, update) = progress(valid.config().duration);
+    let (bar, update) = progress(valid.duration());
     let written = tandem_run::write_run(&valid, &source, out.path(), true, |t| {
         update(bar.as_ref(), t);
     })
@@ -174,7 +255,10 @@ pub fn run(a: &Args) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&written.report)?);
     } else {
-        print!("{}", summary_text(&written.report));
+        match &written.report {
+            Report::Pair(r) => print!("{}", summary_text(r)),
+            Report::Fleet(r) => print!("{}", fleet_text(r)),
+        }
         println!(
             "wrote {} files to {}: {}",
             written.files.len(),

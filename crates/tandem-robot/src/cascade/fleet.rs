@@ -101,6 +101,15 @@ impl VehicleSetup {
         }
     }
 
+    /// How far the body centre lies behind the point P, along the heading \[m\].
+    #[must_use]
+    pub fn body_behind_point(&self) -> f64 {
+        match self {
+            Self::Differential(r) => r.drive.point_offset(),
+            Self::Ackermann(r) => r.point_offset - 0.5 * r.wheelbase,
+        }
+    }
+
     /// The body centre at the start \[m\].
     #[must_use]
     pub fn start_body(&self) -> [f64; 2] {
