@@ -423,4 +423,44 @@ mod tests {
         let h = 1.0 - 0.5f64.powi(2);
         assert!(-2.0 * (u[0][0] - u[1][0]) >= -2.0 * h - 1e-12, "{u:?}");
     }
+
+    /// The Robotarium's single-integrator certificate (`si_barrier_cert`, linear class-K,
+    /// `M = I`) on four agents swapping corners, integrated for 300 steps: at every step the
+    /// filtered velocities equal the enumerated QP solution and every barrier stays ≥ 0.
+    #[test]
+    fn single_integrator_swap_matches_the_qp_at_every_step() {
+        let f = SafetyFilter::new(0.05, 3.0)
+            .unwrap()
+            .without_deadlock_breaking();
+        let mut x = [[-1.0, -1.0], [1.0, 1.0], [1.0, -1.0], [-1.0, 1.02]];
+        let goal = [[1.0, 1.0], [-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0]];
+        let dt = 0.01;
+        let mut active = 0;
+        for _ in 0..300 {
+            let bodies: Vec<Body> = x.iter().map(|p| disc(p[0], p[1])).collect();
+            let u0: Vec<[f64; 2]> = x
+                .iter()
+                .zip(&goal)
+                .map(|(p, g)| [g[0] - p[0], g[1] - p[1]])
+                .collect();
+            let mut u = u0.clone();
+            active += usize::from(f.apply(&bodies, &mut u, &mut Workspace::default()).active);
+            let want = brute_force(&f, &bodies, &u0);
+            for (a, b) in u.iter().zip(&want) {
+                assert_abs_diff_eq!(a[0], b[0], epsilon = 1e-8);
+                assert_abs_diff_eq!(a[1], b[1], epsilon = 1e-8);
+            }
+            for (p, v) in x.iter_mut().zip(&u) {
+                p[0] += dt * v[0];
+                p[1] += dt * v[1];
+            }
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    // Euler steps of a continuous guarantee: allow O(dt²) below the margin.
+                    assert!(f.barrier(&disc(x[i][0], x[i][1]), &disc(x[j][0], x[j][1])) > -1e-3);
+                }
+            }
+        }
+        assert!(active > 10, "{active}");
+    }
 }
