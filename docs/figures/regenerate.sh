@@ -10,5 +10,9 @@ cp "$out"/step_seed-right.svg "$out"/region_zoom_seed-right.svg "$out"/ident_fit
 for f in paths errors wheels_start distance animation; do
   cp "$out/formation/$f.svg" "$here/formation_$f.svg"
 done
+cargo run --release --locked -q -- simulate scenarios/corners4.toml --out "$out/corners" > /dev/null
+for f in paths distance animation; do
+  cp "$out/corners/$f.svg" "$here/fleet_corners_$f.svg"
+done
 rm -rf "$out"
 echo "figures written to $here"
