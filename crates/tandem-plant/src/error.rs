@@ -30,6 +30,59 @@ pub enum PlantError {
         /// Comma-separated list of known names.
         known: String,
     },
+    /// A record period not shorter than the horizon (a run of one or two samples).
+    #[error("record period {period} s must be shorter than the duration {duration} s")]
+    RecordPeriodNotBelowDuration {
+        /// Record period \[s\].
+        period: f64,
+        /// Horizon \[s\].
+        duration: f64,
+    },
+    /// A control period not shorter than the horizon.
+    #[error("control period {period} s must be shorter than the duration {duration} s")]
+    ControlPeriodNotBelowDuration {
+        /// Control period \[s\].
+        period: f64,
+        /// Horizon \[s\].
+        duration: f64,
+    },
+    /// More recorded samples than the memory bound allows.
+    #[error("{samples:.3e} recorded samples exceed the bound of {bound} per response (memory)")]
+    TooManyRecorded {
+        /// Samples asked for.
+        samples: f64,
+        /// The bound.
+        bound: usize,
+    },
+    /// More integration steps than the time bound allows.
+    #[error(
+        "duration {duration} s at integration step {step:.3e} s needs {steps:.3e} steps, \
+         above the bound of {bound:.0e}"
+    )]
+    TooManySteps {
+        /// Horizon \[s\].
+        duration: f64,
+        /// Integration step \[s\].
+        step: f64,
+        /// Steps needed.
+        steps: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// A delay line longer than the memory bound allows.
+    #[error("the delay line needs {points:.3e} points, above the bound of {bound:.0e} (memory)")]
+    DelayLineTooLong {
+        /// Points needed.
+        points: f64,
+        /// The bound.
+        bound: f64,
+    },
+    /// The simulated loop diverged to non-finite values.
+    #[error("the response diverged (non-finite) at t = {time} s")]
+    Diverged {
+        /// Time \[s\].
+        time: f64,
+    },
     /// A controller configuration error.
     #[error(transparent)]
     Pi(#[from] tandem_pi::PiError),

@@ -8,12 +8,18 @@
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
 
+pub mod continuous;
 mod error;
 mod fopdt;
 pub mod metrics;
 pub mod noise;
+pub mod segment;
 pub mod sim;
 
+pub use continuous::{
+    continuous_metrics, continuous_metrics_until, continuous_response, digital_response, Accuracy,
+    Convergence, EarlyStop, ResponseRun, ResponseSpec,
+};
 pub use error::PlantError;
 pub use fopdt::Fopdt;
 pub use metrics::{DisturbanceMetrics, StepMetrics};

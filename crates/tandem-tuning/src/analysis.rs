@@ -3,8 +3,11 @@
 
 use serde::Serialize;
 use std::collections::BTreeMap;
-use tandem_pi::{PiConfig, PiGains};
-use tandem_plant::{simulate_loop, DisturbanceMetrics, Fopdt, LoopResponse, LoopSpec, StepMetrics};
+use tandem_pi::PiGains;
+use tandem_plant::{
+    continuous_response, digital_response, Accuracy, Convergence, DisturbanceMetrics, Fopdt,
+    LoopResponse, LoopSpec, ResponseSpec, StepMetrics,
+};
 use tandem_spectrum::Root;
 
 use crate::closed_loop::closed_loop_spectrum;
@@ -17,10 +20,17 @@ use crate::{margins, Margins, TuningError};
 pub struct AnalysisOptions {
     /// Simulated time \[s\]; default `20 (h + |T|)`.
     pub duration: Option<f64>,
-    /// Sample period of the digital PI and simulation \[s\]; default `(h + |T|)/2000`.
+    /// Period of the recorded responses \[s\]; default `(h + |T|)/2000`. The metrics do not
+    /// depend on it: they come from the converged solution between samples.
     pub dt: Option<f64>,
     /// Settling band as a fraction (default 0.02 = 2 %).
     pub settling_band: f64,
+    /// Analyse the digital PI at this control period \[s\] instead of the continuous PI.
+    pub control_period: Option<f64>,
+    /// Keep the sampled responses (for CSV and plots); metrics never need them.
+    pub record: bool,
+    /// Accuracy the metrics are refined to.
+    pub accuracy: Accuracy,
 }
 
 impl Default for AnalysisOptions {
@@ -29,8 +39,35 @@ impl Default for AnalysisOptions {
             duration: None,
             dt: None,
             settling_band: 0.02,
+            control_period: None,
+            record: true,
+            accuracy: Accuracy::default(),
         }
     }
+}
+
+impl AnalysisOptions {
+    /// `(duration, record period)` actually used for `plant`.
+    #[must_use]
+    pub fn effective(&self, plant: &Fopdt) -> (f64, f64) {
+        let (d, dt) = LoopSpec::default_for(plant);
+        (self.duration.unwrap_or(d), self.dt.unwrap_or(dt))
+    }
+}
+
+/// Which loop the metrics describe, and how their accuracy was established.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Numerics {
+    /// `"continuous"` (the PI of the analysis) or `"digital"` (sampled PI, zero-order hold).
+    pub controller: &'static str,
+    /// Control period of the digital PI \[s\].
+    pub control_period_s: Option<f64>,
+    /// Simulated horizon \[s\].
+    pub duration_s: f64,
+    /// Refinement of the reference-step response.
+    pub step: Convergence,
+    /// Refinement of the disturbance response.
+    pub disturbance: Convergence,
 }
 
 /// Where a design sits relative to the stability region and the PI-sigma optimum.
@@ -79,6 +116,12 @@ pub struct DesignReport {
     pub region: Option<RegionPosition>,
     /// PI-sigma details (sigma method only).
     pub sigma: Option<SigmaDesign>,
+    /// How the step metrics were computed (`None` for an unstable loop).
+    pub numerics: Option<Numerics>,
+    /// How the `fastest` design was found and verified (fastest method only).
+    pub fastest: Option<crate::fastest::FastestInfo>,
+    /// Worst case over a plant uncertainty box, when one was given.
+    pub robust: Option<crate::robust::RobustReport>,
 }
 
 /// A report with the simulated responses behind it.
@@ -126,6 +169,7 @@ pub fn analyse(
         a.report.parameters.insert(name, v);
     }
     a.report.sigma = design.sigma;
+    a.report.fastest = design.fastest;
     Ok(a)
 }
 
@@ -144,23 +188,12 @@ pub fn analyse_gains(
     }
     let sa = sp.spectral_abscissa;
     let stable = sa.is_some_and(|s| s < 0.0) || (sa.is_none() && sp.is_verified());
-    let (d_duration, d_dt) = LoopSpec::default_for(plant);
-    let duration = opts.duration.unwrap_or(d_duration);
-    let dt = opts.dt.unwrap_or(d_dt);
-    let cfg = PiConfig::new(*gains, dt)?;
     let (mut servo, mut regulator) = (LoopResponse::default(), LoopResponse::default());
-    let (mut step, mut disturbance) = (None, None);
+    let (mut step, mut disturbance, mut numerics) = (None, None, None);
     if stable {
-        servo = simulate_loop(plant, &cfg, &LoopSpec::servo(duration, dt))?;
-        regulator = simulate_loop(plant, &cfg, &LoopSpec::regulator(duration, dt))?;
-        step = StepMetrics::from_response(&servo.t, &servo.y, &servo.u, 1.0, opts.settling_band);
-        disturbance = DisturbanceMetrics::from_response(
-            &regulator.t,
-            &regulator.y,
-            0.0,
-            plant.k(),
-            opts.settling_band,
-        );
+        let r = responses(plant, gains, opts)?;
+        (servo, regulator) = (r.servo, r.regulator);
+        (step, disturbance, numerics) = (r.step, r.disturbance, Some(r.numerics));
     }
     let region = ctx.region.as_ref().map(|r| RegionPosition {
         inside_stability_region: r.contains(gains.kp(), gains.ki()),
@@ -187,11 +220,69 @@ pub fn analyse_gains(
         margins: margins(plant, gains)?,
         region,
         sigma: None,
+        numerics,
+        fastest: None,
+        robust: None,
     };
     Ok(Analysis {
         report,
         servo,
         regulator,
+    })
+}
+
+/// Converged servo and regulator responses of one loop.
+#[derive(Debug, Clone)]
+pub struct Responses {
+    /// Reference-step metrics.
+    pub step: Option<StepMetrics>,
+    /// Disturbance metrics.
+    pub disturbance: Option<DisturbanceMetrics>,
+    /// Recorded reference-step response (empty unless `opts.record`).
+    pub servo: LoopResponse,
+    /// Recorded disturbance response (empty unless `opts.record`).
+    pub regulator: LoopResponse,
+    /// How they were computed.
+    pub numerics: Numerics,
+}
+
+/// Unit reference step and unit load step of the loop `gains` around `plant`, continuous PI
+/// (or digital at `opts.control_period`), refined to `opts.accuracy`.
+pub fn responses(
+    plant: &Fopdt,
+    gains: &PiGains,
+    opts: &AnalysisOptions,
+) -> Result<Responses, TuningError> {
+    let (duration, dt) = opts.effective(plant);
+    let spec = |reference: f64, disturbance: f64| ResponseSpec {
+        duration,
+        reference,
+        disturbance,
+        band: opts.settling_band,
+        record_period: opts.record.then_some(dt),
+    };
+    let run = |s: ResponseSpec| match opts.control_period {
+        Some(tc) => digital_response(plant, gains, tc, &s, &opts.accuracy),
+        None => continuous_response(plant, gains, &s, &opts.accuracy),
+    };
+    let (sv, csv) = run(spec(1.0, 0.0))?;
+    let (rg, crg) = run(spec(0.0, 1.0))?;
+    Ok(Responses {
+        step: sv.step,
+        disturbance: rg.disturbance,
+        servo: sv.response,
+        regulator: rg.response,
+        numerics: Numerics {
+            controller: if opts.control_period.is_some() {
+                "digital"
+            } else {
+                "continuous"
+            },
+            control_period_s: opts.control_period,
+            duration_s: duration,
+            step: csv,
+            disturbance: crg,
+        },
     })
 }
 

@@ -37,8 +37,28 @@ pub enum TuningError {
         accepted: &'static str,
     },
     /// Unknown method name.
-    #[error("unknown method '{0}': accepted sigma, lambda, haalman, simc, amigo, manual, all")]
+    #[error(
+        "unknown method '{0}': accepted sigma, lambda, haalman, simc, amigo, fastest, manual, all"
+    )]
     UnknownMethod(String),
+    /// No PI meets the constraints of a constrained design.
+    #[error("no PI meets the constraint {constraint}: {detail}")]
+    Infeasible {
+        /// The constraint that bites.
+        constraint: &'static str,
+        /// Details.
+        detail: String,
+    },
+    /// A bad plant uncertainty.
+    #[error("uncertainty of {parameter}: {why} (got {value})")]
+    BadUncertainty {
+        /// `k`, `h` or `T`.
+        parameter: &'static str,
+        /// Offending value.
+        value: f64,
+        /// Why, in words.
+        why: &'static str,
+    },
     /// Plant or simulation error.
     #[error(transparent)]
     Plant(#[from] tandem_plant::PlantError),

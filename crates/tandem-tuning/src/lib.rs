@@ -7,6 +7,9 @@
 //!   and its rightmost roots.
 //! * [`region`] — D-partition stability regions in the (Kp, Ki) plane for decay levels σ.
 //! * [`margins`](mod@margins) — gain, phase and delay margins, maximum sensitivity.
+//! * [`fastest`](mod@fastest) — the smallest settling time under overshoot, Ms, fragility
+//!   and uncertainty constraints.
+//! * [`robust`] — plant uncertainty boxes and worst-case analysis.
 //! * [`analysis`] — everything above for one design, ready for tables and JSON.
 //!
 //! Units: seconds, rad/s, volts; `Kp` in V/(rad/s), `Ki` in V/rad.
@@ -16,12 +19,16 @@
 pub mod analysis;
 pub mod closed_loop;
 mod error;
+pub mod fastest;
 pub mod margins;
 pub mod region;
+pub mod robust;
 pub mod rules;
 
 pub use analysis::{analyse, AnalysisOptions, DesignReport};
 pub use error::TuningError;
+pub use fastest::{fastest, FastestInfo, FastestSpec};
 pub use margins::{margins, Margins};
 pub use region::{stability_region, StabilityRegion};
+pub use robust::{worst_case, PlantBox, RobustReport};
 pub use rules::{tune, Design, Method};

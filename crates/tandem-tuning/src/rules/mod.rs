@@ -31,6 +31,8 @@ pub enum Method {
     },
     /// Åström–Hägglund AMIGO, [`amigo`].
     Amigo,
+    /// The smallest settling time under constraints, [`crate::fastest::fastest`].
+    Fastest(crate::fastest::FastestSpec),
     /// Gains picked by hand inside the stability region (the paper's Remark 1).
     Manual {
         /// Proportional gain \[V/(rad/s)\].
@@ -50,6 +52,7 @@ impl Method {
             Method::Haalman => "haalman",
             Method::Simc { .. } => "simc",
             Method::Amigo => "amigo",
+            Method::Fastest(_) => "fastest",
             Method::Manual { .. } => "manual",
         }
     }
@@ -74,13 +77,14 @@ impl Method {
             "haalman" => Ok(Method::Haalman),
             "simc" => Ok(Method::Simc { tau_c: None }),
             "amigo" => Ok(Method::Amigo),
+            "fastest" => Ok(Method::Fastest(crate::fastest::FastestSpec::default())),
             other => Err(TuningError::UnknownMethod(other.to_string())),
         }
     }
 }
 
 /// A tuned controller with what the rule used to get it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Design {
     /// Method name.
     pub method: &'static str,
@@ -91,6 +95,8 @@ pub struct Design {
     pub parameter: Option<(&'static str, f64)>,
     /// PI-sigma details.
     pub sigma: Option<SigmaDesign>,
+    /// How a `fastest` design was found.
+    pub fastest: Option<crate::fastest::FastestInfo>,
 }
 
 /// Tune `plant` with `method`.
@@ -100,6 +106,7 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
         gains: PiGains::new(0.0, 0.0)?,
         parameter: None,
         sigma: None,
+        fastest: None,
     };
     match *method {
         Method::Sigma => {
@@ -119,6 +126,11 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
             d.parameter = Some(("tau_c_s", tc));
         }
         Method::Amigo => d.gains = amigo(plant)?,
+        Method::Fastest(spec) => {
+            let (g, info) = crate::fastest::fastest(plant, &spec)?;
+            d.gains = g;
+            d.fastest = Some(info);
+        }
         Method::Manual { kp, ki } => d.gains = PiGains::new(kp, ki)?,
     }
     Ok(d)

@@ -1,0 +1,617 @@
+//! `fastest`: the PI with the smallest settling time subject to an overshoot limit, an optional
+//! sensitivity limit, a fragility margin on the gains, and optionally a plant uncertainty box.
+//!
+//! Problem: minimise `t_s(Kp, Ki)`, the settling time into the band of the continuous loop's unit
+//! step (exact delay), subject to, for every gain pair `(Kp (1 ± g), Ki (1 ± g))` (the four
+//! corners and the nominal point) and every plant of the box (a 3×3×3 grid during the search):
+//! overshoot ≤ `max_overshoot_pct` (+ 0.001 pp numerical slack), a settled response, and
+//! `Ms ≤ max_ms` when given.
+//!
+//! Search (global, deterministic):
+//! 1. the σ = 0 D-partition region bounds the search: a `40 × 40` grid over its bounding box,
+//!    points inside the region only, evaluated in parallel;
+//! 2. the best 6 grid points each start a zoom: a `7 × 7` grid of half-width one cell around
+//!    the current best, shrunk threefold, 6 times (final resolution 1/729 of a cell). A zoom
+//!    grid, unlike a descent method, steps over the jumps of `t_s` (a local extremum leaving
+//!    the band) and lands on the overshoot edge where the optimum lies;
+//! 3. the candidates are re-checked in order of settling time with converged metrics
+//!    ([`tandem_plant::continuous_response`]); the first that passes is the design.
+//!
+//! Settling times are jump-discontinuous in the gains, so no gradient method is used.
+
+use rayon::prelude::*;
+use serde::Serialize;
+use tandem_pi::PiGains;
+use tandem_plant::{
+    continuous_metrics_until, continuous_response, Accuracy, EarlyStop, Fopdt, LoopSpec,
+    ResponseSpec,
+};
+
+use crate::margins::margins;
+use crate::region::stability_region;
+use crate::robust::PlantBox;
+use crate::TuningError;
+
+/// Numerical slack on the overshoot constraint \[percentage points\].
+pub const OVERSHOOT_SLACK_PP: f64 = 1e-3;
+/// Steps per fastest time scale in the search's responses.
+pub const SEARCH_STEPS: usize = 8;
+/// Search horizon in units of `h + |T|` (the converged re-check uses the full `20 (h + |T|)`).
+pub const SEARCH_HORIZON: f64 = 8.0;
+const GRID: usize = 40;
+const COLUMNS: usize = 64;
+/// Relative offsets below the overshoot edge scanned in each column.
+const EDGE_OFFSETS: [f64; 9] = [0.0, 1e-4, 3e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2];
+const ZOOM: usize = 7;
+const ZOOM_LEVELS: usize = 6;
+const STARTS: usize = 6;
+
+/// The `fastest` problem.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FastestSpec {
+    /// Largest overshoot allowed \[%\], ≥ 0 (default 0).
+    pub max_overshoot_pct: f64,
+    /// Settling band, fraction in (0, 1) (default 0.02).
+    pub settling_band: f64,
+    /// Largest maximum sensitivity allowed, > 1 (default none).
+    pub max_ms: Option<f64>,
+    /// Fragility margin: relative perturbation of each gain the constraints must survive,
+    /// fraction in \[0, 0.5) (default 0.01).
+    pub gain_tolerance: f64,
+    /// Plants the constraints must hold for (default: the nominal plant only).
+    pub uncertainty: Option<PlantBox>,
+}
+
+impl Default for FastestSpec {
+    fn default() -> Self {
+        Self {
+            max_overshoot_pct: 0.0,
+            settling_band: 0.02,
+            max_ms: None,
+            gain_tolerance: 0.01,
+            uncertainty: None,
+        }
+    }
+}
+
+/// How a `fastest` design was found and checked.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FastestInfo {
+    /// The problem solved.
+    pub spec: FastestSpec,
+    /// Search settling time of the design (search accuracy) \[s\].
+    pub search_settling_time_s: f64,
+    /// Search bounds `[[Kp_lo, Kp_hi], [Ki_lo, Ki_hi]]`: the σ = 0 region's bounding box.
+    pub search_box: [[f64; 2]; 2],
+    /// Coarse grid: Kp columns, Ki points per column (each column also bisects its overshoot
+    /// edge and scans just below it).
+    pub grid: [usize; 2],
+    /// Zoom starts, grid per zoom and zoom levels.
+    pub zoom: [usize; 3],
+    /// Gain pairs evaluated.
+    pub evaluations: usize,
+    /// Feasible coarse-grid points.
+    pub feasible_grid_points: usize,
+    /// Largest overshoot over the perturbed gains and the plants checked, converged \[%\].
+    pub worst_constraint_overshoot_pct: f64,
+    /// Largest Ms over the perturbed gains (nominal plant).
+    pub worst_ms: f64,
+    /// Candidates rejected by the converged re-check before this one passed.
+    pub rejected_on_recheck: usize,
+    /// Plants used for the constraints in the search.
+    pub plants_in_search: usize,
+}
+
+impl FastestSpec {
+    /// Check the ranges; errors name the field.
+    pub fn validate(&self) -> Result<(), TuningError> {
+        let bad = |name: &'static str, value: f64, accepted: &'static str| {
+            Err(TuningError::BadParameter {
+                name,
+                value,
+                accepted,
+            })
+        };
+        if !(self.max_overshoot_pct.is_finite() && self.max_overshoot_pct >= 0.0) {
+            return bad(
+                "max_overshoot_pct",
+                self.max_overshoot_pct,
+                "a finite percentage >= 0",
+            );
+        }
+        if !(self.settling_band > 0.0 && self.settling_band < 1.0) {
+            return bad("settling_band", self.settling_band, "a fraction in (0, 1)");
+        }
+        if let Some(m) = self.max_ms {
+            if !(m.is_finite() && m > 1.0) {
+                return bad("max_ms", m, "a finite number > 1");
+            }
+        }
+        if !(self.gain_tolerance.is_finite() && (0.0..0.5).contains(&self.gain_tolerance)) {
+            return bad(
+                "gain_tolerance",
+                self.gain_tolerance,
+                "a fraction in [0, 0.5)",
+            );
+        }
+        Ok(())
+    }
+}
+
+struct Problem<'a> {
+    spec: &'a FastestSpec,
+    nominal: Fopdt,
+    plants: Vec<Fopdt>,
+    /// Full horizon (re-check) \[s\].
+    duration: f64,
+    /// Search horizon \[s\].
+    search_duration: f64,
+}
+
+impl Problem<'_> {
+    fn gain_points(&self, kp: f64, ki: f64) -> Vec<(f64, f64)> {
+        let g = self.spec.gain_tolerance;
+        let mut v = vec![(kp, ki)];
+        if g > 0.0 {
+            for a in [-g, g] {
+                for b in [-g, g] {
+                    v.push((kp * (1.0 + a), ki * (1.0 + b)));
+                }
+            }
+        }
+        v
+    }
+
+    fn spec_for(&self, search: bool) -> ResponseSpec {
+        ResponseSpec {
+            duration: if search {
+                self.search_duration
+            } else {
+                self.duration
+            },
+            reference: 1.0,
+            disturbance: 0.0,
+            band: self.spec.settling_band,
+            record_period: None,
+        }
+    }
+
+    /// Search settling time of `(kp, ki)` when feasible.
+    fn eval(&self, kp: f64, ki: f64) -> Option<f64> {
+        let limit = self.spec.max_overshoot_pct + OVERSHOOT_SLACK_PP;
+        let stop = EarlyStop {
+            overshoot_above_pct: Some(limit),
+            outside_band_after_s: None,
+        };
+        let spec = self.spec_for(true);
+        let run = |p: &Fopdt, kp: f64, ki: f64| -> Option<Option<f64>> {
+            let g = PiGains::new(kp, ki).ok()?;
+            let (r, stopped) = continuous_metrics_until(p, &g, &spec, SEARCH_STEPS, &stop).ok()?;
+            if stopped {
+                return None;
+            }
+            let s = r.step?;
+            (s.overshoot_pct <= limit).then_some(s.settling_time_s)
+        };
+        // Perturbed gains first (most often the binding ones, and an infeasible run stops at
+        // its first overshoot), then the nominal point for the objective.
+        let gp = self.gain_points(kp, ki);
+        for (a, b) in gp[1..].iter().rev() {
+            run(&self.nominal, *a, *b)??;
+        }
+        for p in &self.plants {
+            for (a, b) in gp.iter().rev() {
+                run(p, *a, *b)??;
+            }
+        }
+        let ts = run(&self.nominal, kp, ki)??;
+        if let Some(max_ms) = self.spec.max_ms {
+            for (a, b) in self.gain_points(kp, ki) {
+                let g = PiGains::new(a, b).ok()?;
+                if margins(&self.nominal, &g).ok()?.ms > max_ms {
+                    return None;
+                }
+            }
+        }
+        Some(ts)
+    }
+}
+
+/// The `fastest` design for `plant` (see the module docs).
+///
+/// Errors: a bad spec ([`TuningError::BadParameter`]); `h = 0` (no bounded region to search);
+/// no gain pair meets the constraints ([`TuningError::Infeasible`], naming the constraint that
+/// bites: with it relaxed the search finds designs).
+pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInfo), TuningError> {
+    spec.validate()?;
+    if plant.h() <= 0.0 {
+        return Err(TuningError::NeedsDelay {
+            method: "fastest",
+            why: "without a delay the settling time has no positive minimum",
+        });
+    }
+    let region = stability_region(plant, 0.0)?.ok_or(TuningError::Infeasible {
+        constraint: "stability",
+        detail: "the sigma = 0 stability region of the plant is empty".into(),
+    })?;
+    let (mut kp0, mut kp1, mut ki0, mut ki1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for q in &region.polygon {
+        kp0 = kp0.min(q[0]);
+        kp1 = kp1.max(q[0]);
+        ki0 = ki0.min(q[1]);
+        ki1 = ki1.max(q[1]);
+    }
+    let plants = match &spec.uncertainty {
+        Some(b) => b.grid(3)?,
+        None => Vec::new(),
+    };
+    let duration = match &spec.uncertainty {
+        Some(b) => b.duration().max(LoopSpec::default_for(plant).0),
+        None => LoopSpec::default_for(plant).0,
+    };
+    let prob = Problem {
+        spec,
+        nominal: *plant,
+        plants,
+        duration,
+        search_duration: duration * SEARCH_HORIZON / 20.0,
+    };
+    let (dkp, dki) = ((kp1 - kp0) / COLUMNS as f64, (ki1 - ki0) / GRID as f64);
+    let columns: Vec<Column> = (0..COLUMNS)
+        .into_par_iter()
+        .map(|c| column(&prob, &region, kp0 + (c as f64 + 0.5) * dkp, ki0, dki))
+        .collect();
+    let pts: Vec<(f64, f64)> = columns
+        .iter()
+        .flat_map(|c| c.grid.iter().copied())
+        .collect();
+    let mut evaluations: usize = columns.iter().map(|c| c.evaluations).sum();
+    let feasible_grid_points = columns.iter().map(|c| c.feasible_grid).sum();
+    let mut feasible: Vec<(f64, f64, f64)> = columns
+        .iter()
+        .flat_map(|c| c.found.iter().copied())
+        .collect();
+    if feasible.is_empty() {
+        return Err(infeasible(plant, spec, &prob, &pts));
+    }
+    feasible.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let starts: Vec<(f64, f64, f64)> = feasible.iter().take(STARTS).copied().collect();
+    let zoomed: Vec<((f64, f64, f64), usize)> = starts
+        .par_iter()
+        .map(|&s| zoom(&prob, s, dkp, 0.02 * s.2))
+        .collect();
+    let mut cands: Vec<(f64, f64, f64)> = zoomed.iter().map(|(c, _)| *c).collect();
+    evaluations += zoomed.iter().map(|(_, n)| n).sum::<usize>();
+    cands.extend(feasible.iter().take(3 * STARTS).copied());
+    cands.sort_by(|x, y| x.0.total_cmp(&y.0));
+    // Converged re-check, in order.
+    let acc = Accuracy::default();
+    let limit = spec.max_overshoot_pct + OVERSHOOT_SLACK_PP;
+    let rspec = prob.spec_for(false);
+    let mut rejected = 0;
+    for &(ts, kp, ki) in &cands {
+        let mut worst_os: f64 = 0.0;
+        let mut ok = true;
+        'check: for p in std::iter::once(plant).chain(prob.plants.iter()) {
+            for (a, b) in prob.gain_points(kp, ki) {
+                let g = PiGains::new(a, b)?;
+                let (r, _) = continuous_response(p, &g, &rspec, &acc)?;
+                match r.step {
+                    Some(s) if s.overshoot_pct <= limit && s.settling_time_s.is_some() => {
+                        worst_os = worst_os.max(s.overshoot_pct);
+                    }
+                    _ => {
+                        ok = false;
+                        break 'check;
+                    }
+                }
+            }
+        }
+        if !ok {
+            rejected += 1;
+            continue;
+        }
+        let worst_ms = prob
+            .gain_points(kp, ki)
+            .iter()
+            .map(|&(a, b)| Ok(margins(plant, &PiGains::new(a, b)?)?.ms))
+            .collect::<Result<Vec<f64>, TuningError>>()?
+            .into_iter()
+            .fold(0.0, f64::max);
+        let info = FastestInfo {
+            spec: *spec,
+            search_settling_time_s: ts,
+            search_box: [[kp0, kp1], [ki0, ki1]],
+            grid: [COLUMNS, GRID],
+            zoom: [STARTS, ZOOM, ZOOM_LEVELS],
+            evaluations,
+            feasible_grid_points,
+            worst_constraint_overshoot_pct: worst_os,
+            worst_ms,
+            rejected_on_recheck: rejected,
+            plants_in_search: 1 + prob.plants.len(),
+        };
+        return Ok((PiGains::new(kp, ki)?, info));
+    }
+    Err(TuningError::Infeasible {
+        constraint: "max_overshoot_pct",
+        detail: "every candidate of the search failed the converged re-check".into(),
+    })
+}
+
+/// One Kp column of the search.
+struct Column {
+    grid: Vec<(f64, f64)>,
+    found: Vec<(f64, f64, f64)>,
+    evaluations: usize,
+    feasible_grid: usize,
+}
+
+/// Scan the column `Kp = kp`: the coarse Ki grid inside the region, then the overshoot edge
+/// above the largest feasible grid point (bisection), then points just below the edge, where
+/// the settling time drops as the undershoot bump leaves the band.
+fn column(prob: &Problem, region: &crate::StabilityRegion, kp: f64, ki0: f64, dki: f64) -> Column {
+    let grid: Vec<(f64, f64)> = (0..GRID)
+        .map(|j| (kp, ki0 + (j as f64 + 0.5) * dki))
+        .filter(|&(a, b)| b > 0.0 && region.contains(a, b))
+        .collect();
+    let mut evaluations = grid.len();
+    let vals: Vec<Option<f64>> = grid.iter().map(|&(a, b)| prob.eval(a, b)).collect();
+    let mut found: Vec<(f64, f64, f64)> = grid
+        .iter()
+        .zip(&vals)
+        .filter_map(|(&(a, b), v)| v.map(|t| (t, a, b)))
+        .collect();
+    let feasible_grid = found.len();
+    if let Some(top) = vals.iter().rposition(Option::is_some) {
+        let (mut lo, mut hi) = (grid[top].1, grid[top].1 + dki);
+        for _ in 0..14 {
+            let mid = 0.5 * (lo + hi);
+            evaluations += 1;
+            if prob.eval(kp, mid).is_some() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        for off in EDGE_OFFSETS {
+            let ki = lo * (1.0 - off);
+            evaluations += 1;
+            if let Some(t) = prob.eval(kp, ki) {
+                found.push((t, kp, ki));
+            }
+        }
+    }
+    found.sort_by(|x, y| x.0.total_cmp(&y.0));
+    found.truncate(3);
+    Column {
+        grid,
+        found,
+        evaluations,
+        feasible_grid,
+    }
+}
+
+/// Zoom around a feasible start; returns the best found and the evaluations made.
+fn zoom(prob: &Problem, start: (f64, f64, f64), dkp: f64, dki: f64) -> ((f64, f64, f64), usize) {
+    let mut best = start;
+    let (mut wkp, mut wki) = (dkp, dki);
+    let mut n = 0;
+    for _ in 0..ZOOM_LEVELS {
+        let (ckp, cki) = (best.1, best.2);
+        for i in 0..ZOOM {
+            for j in 0..ZOOM {
+                let f = |k: usize| -1.0 + 2.0 * k as f64 / (ZOOM - 1) as f64;
+                let (kp, ki) = (ckp + f(i) * wkp, cki + f(j) * wki);
+                if i == ZOOM / 2 && j == ZOOM / 2 {
+                    continue;
+                }
+                n += 1;
+                if let Some(t) = prob.eval(kp, ki) {
+                    if t < best.0 {
+                        best = (t, kp, ki);
+                    }
+                }
+            }
+        }
+        wkp /= 3.0;
+        wki /= 3.0;
+    }
+    (best, n)
+}
+
+/// Which constraint makes the problem infeasible: drop them one at a time.
+fn infeasible(
+    plant: &Fopdt,
+    spec: &FastestSpec,
+    prob: &Problem,
+    pts: &[(f64, f64)],
+) -> TuningError {
+    let any = |s: &FastestSpec| {
+        let p = Problem {
+            spec: s,
+            nominal: *plant,
+            plants: if s.uncertainty.is_some() {
+                prob.plants.clone()
+            } else {
+                Vec::new()
+            },
+            duration: prob.duration,
+            search_duration: prob.search_duration,
+        };
+        pts.par_iter().any(|&(a, b)| p.eval(a, b).is_some())
+    };
+    let mut relaxed = *spec;
+    let mut named = Vec::new();
+    if spec.max_ms.is_some() {
+        relaxed.max_ms = None;
+        named.push("max_ms");
+        if any(&relaxed) {
+            return TuningError::Infeasible {
+                constraint: "max_ms",
+                detail: format!(
+                    "no PI in the stability region has Ms <= {} together with the other \
+                     constraints",
+                    spec.max_ms.unwrap_or(f64::NAN)
+                ),
+            };
+        }
+    }
+    if spec.uncertainty.is_some() {
+        relaxed.uncertainty = None;
+        named.push("uncertainty");
+        if any(&relaxed) {
+            return TuningError::Infeasible {
+                constraint: "uncertainty",
+                detail: "no PI meets the overshoot limit for every plant of the box".into(),
+            };
+        }
+    }
+    TuningError::Infeasible {
+        constraint: "max_overshoot_pct",
+        detail: format!(
+            "no stable PI keeps the overshoot <= {} % with gains perturbed by {} % \
+             (relaxed too: {})",
+            spec.max_overshoot_pct,
+            100.0 * spec.gain_tolerance,
+            if named.is_empty() {
+                "nothing".to_string()
+            } else {
+                named.join(", ")
+            }
+        ),
+    }
+}
+
+/// Dense verification: the best feasible settling time on an `n × n` grid over the search
+/// box, the same constraints, pruning runs that cannot beat `bound` \[s\]. For tests and
+/// benches: it establishes how close a [`fastest`] design is to the best reachable.
+pub fn dense_best(
+    plant: &Fopdt,
+    spec: &FastestSpec,
+    search_box: [[f64; 2]; 2],
+    n: usize,
+    bound: f64,
+) -> Result<Option<(f64, f64, f64)>, TuningError> {
+    let region = stability_region(plant, 0.0)?.ok_or(TuningError::Infeasible {
+        constraint: "stability",
+        detail: "empty stability region".into(),
+    })?;
+    let prob = Problem {
+        spec,
+        nominal: *plant,
+        plants: match &spec.uncertainty {
+            Some(b) => b.grid(3)?,
+            None => Vec::new(),
+        },
+        duration: LoopSpec::default_for(plant).0,
+        search_duration: LoopSpec::default_for(plant).0 * SEARCH_HORIZON / 20.0,
+    };
+    let [[kp0, kp1], [ki0, ki1]] = search_box;
+    let rspec = prob.spec_for(true);
+    let best = (0..n * n)
+        .into_par_iter()
+        .filter_map(|i| {
+            let kp = kp0 + (kp1 - kp0) * ((i / n) as f64 + 0.5) / n as f64;
+            let ki = ki0 + (ki1 - ki0) * ((i % n) as f64 + 0.5) / n as f64;
+            if !region.contains(kp, ki) {
+                return None;
+            }
+            // Prune: outside the band after `bound` means it cannot beat it.
+            let g = PiGains::new(kp, ki).ok()?;
+            let stop = EarlyStop {
+                overshoot_above_pct: Some(spec.max_overshoot_pct + OVERSHOOT_SLACK_PP),
+                outside_band_after_s: Some(bound),
+            };
+            let (_, stopped) =
+                continuous_metrics_until(plant, &g, &rspec, SEARCH_STEPS, &stop).ok()?;
+            if stopped {
+                return None;
+            }
+            prob.eval(kp, ki).map(|t| (t, kp, ki))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    Ok(best)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn converged(plant: &Fopdt, g: &PiGains) -> tandem_plant::StepMetrics {
+        let rspec = ResponseSpec {
+            duration: LoopSpec::default_for(plant).0,
+            reference: 1.0,
+            disturbance: 0.0,
+            band: 0.02,
+            record_period: None,
+        };
+        let (r, _) = continuous_response(plant, g, &rspec, &Accuracy::default()).unwrap();
+        r.step.unwrap()
+    }
+
+    fn check(plant: Fopdt, issue_ts: f64) {
+        // Without the fragility margin: the issue's independent search found about
+        // 0.278 s (seed-right) and 0.280 s (seed-left); we must be as fast, to 1.5 %.
+        let bare = FastestSpec {
+            gain_tolerance: 0.0,
+            ..FastestSpec::default()
+        };
+        let (g0, _) = fastest(&plant, &bare).unwrap();
+        let s0 = converged(&plant, &g0);
+        assert!(s0.overshoot_pct <= OVERSHOOT_SLACK_PP, "{s0:?}");
+        assert!(s0.settling_time_s.unwrap() <= 1.015 * issue_ts, "{s0:?}");
+        // The default problem (1 % gain tolerance).
+        let spec = FastestSpec::default();
+        let (g, info) = fastest(&plant, &spec).unwrap();
+        let s = converged(&plant, &g);
+        let ts = s.settling_time_s.unwrap();
+        assert!(s.overshoot_pct <= OVERSHOOT_SLACK_PP, "{s:?}");
+        assert_relative_eq!(ts, info.search_settling_time_s, max_relative = 1e-3);
+        for (a, b) in [(0.99, 0.99), (0.99, 1.01), (1.01, 0.99), (1.01, 1.01)] {
+            let gp = PiGains::new(a * g.kp(), b * g.ki()).unwrap();
+            assert!(converged(&plant, &gp).overshoot_pct <= OVERSHOOT_SLACK_PP);
+        }
+        // Dense verification: a 100 × 100 grid over the same box with the same constraints
+        // finds nothing 1 % faster.
+        let dense = dense_best(&plant, &spec, info.search_box, 100, 0.99 * ts).unwrap();
+        assert!(
+            dense.is_none(),
+            "dense search beat the design: {dense:?} vs {ts}"
+        );
+        // Much faster than PI-sigma (0.526 s / 0.519 s).
+        let sg = crate::rules::pi_sigma(&plant).unwrap().gains();
+        assert!(ts < 0.6 * converged(&plant, &sg).settling_time_s.unwrap());
+    }
+
+    #[test]
+    fn fastest_seed_right_beats_dense_search_and_sigma() {
+        check(Fopdt::seed_right(), 0.278);
+    }
+
+    #[test]
+    fn fastest_seed_left_beats_dense_search_and_sigma() {
+        check(Fopdt::seed_left(), 0.280);
+    }
+
+    #[test]
+    fn impossible_constraints_are_named() {
+        let spec = FastestSpec {
+            max_ms: Some(1.01),
+            ..FastestSpec::default()
+        };
+        match fastest(&Fopdt::seed_right(), &spec) {
+            Err(TuningError::Infeasible { constraint, .. }) => assert_eq!(constraint, "max_ms"),
+            other => panic!("{other:?}"),
+        }
+        let bad = FastestSpec {
+            max_overshoot_pct: -1.0,
+            ..FastestSpec::default()
+        };
+        assert!(matches!(
+            fastest(&Fopdt::seed_right(), &bad),
+            Err(TuningError::BadParameter { .. })
+        ));
+    }
+}
