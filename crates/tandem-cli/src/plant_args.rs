@@ -3,7 +3,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use tandem_plant::Fopdt;
-use tandem_tuning::Method;
+use tandem_tuning::{FastestSpec, Method, PlantBox};
 
 /// `--plant NAME`, `--k K --h H --T T`, or `--from ident.json`.
 #[derive(Args, Debug, Clone)]
@@ -45,12 +45,49 @@ impl PlantArgs {
     }
 }
 
+/// Largest `--from` file read \[bytes\] (an identification JSON is a few kB).
+const MAX_FROM_BYTES: u64 = 16 << 20;
+
+/// The JSON document of `--from`, read with a size cap (FIFOs and devices cannot exhaust
+/// memory).
+fn read_from_json(path: &std::path::Path) -> Result<serde_json::Value> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut text = String::new();
+    f.take(MAX_FROM_BYTES + 1)
+        .read_to_string(&mut text)
+        .with_context(|| format!("cannot read {} as UTF-8 text", path.display()))?;
+    if text.len() as u64 > MAX_FROM_BYTES {
+        bail!(
+            "--from {}: larger than the bound of {} MiB for an identification JSON",
+            path.display(),
+            MAX_FROM_BYTES >> 20
+        );
+    }
+    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
+}
+
+impl PlantArgs {
+    /// The 95 % intervals `[[k_lo, k_hi], [h_lo, h_hi], [T_lo, T_hi]]` of `--from`, if any.
+    pub fn ci95(&self) -> Result<Option<[[f64; 2]; 3]>> {
+        let Some(path) = &self.from else {
+            return Ok(None);
+        };
+        let v = read_from_json(path)?;
+        let get = |key: &str| -> Option<[f64; 2]> {
+            let a = v["ci95"][key].as_array()?;
+            Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?])
+        };
+        Ok(match (get("k"), get("h"), get("T")) {
+            (Some(k), Some(h), Some(t)) => Some([k, h, t]),
+            _ => None,
+        })
+    }
+}
+
 /// The `plant` object `{k, h, T}` of a JSON file written by `tandem identify --json`.
 fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not valid JSON", path.display()))?;
+    let v = read_from_json(path)?;
     let get = |key: &str| {
         v["plant"][key]
             .as_f64()
@@ -76,11 +113,148 @@ pub struct RuleArgs {
     /// Manual integral gain Ki [V/rad] (method manual).
     #[arg(long, allow_negative_numbers = true, requires = "kp")]
     pub ki: Option<f64>,
+    /// Method fastest: largest overshoot allowed [%], >= 0.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub max_overshoot: f64,
+    /// Method fastest: largest maximum sensitivity Ms, > 1; method sigma: the largest decay
+    /// rate with Ms at or below this.
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_ms: Option<f64>,
+    /// Method fastest: the constraints must hold with Kp and Ki each perturbed by this [%],
+    /// in [0, 50).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub gain_tolerance: f64,
+    /// Plant uncertainty box, e.g. k=10%,h=20%,T=20% (relative, each in [0, 100) %), or ci95
+    /// for the 95 % intervals of --from ident.json. Method fastest meets its constraints on the
+    /// whole box; every design gets a worst-case analysis over it.
+    #[arg(long, allow_hyphen_values = true)]
+    pub uncertainty: Option<String>,
+    /// Report the decay cost of rounding each design's gains to this many significant digits
+    /// (1 to 15).
+    #[arg(long)]
+    pub round_digits: Option<u32>,
+}
+
+/// Parse `--uncertainty k=10%,h=20%,T=20%` into relative fractions `(k, h, T)`.
+pub fn parse_uncertainty(spec: &str) -> Result<[f64; 3]> {
+    let mut out = [None; 3];
+    let items: Vec<&str> = spec
+        .split(',')
+        .map(str::trim)
+        .filter(|x| !x.is_empty())
+        .collect();
+    if items.is_empty() {
+        bail!("--uncertainty: empty box: give k=PCT%,h=PCT%,T=PCT% or ci95");
+    }
+    for item in items {
+        let Some((name, value)) = item.split_once('=') else {
+            bail!("--uncertainty: '{item}' is not NAME=PCT%: accepted k, h, T, e.g. k=10%");
+        };
+        let i = match name.trim() {
+            "k" => 0,
+            "h" => 1,
+            "T" => 2,
+            other => bail!("--uncertainty: unknown parameter '{other}': accepted k, h, T"),
+        };
+        let v = value.trim();
+        let num = v.strip_suffix('%').unwrap_or(v).trim();
+        let pct: f64 = num
+            .parse()
+            .ok()
+            .filter(|x: &f64| x.is_finite())
+            .with_context(|| {
+                format!("--uncertainty: {name}='{v}' is not a percentage (e.g. {name}=10%)")
+            })?;
+        if !(0.0..100.0).contains(&pct) {
+            bail!("--uncertainty: {name}={pct}% is out of range: accepted 0 <= PCT < 100");
+        }
+        if out[i].replace(pct / 100.0).is_some() {
+            bail!("--uncertainty: {name} given twice");
+        }
+    }
+    Ok(out.map(|x| x.unwrap_or(0.0)))
 }
 
 impl RuleArgs {
+    /// The uncertainty box for `plant` (`--uncertainty`), using `ci95` for `ci95`.
+    pub fn plant_box(
+        &self,
+        plant: &Fopdt,
+        ci95: Option<[[f64; 2]; 3]>,
+    ) -> Result<Option<PlantBox>> {
+        let Some(spec) = self.uncertainty.as_deref() else {
+            return Ok(None);
+        };
+        let b = if spec.trim() == "ci95" {
+            let Some([k, h, t]) = ci95 else {
+                bail!("--uncertainty ci95 needs --from ident.json with 95 % intervals (ci95)");
+            };
+            PlantBox::new(k, [h[0].max(0.0), h[1]], t)
+                .map_err(|e| anyhow::anyhow!("--uncertainty ci95: {e}"))?
+        } else {
+            let [a, b, c] = parse_uncertainty(spec)?;
+            PlantBox::relative(plant, a, b, c).map_err(|e| anyhow::anyhow!("--uncertainty: {e}"))?
+        };
+        Ok(Some(b))
+    }
+
+    /// The `fastest` problem from the flags, for settling band `band` and box `plant_box`.
+    pub fn fastest_spec(&self, band: f64, plant_box: Option<PlantBox>) -> Result<FastestSpec> {
+        if !(self.max_overshoot.is_finite() && self.max_overshoot >= 0.0) {
+            bail!(
+                "--max-overshoot must be a finite percentage >= 0, got {}",
+                self.max_overshoot
+            );
+        }
+        if !(self.gain_tolerance.is_finite() && (0.0..50.0).contains(&self.gain_tolerance)) {
+            bail!(
+                "--gain-tolerance must be a percentage in [0, 50), got {}",
+                self.gain_tolerance
+            );
+        }
+        if let Some(m) = self.max_ms {
+            if !(m.is_finite() && m > 1.0) {
+                bail!("--max-ms must be a finite number > 1, got {m}");
+            }
+        }
+        Ok(FastestSpec {
+            max_overshoot_pct: self.max_overshoot,
+            settling_band: band,
+            max_ms: self.max_ms,
+            gain_tolerance: self.gain_tolerance / 100.0,
+            uncertainty: plant_box,
+        })
+    }
+
+    /// [`RuleArgs::methods`] with `fastest` set up for band `band` and box `plant_box`.
+    pub fn methods_for(
+        &self,
+        list: &str,
+        band: f64,
+        plant_box: Option<PlantBox>,
+    ) -> Result<Vec<Method>> {
+        if let Some(d) = self.round_digits {
+            if !(1..=15).contains(&d) {
+                bail!("--round-digits must be in 1..=15, got {d}");
+            }
+        }
+        let spec = self.fastest_spec(band, plant_box)?;
+        Ok(self
+            .methods(list)?
+            .into_iter()
+            .map(|m| match m {
+                Method::Fastest(_) => Method::Fastest(spec),
+                Method::Sigma => match self.max_ms {
+                    Some(max_ms) => Method::SigmaMs { max_ms },
+                    None => Method::Sigma,
+                },
+                m => m,
+            })
+            .collect())
+    }
+
     /// Methods named in a comma-separated list; `all` means every rule, plus `manual` when
-    /// gains were given.
+    /// gains were given (`fastest` must be named).
     pub fn methods(&self, list: &str) -> Result<Vec<Method>> {
         let mut out = Vec::new();
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
@@ -103,7 +277,9 @@ impl RuleArgs {
             }
         }
         if out.is_empty() {
-            bail!("no method given: accepted sigma, lambda, haalman, simc, amigo, manual, all");
+            bail!(
+                "no method given: accepted sigma, lambda, haalman, simc, amigo, fastest, manual, all"
+            );
         }
         out.dedup_by(|a, b| a.name() == b.name());
         Ok(out)
@@ -123,22 +299,48 @@ impl RuleArgs {
 /// Simulation settings shared by the subcommands that simulate.
 #[derive(Args, Debug, Clone, Default)]
 pub struct SimArgs {
-    /// Simulated time [s], > 0 (default 20 (h + |T|)).
+    /// Simulated time [s], > 0 and at most 10000 (h + |T|) (default 20 (h + |T|)).
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
-    /// Sample period of the digital PI and of the exact-delay simulation [s], > 0
-    /// (default (h + |T|)/2000).
+    /// Period of the recorded responses (CSV, SVG) [s], > 0 and below --duration, at most
+    /// 1e6 samples per response (default (h + |T|)/2000). Metrics do not depend on it: they
+    /// are converged on the continuous solution.
     #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Settling band as a fraction of the step, in (0, 1) (default 0.02).
     #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
     pub settling_band: f64,
+    /// Analyse the digital PI a robot runs, at this control period [s] (zero-order hold),
+    /// instead of the continuous PI; > 0, below --duration and at least min(h, |T|)/1e4.
+    #[arg(long, allow_negative_numbers = true)]
+    pub control_period: Option<f64>,
 }
 
+/// Longest horizon, in units of `h + |T|` (compute bound: about 3e5 steps per unit at the
+/// finest refinement).
+pub const MAX_DURATION_SCALES: f64 = 1e4;
+
 impl SimArgs {
-    /// Validated analysis options.
+    /// Validated options without a plant (only the per-flag ranges; for callers that learn
+    /// the plant later).
     pub fn options(&self) -> Result<tandem_tuning::AnalysisOptions> {
-        for (name, v) in [("--duration", self.duration), ("--dt", self.dt)] {
+        let p = Fopdt::new(1.0, 1.0, 1.0)?;
+        let mut o = self.options_for(&p, true)?;
+        o.duration = self.duration;
+        Ok(o)
+    }
+
+    /// Validated analysis options for `plant`; `record` keeps the sampled responses.
+    pub fn options_for(
+        &self,
+        plant: &Fopdt,
+        record: bool,
+    ) -> Result<tandem_tuning::AnalysisOptions> {
+        for (name, v) in [
+            ("--duration", self.duration),
+            ("--dt", self.dt),
+            ("--control-period", self.control_period),
+        ] {
             if let Some(v) = v {
                 if !(v.is_finite() && v > 0.0) {
                     bail!("{name} must be a finite number of seconds > 0, got {v}");
@@ -151,10 +353,54 @@ impl SimArgs {
                 self.settling_band
             );
         }
-        Ok(tandem_tuning::AnalysisOptions {
+        let mut o = tandem_tuning::AnalysisOptions {
             duration: self.duration,
             dt: self.dt,
             settling_band: self.settling_band,
-        })
+            control_period: self.control_period,
+            record,
+            ..Default::default()
+        };
+        let (duration, dt) = o.effective(plant);
+        let scale = plant.h() + plant.t().abs();
+        let dur_name = if self.duration.is_some() {
+            "--duration".to_string()
+        } else {
+            format!("the default duration 20 (h + |T|) = {duration} s")
+        };
+        if duration > MAX_DURATION_SCALES * scale {
+            bail!(
+                "--duration must be at most {MAX_DURATION_SCALES:.0e} (h + |T|) = {} s for this plant \
+                 (compute bound), got {duration}",
+                crate::table::sig(MAX_DURATION_SCALES * scale)
+            );
+        }
+        if self.dt.is_some() && dt >= duration {
+            bail!("--dt ({dt} s) must be shorter than {dur_name}");
+        }
+        if record {
+            let n = duration / dt + 1.0;
+            if n > tandem_plant::continuous::MAX_RECORDED as f64 {
+                bail!(
+                    "--duration / --dt gives {n:.3e} recorded samples per response, above the \
+                     bound of {} (memory <= 256 MiB): raise --dt",
+                    tandem_plant::continuous::MAX_RECORDED
+                );
+            }
+        }
+        if let Some(tc) = self.control_period {
+            if tc >= duration {
+                bail!("--control-period ({tc} s) must be shorter than {dur_name}");
+            }
+            let fast = tandem_plant::continuous::fastest_scale(plant);
+            if tc < fast / 1e4 {
+                bail!(
+                    "--control-period must be at least min(h, |T|)/1e4 = {} s for this plant, got {tc}",
+                    crate::table::sig(fast / 1e4)
+                );
+            }
+        }
+        o.duration = Some(duration);
+        Ok(o)
     }
 }

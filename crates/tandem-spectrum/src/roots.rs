@@ -181,6 +181,20 @@ pub fn rightmost_roots(
     let h = qp.h();
     let scale = 1.0 / h;
     let mut re_min = opts.re_min.unwrap_or(-2.0 / h);
+    // Roots could lie anywhere up to the bound; beyond `MAX_BOUND_TIMES_H` no discretisation
+    // can resolve them and no contour count over that rectangle is trustworthy: say so.
+    let rh = root_bound(qp, re_min) * h;
+    if rh.is_nan() || rh > MAX_BOUND_TIMES_H {
+        return Ok(finish(
+            Vec::new(),
+            re_min,
+            0,
+            Verification::Unverified {
+                found: 0,
+                counted: None,
+            },
+        ));
+    }
     let mut nn = 0;
     let mut last = None;
     let mut next = initial_nodes(qp, re_min).min(opts.max_nodes);
@@ -228,10 +242,13 @@ pub fn rightmost_roots(
     ))
 }
 
+/// Largest `R h` (root bound times delay) for which roots are searched.
+pub const MAX_BOUND_TIMES_H: f64 = 1e6;
+
 /// Chebyshev intervals for a first try: enough to resolve `|λ| h` up to the root bound.
 fn initial_nodes(qp: &QuasiPolynomial, re_min: f64) -> usize {
     let rh = root_bound(qp, re_min) * qp.h();
-    ((0.6 * rh).ceil() as usize + 14).clamp(14, 1000)
+    ((0.6 * rh).ceil() + 14.0).clamp(14.0, 1000.0) as usize
 }
 
 fn finish(mut roots: Vec<Root>, re_min: f64, nodes: usize, verification: Verification) -> Spectrum {

@@ -31,6 +31,8 @@ pub struct AnalysisOptions {
     pub record: bool,
     /// Accuracy the metrics are refined to.
     pub accuracy: Accuracy,
+    /// Report the decay cost of rounding the gains to this many significant digits.
+    pub round_digits: Option<u32>,
 }
 
 impl Default for AnalysisOptions {
@@ -42,6 +44,7 @@ impl Default for AnalysisOptions {
             control_period: None,
             record: true,
             accuracy: Accuracy::default(),
+            round_digits: None,
         }
     }
 }
@@ -102,6 +105,8 @@ pub struct DesignReport {
     pub decay_rate: Option<f64>,
     /// All closed-loop roots have negative real part.
     pub stable: bool,
+    /// The classification behind `stable` (stable, marginal, unstable, unverifiable).
+    pub stability: crate::closed_loop::Stability,
     /// Rightmost roots (up to 8), conjugate pairs both listed.
     pub dominant_roots: Vec<Root>,
     /// The root list was verified complete by the argument principle.
@@ -122,6 +127,10 @@ pub struct DesignReport {
     pub fastest: Option<crate::fastest::FastestInfo>,
     /// Worst case over a plant uncertainty box, when one was given.
     pub robust: Option<crate::robust::RobustReport>,
+    /// PI-sigma under an Ms limit (sigma with a limit only).
+    pub sigma_ms: Option<crate::rules::SigmaMsDesign>,
+    /// Decay lost by rounding the gains, when asked.
+    pub rounding: Option<crate::rules::Rounding>,
 }
 
 /// A report with the simulated responses behind it.
@@ -170,6 +179,15 @@ pub fn analyse(
     }
     a.report.sigma = design.sigma;
     a.report.fastest = design.fastest;
+    a.report.sigma_ms = design.sigma_ms;
+    if let Some(digits) = opts.round_digits {
+        a.report.rounding = Some(crate::rules::rounding_cost(
+            &ctx.plant,
+            &design.gains,
+            a.report.decay_rate,
+            digits,
+        )?);
+    }
     Ok(a)
 }
 
@@ -187,7 +205,8 @@ pub fn analyse_gains(
         sp = closed_loop_spectrum(plant, gains, Some(-20.0 / h))?;
     }
     let sa = sp.spectral_abscissa;
-    let stable = sa.is_some_and(|s| s < 0.0) || (sa.is_none() && sp.is_verified());
+    let stability = crate::closed_loop::classify(plant, gains, &sp);
+    let stable = stability.is_stable();
     let (mut servo, mut regulator) = (LoopResponse::default(), LoopResponse::default());
     let (mut step, mut disturbance, mut numerics) = (None, None, None);
     if stable {
@@ -199,7 +218,7 @@ pub fn analyse_gains(
         inside_stability_region: r.contains(gains.kp(), gains.ki()),
         distance_to_boundary: r.distance_to_boundary(gains.kp(), gains.ki()),
         decay_fraction_of_optimum: match (sa, ctx.sigma_star) {
-            (Some(s), Some(star)) if s < 0.0 => Some(-s / star),
+            (Some(s), Some(star)) if stable && s < 0.0 => Some(-s / star),
             _ => None,
         },
     });
@@ -211,8 +230,9 @@ pub fn analyse_gains(
         kc: gains.kc(),
         parameters: BTreeMap::new(),
         spectral_abscissa: sa,
-        decay_rate: sa.map(|s| -s),
+        decay_rate: if stable { sa.map(|s| -s) } else { None },
         stable,
+        stability,
         dominant_roots: sp.roots.iter().take(8).copied().collect(),
         roots_verified: sp.is_verified(),
         step,
@@ -223,6 +243,8 @@ pub fn analyse_gains(
         numerics,
         fastest: None,
         robust: None,
+        sigma_ms: None,
+        rounding: None,
     };
     Ok(Analysis {
         report,

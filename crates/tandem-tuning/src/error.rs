@@ -59,6 +59,26 @@ pub enum TuningError {
         /// Why, in words.
         why: &'static str,
     },
+    /// A method of a single-method request failed.
+    #[error("method '{method}': {source}")]
+    Method {
+        /// Method name.
+        method: &'static str,
+        /// Why.
+        source: Box<TuningError>,
+    },
+    /// Every method of a list failed.
+    #[error("no method could be applied: {reasons}")]
+    NoMethodApplies {
+        /// The reasons, said once when all are the same.
+        reasons: String,
+    },
+    /// Responses were asked for but every loop is unstable.
+    #[error("no stable design to write: every closed loop is unstable")]
+    NothingToWrite,
+    /// Writing output failed.
+    #[error("write error: {0}")]
+    Io(String),
     /// Plant or simulation error.
     #[error(transparent)]
     Plant(#[from] tandem_plant::PlantError),

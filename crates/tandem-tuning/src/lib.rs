@@ -10,6 +10,8 @@
 //! * [`fastest`](mod@fastest) — the smallest settling time under overshoot, Ms, fragility
 //!   and uncertainty constraints.
 //! * [`robust`] — plant uncertainty boxes and worst-case analysis.
+//! * [`pipeline`] — several designs at once: analyse a list, pick the fastest without
+//!   overshoot, write responses as CSV.
 //! * [`analysis`] — everything above for one design, ready for tables and JSON.
 //!
 //! Units: seconds, rad/s, volts; `Kp` in V/(rad/s), `Ki` in V/rad.
@@ -21,6 +23,7 @@ pub mod closed_loop;
 mod error;
 pub mod fastest;
 pub mod margins;
+pub mod pipeline;
 pub mod region;
 pub mod robust;
 pub mod rules;

@@ -1,4 +1,5 @@
-//! One module per subcommand, plus what they share.
+//! One module per subcommand, plus what they share. Pipeline logic lives in
+//! `tandem_tuning::pipeline`; what is here only adapts it to the CLI (flag names, files).
 
 pub mod demo;
 pub mod identify;
@@ -9,130 +10,65 @@ pub mod step;
 pub mod synth;
 pub mod tune;
 
+use std::io::Write;
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
-use serde::Serialize;
-use tandem_tuning::analysis::{analyse, Analysis, PlantContext};
+use anyhow::{Context, Result};
+use tandem_tuning::analysis::{Analysis, PlantContext};
 use tandem_tuning::{AnalysisOptions, Method};
 
-/// A method that could not be applied to this plant, and why.
-#[derive(Debug, Clone, Serialize)]
-pub struct Skipped {
-    /// Method name.
-    pub method: &'static str,
-    /// The reason, as the library put it.
-    pub reason: String,
-}
+pub use tandem_tuning::pipeline::Skipped;
 
-/// Analyse each method. A single method that fails is an error; in a list, failures are
-/// skipped with their reason (e.g. lambda on an unstable plant) unless all fail.
+/// [`tandem_tuning::pipeline::analyse_methods`] without an uncertainty box.
 pub fn analyse_methods(
     ctx: &PlantContext,
     methods: &[Method],
     opts: &AnalysisOptions,
 ) -> Result<(Vec<Analysis>, Vec<Skipped>)> {
-    let mut done = Vec::new();
-    let mut skipped = Vec::new();
-    for m in methods {
-        match analyse(ctx, m, opts) {
-            Ok(a) => done.push(a),
-            Err(e) if methods.len() > 1 => skipped.push(Skipped {
-                method: m.name(),
-                reason: e.to_string(),
-            }),
-            Err(e) => return Err(e).with_context(|| format!("method '{}'", m.name())),
-        }
-    }
-    if done.is_empty() {
-        let why: Vec<String> = skipped
-            .iter()
-            .map(|s| format!("{}: {}", s.method, s.reason))
-            .collect();
-        bail!("no method could be applied: {}", why.join("; "));
-    }
-    Ok((done, skipped))
+    let m = tandem_tuning::pipeline::analyse_methods(ctx, methods, opts, None)?;
+    Ok((m.analyses, m.skipped))
 }
 
-/// Write `text` to `path`, naming the file in any error.
+/// Write `bytes` to `path` atomically: into a temporary file in the same directory, then
+/// renamed over the target, so a reader sees the old file or the new one, never a part.
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => {
+            std::fs::create_dir_all(d)
+                .with_context(|| format!("cannot create directory {}", d.display()))?;
+            d.to_path_buf()
+        }
+        None => std::path::PathBuf::from("."),
+    };
+    if path.is_dir() {
+        anyhow::bail!("cannot write {}: it is a directory", path.display());
+    }
+    let mut tmp = tempfile::NamedTempFile::new_in(&dir)
+        .with_context(|| format!("cannot write in {}", dir.display()))?;
+    tmp.write_all(bytes)
+        .and_then(|()| tmp.flush())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    tmp.persist(path)
+        .map_err(|e| e.error)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Write `text` to `path` atomically ([`write_bytes`]), naming the file in any error.
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create directory {}", dir.display()))?;
-    }
-    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    write_bytes(path, text.as_bytes())
 }
 
-/// Responses of several designs as CSV: `t, r, y_<m>, u_<m>, …` for the reference step, then
-/// `yd_<m>, ud_<m>, …` for the unit load disturbance. Unstable designs have no columns.
-/// `period` \[s\] keeps one row per period (the nearest simulated samples); `None` keeps all.
+/// Responses of several designs as CSV text ([`tandem_tuning::pipeline::responses_csv`]).
 pub fn responses_csv(analyses: &[Analysis], period: Option<f64>) -> Result<String> {
-    let stable: Vec<&Analysis> = analyses.iter().filter(|a| !a.servo.t.is_empty()).collect();
-    let Some(first) = stable.first() else {
-        bail!("no stable design to write: every closed loop is unstable");
-    };
-    let mut w = csv::Writer::from_writer(Vec::new());
-    let mut header = vec!["t".to_string(), "r".to_string()];
-    for a in &stable {
-        header.push(format!("y_{}", a.report.method));
-        header.push(format!("u_{}", a.report.method));
-    }
-    for a in &stable {
-        header.push(format!("yd_{}", a.report.method));
-        header.push(format!("ud_{}", a.report.method));
-    }
-    w.write_record(&header)?;
-    let n = stable
-        .iter()
-        .map(|a| a.servo.t.len().min(a.regulator.t.len()))
-        .min()
-        .unwrap_or(0);
-    let dt = if n > 1 {
-        first.servo.t[1] - first.servo.t[0]
-    } else {
-        1.0
-    };
-    let stride = match period {
-        Some(p) if p.is_finite() && p > 0.0 => ((p / dt).round() as usize).max(1),
-        Some(p) => bail!("--csv-period must be a finite number of seconds > 0, got {p}"),
-        None => 1,
-    };
-    for i in (0..n).step_by(stride) {
-        let mut rec = vec![fmt(first.servo.t[i]), fmt(first.servo.r[i])];
-        for a in &stable {
-            rec.push(fmt(a.servo.y[i]));
-            rec.push(fmt(a.servo.u[i]));
+    if let Some(p) = period {
+        if !(p.is_finite() && p > 0.0) {
+            anyhow::bail!("--csv-period must be a finite number of seconds > 0, got {p}");
         }
-        for a in &stable {
-            rec.push(fmt(a.regulator.y[i]));
-            rec.push(fmt(a.regulator.u[i]));
-        }
-        w.write_record(&rec)?;
     }
-    let bytes = w.into_inner().context("CSV buffer")?;
-    String::from_utf8(bytes).context("CSV is not UTF-8")
+    let mut buf = Vec::new();
+    tandem_tuning::pipeline::responses_csv(analyses, period, &mut buf)?;
+    String::from_utf8(buf).context("CSV is not UTF-8")
 }
 
-fn fmt(v: f64) -> String {
-    format!("{v:.9e}")
-}
-
-/// The design that settles fastest among those with overshoot at most `tol_pct` percent.
-pub fn fastest_without_overshoot(analyses: &[Analysis], tol_pct: f64) -> Option<&Analysis> {
-    analyses
-        .iter()
-        .filter(|a| {
-            a.report
-                .step
-                .is_some_and(|s| s.overshoot_pct <= tol_pct && s.settling_time_s.is_some())
-        })
-        .min_by(|a, b| {
-            let key = |x: &Analysis| {
-                x.report
-                    .step
-                    .and_then(|s| s.settling_time_s)
-                    .unwrap_or(f64::INFINITY)
-            };
-            key(a).total_cmp(&key(b))
-        })
-}
+pub use tandem_tuning::pipeline::fastest_without_overshoot;

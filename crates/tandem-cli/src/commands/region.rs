@@ -23,12 +23,13 @@ pub struct Args {
     /// Comma-separated decay levels σ >= 0 [1/s]; default 0, 25, 50, 75 and 95 % of σ*.
     #[arg(long, allow_hyphen_values = true)]
     sigma: Option<String>,
-    /// Designs to mark (sigma, lambda, haalman, simc, amigo, manual, all; "none" for none).
+    /// Designs to mark (sigma, lambda, haalman, simc, amigo, fastest, manual, all; "none" for
+    /// none).
     #[arg(long, default_value = "all")]
     methods: String,
     #[command(flatten)]
     rules: RuleArgs,
-    /// Points on each boundary arc (>= 8).
+    /// Points on each boundary arc, 8 to 100000.
     #[arg(long, default_value_t = 240)]
     points: usize,
     /// Write the regions as SVG.
@@ -38,6 +39,9 @@ pub struct Args {
     #[arg(long)]
     json: bool,
 }
+
+/// Largest `--points` (each level then holds at most 1.6 MB of polygon).
+pub const MAX_POINTS: usize = 100_000;
 
 /// Parse `--sigma`, or the default levels relative to σ*.
 pub fn levels(spec: Option<&str>, plant: &Fopdt) -> Result<Vec<f64>> {
@@ -83,16 +87,28 @@ pub fn regions(
 
 pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
-    if a.points < 8 {
-        bail!("--points must be >= 8, got {}", a.points);
+    if !(8..=MAX_POINTS).contains(&a.points) {
+        bail!(
+            "--points must be in 8..={MAX_POINTS} (memory bound), got {}",
+            a.points
+        );
     }
     let lv = levels(a.sigma.as_deref(), &plant)?;
     let regs = regions(&plant, &lv, a.points)?;
     let mut marks: Vec<(&str, f64, f64)> = Vec::new();
     if a.methods != "none" {
-        for m in a.rules.methods(&a.methods)? {
-            if let Ok(d) = tune(&plant, &m) {
-                marks.push((d.method, d.gains.kp(), d.gains.ki()));
+        let single = a
+            .methods
+            .split(',')
+            .filter(|x| !x.trim().is_empty())
+            .count()
+            == 1
+            && a.methods.trim() != "all";
+        for m in a.rules.methods_for(&a.methods, 0.02, None)? {
+            match tune(&plant, &m) {
+                Ok(d) => marks.push((d.method, d.gains.kp(), d.gains.ki())),
+                Err(e) if single => return Err(e).context(format!("method '{}'", m.name())),
+                Err(_) => {}
             }
         }
     }

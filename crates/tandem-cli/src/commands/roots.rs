@@ -4,10 +4,10 @@ use anyhow::{bail, Result};
 use serde_json::json;
 use tandem_pi::PiGains;
 use tandem_spectrum::Verification;
-use tandem_tuning::closed_loop::closed_loop_spectrum;
+use tandem_tuning::closed_loop::{classify, closed_loop_spectrum, Stability};
 
 use crate::plant_args::PlantArgs;
-use crate::table::render;
+use crate::table::{fixed_or_sci, render, sig};
 
 /// Arguments of `tandem roots`.
 #[derive(clap::Args, Debug)]
@@ -37,30 +37,32 @@ pub fn run(a: &Args) -> Result<()> {
         }
     }
     let sp = closed_loop_spectrum(&plant, &gains, a.re_min)?;
+    let stability = classify(&plant, &gains, &sp);
     if a.json {
         let v = json!({"plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
                        "kp": a.kp, "ki": a.ki,
-                       "stable": sp.spectral_abscissa.is_some_and(|s| s < 0.0),
+                       "stable": stability.is_stable(),
+                       "stability": stability,
                        "spectrum": sp});
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     println!(
-        "Delta(s) = {} s^2 + s + {} e^(-{} s) ({} s + {}), roots with Re s > {:.4}\n",
-        plant.t(),
-        plant.k(),
-        plant.h(),
-        a.kp,
-        a.ki,
-        sp.re_min
+        "Delta(s) = {} s^2 + s + {} e^(-{} s) ({} s + {}), roots with Re s > {}\n",
+        sig(plant.t()),
+        sig(plant.k()),
+        sig(plant.h()),
+        sig(a.kp),
+        sig(a.ki),
+        fixed_or_sci(sp.re_min, 4)
     );
     let rows: Vec<Vec<String>> = sp
         .roots
         .iter()
         .map(|r| {
             vec![
-                format!("{:.8}", r.re),
-                format!("{:.8}", r.im),
+                fixed_or_sci(r.re, 8),
+                fixed_or_sci(r.im, 8),
                 r.multiplicity.to_string(),
                 format!("{:.1e}", r.residual),
             ]
@@ -70,24 +72,48 @@ pub fn run(a: &Args) -> Result<()> {
         "{}",
         render(&["Re s [1/s]", "Im s [rad/s]", "mult.", "residual"], &rows)
     );
-    match sp.spectral_abscissa {
-        Some(s) => println!(
-            "\nspectral abscissa {s:.8} 1/s: {}",
-            if s < 0.0 {
-                format!("stable, decay rate {:.6} 1/s", -s)
-            } else {
-                "UNSTABLE".to_string()
-            }
-        ),
-        None => println!("\nno root right of Re s = {:.4}", sp.re_min),
-    }
+    let fx = |v: f64| fixed_or_sci(v, 6);
+    println!(
+        "\n{}",
+        match &stability {
+            Stability::Stable { decay_rate } => format!(
+                "spectral abscissa {} 1/s: stable, decay rate {} 1/s",
+                fx(-decay_rate),
+                fx(*decay_rate)
+            ),
+            Stability::StableBeyond { re_min } => format!(
+                "no root right of Re s = {}: stable, decay rate above {} 1/s",
+                fx(*re_min),
+                fx(-re_min)
+            ),
+            Stability::Marginal { re, im } => format!(
+                "MARGINAL: a root on the imaginary axis at {} {} {}i{}; not asymptotically \
+                 stable, outside the sigma=0 stability region",
+                fx(*re),
+                if *im < 0.0 { "-" } else { "+" },
+                fx(im.abs()),
+                if a.ki == 0.0 {
+                    " (Ki = 0 makes Delta(0) = k Ki = 0: s = 0 is a root, no integral action)"
+                } else {
+                    ""
+                }
+            ),
+            Stability::Unstable { spectral_abscissa } =>
+                format!("spectral abscissa {} 1/s: UNSTABLE", fx(*spectral_abscissa)),
+            Stability::Unverifiable { reason } => format!("UNVERIFIABLE: {reason}"),
+        }
+    );
     match sp.verification {
         Verification::ArgumentPrinciple { count } => {
             println!("complete: the argument principle counts {count} roots in the region ({} Chebyshev nodes)", sp.nodes)
         }
         Verification::Polynomial => println!("complete: delay-free, all polynomial roots"),
         Verification::Unverified { found, counted } => println!(
-            "warning: found {found} roots but the argument principle counted {counted:?}; the list may be incomplete"
+            "warning: found {found} roots but the argument principle {}; the list may be incomplete",
+            match counted {
+                Some(c) => format!("counted {c}"),
+                None => "count could not be made".to_string(),
+            }
         ),
     }
     Ok(())

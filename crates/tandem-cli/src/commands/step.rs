@@ -7,7 +7,7 @@ use serde_json::json;
 use tandem_report::line_plot_svg;
 use tandem_tuning::analysis::PlantContext;
 
-use super::{analyse_methods, responses_csv, write_file};
+use super::{responses_csv, write_file};
 use crate::figures::{disturbance_plot, step_plot};
 use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
 
@@ -16,7 +16,7 @@ use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
 pub struct Args {
     #[command(flatten)]
     plant: PlantArgs,
-    /// Comma-separated methods (sigma, lambda, haalman, simc, amigo, manual, all).
+    /// Comma-separated methods (sigma, lambda, haalman, simc, amigo, fastest, manual, all).
     #[arg(long, default_value = "all")]
     methods: String,
     #[command(flatten)]
@@ -42,33 +42,48 @@ pub struct Args {
 
 pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
-    let methods = a.rules.methods(&a.methods)?;
-    let opts = a.sim.options()?;
+    let record = a.svg.is_some() || a.disturbance_svg.is_some() || a.csv.is_some();
+    let mut opts = a.sim.options_for(&plant, record)?;
+    opts.round_digits = a.rules.round_digits;
+    let pbox = a.rules.plant_box(&plant, a.plant.ci95()?)?;
+    let methods = a.rules.methods_for(&a.methods, opts.settling_band, pbox)?;
+    if let Some(p) = a.csv_period {
+        if !(p.is_finite() && p > 0.0) {
+            anyhow::bail!("--csv-period must be a finite number of seconds > 0, got {p}");
+        }
+    }
     let ctx = PlantContext::new(&plant);
-    let (analyses, skipped) = analyse_methods(&ctx, &methods, &opts)?;
+    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())?;
+    let (analyses, skipped) = (m.analyses, m.skipped);
+    // Everything is computed before anything is written.
+    let mut files: Vec<(&PathBuf, String)> = Vec::new();
     if let Some(path) = &a.svg {
         let svg = line_plot_svg(&step_plot(
             &format!("Unit reference step, {name}"),
             &analyses,
         ))?;
-        write_file(path, &svg)?;
+        files.push((path, svg));
     }
     if let Some(path) = &a.disturbance_svg {
         let svg = line_plot_svg(&disturbance_plot(
             &format!("Unit load disturbance, {name}"),
             &analyses,
         ))?;
-        write_file(path, &svg)?;
+        files.push((path, svg));
     }
     if let Some(path) = &a.csv {
-        write_file(path, &responses_csv(&analyses, a.csv_period)?)?;
+        files.push((path, responses_csv(&analyses, a.csv_period)?));
+    }
+    for (path, text) in &files {
+        write_file(path, text)?;
     }
     if a.json {
         let rows: Vec<_> = analyses
             .iter()
             .map(|x| {
                 json!({"method": x.report.method, "kp": x.report.kp, "ki": x.report.ki,
-                           "step": x.report.step, "disturbance": x.report.disturbance})
+                           "step": x.report.step, "disturbance": x.report.disturbance,
+                           "numerics": x.report.numerics, "robust": x.report.robust})
             })
             .collect();
         let v = json!({"plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
@@ -76,6 +91,10 @@ pub fn run(a: &Args) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", super::tune::design_table(&analyses));
+        if analyses.iter().any(|x| x.report.robust.is_some()) {
+            println!();
+            print!("{}", super::tune::robust_table(&analyses));
+        }
         for s in &skipped {
             println!("{}: skipped: {}", s.method, s.reason);
         }

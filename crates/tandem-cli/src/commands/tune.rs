@@ -5,16 +5,17 @@ use serde_json::json;
 use tandem_tuning::analysis::{Analysis, PlantContext};
 use tandem_tuning::region::largest_feasible_sigma;
 
-use super::{analyse_methods, Skipped};
+use super::Skipped;
 use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
-use crate::table::{num, render};
+use crate::table::{fixed_or_sci, num, render};
 
 /// Arguments of `tandem tune`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     plant: PlantArgs,
-    /// sigma, lambda, haalman, simc, amigo, manual, all (comma-separated list allowed).
+    /// sigma, lambda, haalman, simc, amigo, fastest, manual, all (comma-separated list allowed;
+    /// all = the five rules, plus manual when gains are given).
     #[arg(long, default_value = "all")]
     method: String,
     #[command(flatten)]
@@ -28,10 +29,13 @@ pub struct Args {
 
 pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
-    let methods = a.rules.methods(&a.method)?;
-    let opts = a.sim.options()?;
+    let mut opts = a.sim.options_for(&plant, false)?;
+    opts.round_digits = a.rules.round_digits;
+    let pbox = a.rules.plant_box(&plant, a.plant.ci95()?)?;
+    let methods = a.rules.methods_for(&a.method, opts.settling_band, pbox)?;
     let ctx = PlantContext::new(&plant);
-    let (analyses, skipped) = analyse_methods(&ctx, &methods, &opts)?;
+    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())?;
+    let (analyses, skipped) = (m.analyses, m.skipped);
     let d_partition = if analyses.iter().any(|x| x.report.sigma.is_some()) {
         largest_feasible_sigma(&plant, 1e-7)?
     } else {
@@ -44,7 +48,9 @@ pub fn run(a: &Args) -> Result<()> {
             "plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
             "designs": designs,
             "skipped": skipped,
-            "simulation": {"duration_s": duration, "dt_s": dt, "settling_band": opts.settling_band},
+            "simulation": {"duration_s": duration, "dt_s": dt, "settling_band": opts.settling_band,
+                           "controller": if opts.control_period.is_some() { "digital" } else { "continuous" },
+                           "control_period_s": opts.control_period},
             "checks": {
                 "sigma_star_formula": ctx.sigma_star,
                 "sigma_star_d_partition": d_partition,
@@ -60,6 +66,10 @@ pub fn run(a: &Args) -> Result<()> {
         crate::table::sig(plant.t())
     );
     print!("{}", design_table(&analyses));
+    if analyses.iter().any(|x| x.report.robust.is_some()) {
+        println!();
+        print!("{}", robust_table(&analyses));
+    }
     print_notes(&analyses, &skipped, ctx.sigma_star, d_partition);
     Ok(())
 }
@@ -69,8 +79,50 @@ pub fn effective_sim(
     plant: &tandem_plant::Fopdt,
     o: &tandem_tuning::AnalysisOptions,
 ) -> (f64, f64) {
-    let (d, dt) = tandem_plant::LoopSpec::default_for(plant);
-    (o.duration.unwrap_or(d), o.dt.unwrap_or(dt))
+    o.effective(plant)
+}
+
+/// Worst case over the uncertainty box, one row per design.
+pub fn robust_table(analyses: &[Analysis]) -> String {
+    let header = [
+        "method",
+        "worst overshoot [%]",
+        "worst settle [s]",
+        "worst plant k",
+        "h [s]",
+        "T [s]",
+        "plants checked",
+    ];
+    let rows: Vec<Vec<String>> = analyses
+        .iter()
+        .filter_map(|x| {
+            let r = x.report.robust.as_ref()?;
+            Some(vec![
+                x.report.method.to_string(),
+                num(r.worst_overshoot_pct, 2),
+                num(r.worst_settling_time_s, 4),
+                fixed_or_sci(r.worst_plant.k, 4),
+                fixed_or_sci(r.worst_plant.h, 4),
+                fixed_or_sci(r.worst_plant.t, 4),
+                r.plants_checked.to_string(),
+            ])
+        })
+        .collect();
+    let b = analyses.iter().find_map(|x| x.report.robust.as_ref());
+    let mut out = render(&header, &rows);
+    if let Some(r) = b {
+        out.push_str(&format!(
+            "box: k [{}, {}], h [{}, {}] s, T [{}, {}] s; 5x5x5 grid plus a compass search inside the \
+             box; '-' means a plant of the box is unstable (or never settles)\n",
+            fixed_or_sci(r.plant_box.k[0], 4),
+            fixed_or_sci(r.plant_box.k[1], 4),
+            fixed_or_sci(r.plant_box.h[0], 4),
+            fixed_or_sci(r.plant_box.h[1], 4),
+            fixed_or_sci(r.plant_box.t[0], 4),
+            fixed_or_sci(r.plant_box.t[1], 4),
+        ));
+    }
+    out
 }
 
 /// The design table shared with `step`.
@@ -121,6 +173,68 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
     println!();
     for x in analyses {
         let r = &x.report;
+        if let Some(f) = &r.fastest {
+            println!(
+                "fastest: smallest {} % settling time with overshoot <= {} %{}, constraints held with \
+                 Kp and Ki each perturbed by {} %{}; global search of the sigma=0 region's box \
+                 Kp [{}, {}], Ki [{}, {}]: {}x{} grid with edge bisection per column, {} zooms of \
+                 {}x{} x {} levels, {} gain pairs evaluated; converged re-check: worst overshoot {} %, \
+                 worst Ms {}",
+                fixed_or_sci(100.0 * f.spec.settling_band, 1),
+                f.spec.max_overshoot_pct,
+                f.spec.max_ms.map(|m| format!(" and Ms <= {m}")).unwrap_or_default(),
+                fixed_or_sci(100.0 * f.spec.gain_tolerance, 2),
+                if f.spec.uncertainty.is_some() {
+                    format!(" on {} plants of the uncertainty box", f.plants_in_search)
+                } else {
+                    String::new()
+                },
+                fixed_or_sci(f.search_box[0][0], 4),
+                fixed_or_sci(f.search_box[0][1], 4),
+                fixed_or_sci(f.search_box[1][0], 3),
+                fixed_or_sci(f.search_box[1][1], 3),
+                f.grid[0],
+                f.grid[1],
+                f.zoom[0],
+                f.zoom[1],
+                f.zoom[1],
+                f.zoom[2],
+                f.evaluations,
+                fixed_or_sci(f.worst_constraint_overshoot_pct, 4),
+                fixed_or_sci(f.worst_ms, 3),
+            );
+        }
+        if let Some(s) = &r.sigma_ms {
+            println!(
+                "sigma: largest decay with Ms <= {}: level {} 1/s ({} % of sigma* = {} 1/s), Ms {}",
+                s.max_ms,
+                fixed_or_sci(s.sigma_level, 4),
+                fixed_or_sci(100.0 * s.sigma_level / s.sigma_star, 1),
+                fixed_or_sci(s.sigma_star, 4),
+                fixed_or_sci(s.ms, 3)
+            );
+        }
+        if let Some(q) = &r.rounding {
+            println!(
+                "{}: gains rounded to {} significant digits (Kp {}, Ki {}): decay {} 1/s, cost {} %",
+                r.method,
+                q.digits,
+                crate::table::sig(q.kp),
+                crate::table::sig(q.ki),
+                num(q.decay_rate, 4),
+                num(q.decay_cost_pct, 3)
+            );
+        }
+        if let Some(nm) = &r.numerics {
+            if !(nm.step.converged && nm.disturbance.converged) {
+                println!(
+                    "{}: warning: the metrics did not converge to 0.01 pp / 0.1 % (last change {} pp, {} relative)",
+                    r.method,
+                    fixed_or_sci(nm.step.overshoot_change_pp, 4),
+                    fixed_or_sci(nm.step.relative_change.max(nm.disturbance.relative_change), 2)
+                );
+            }
+        }
         if let Some(s) = r.sigma {
             println!(
                 "sigma: triple root s0 = {:.6} 1/s, found numerically with multiplicity {} \
@@ -141,12 +255,24 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
                 );
             }
         }
-        if !r.stable {
-            println!(
+        match &r.stability {
+            tandem_tuning::closed_loop::Stability::Marginal { re, im } => println!(
+                "{}: MARGINAL closed loop: a root on the imaginary axis at {} {} {}i (not \
+                 asymptotically stable)",
+                r.method,
+                fixed_or_sci(*re, 4),
+                if *im < 0.0 { "-" } else { "+" },
+                fixed_or_sci(im.abs(), 4)
+            ),
+            tandem_tuning::closed_loop::Stability::Unverifiable { reason } => {
+                println!("{}: stability UNVERIFIABLE: {reason}", r.method)
+            }
+            _ if !r.stable => println!(
                 "{}: UNSTABLE closed loop (spectral abscissa {})",
                 r.method,
                 num(r.spectral_abscissa, 4)
-            );
+            ),
+            _ => {}
         }
         if let Some(p) = r.region {
             if r.method == "manual" {
@@ -173,6 +299,18 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
     }
     println!(
         "\nUnits: Kp V/(rad/s), Ki V/rad; responses to a unit reference step and a unit load \
-         (input) step; margins of L(jw) = C(jw) G(jw), exact delay."
+         (input) step of the {} PI, exact delay, metrics converged to 0.01 pp of overshoot and \
+         0.1 % of time; margins of L(jw) = C(jw) G(jw).",
+        analyses
+            .iter()
+            .find_map(|x| x.report.numerics)
+            .map(|n| match n.control_period_s {
+                Some(tc) => format!(
+                    "digital (period {} s, zero-order hold)",
+                    crate::table::sig(tc)
+                ),
+                None => "continuous".to_string(),
+            })
+            .unwrap_or_else(|| "continuous".to_string())
     );
 }

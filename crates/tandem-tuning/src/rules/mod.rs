@@ -2,6 +2,7 @@
 
 mod classic;
 mod sigma;
+mod sigma_ms;
 
 use serde::Serialize;
 use tandem_pi::PiGains;
@@ -9,6 +10,7 @@ use tandem_plant::Fopdt;
 
 pub use classic::{amigo, haalman, lambda, simc};
 pub use sigma::{pi_sigma, SigmaDesign};
+pub use sigma_ms::{round_significant, rounding_cost, sigma_max_ms, Rounding, SigmaMsDesign};
 
 use crate::TuningError;
 
@@ -17,6 +19,11 @@ use crate::TuningError;
 pub enum Method {
     /// PI-sigma: maximum exponential decay (triple dominant root), [`pi_sigma`].
     Sigma,
+    /// The largest decay rate with `Ms ≤ max_ms`, [`sigma_max_ms`] (named `sigma`).
+    SigmaMs {
+        /// The Ms limit, > 1.
+        max_ms: f64,
+    },
     /// Lambda tuning, eq. (4); `lambda` \[s\] defaults to `3T`, [`lambda`].
     Lambda {
         /// Desired closed-loop time constant λ \[s\].
@@ -47,7 +54,7 @@ impl Method {
     #[must_use]
     pub fn name(&self) -> &'static str {
         match self {
-            Method::Sigma => "sigma",
+            Method::Sigma | Method::SigmaMs { .. } => "sigma",
             Method::Lambda { .. } => "lambda",
             Method::Haalman => "haalman",
             Method::Simc { .. } => "simc",
@@ -97,6 +104,8 @@ pub struct Design {
     pub sigma: Option<SigmaDesign>,
     /// How a `fastest` design was found.
     pub fastest: Option<crate::fastest::FastestInfo>,
+    /// PI-sigma under an Ms limit.
+    pub sigma_ms: Option<SigmaMsDesign>,
 }
 
 /// Tune `plant` with `method`.
@@ -107,12 +116,19 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
         parameter: None,
         sigma: None,
         fastest: None,
+        sigma_ms: None,
     };
     match *method {
         Method::Sigma => {
             let s = pi_sigma(plant)?;
             d.gains = s.gains();
             d.sigma = Some(s);
+        }
+        Method::SigmaMs { max_ms } => {
+            let (g, info) = sigma_max_ms(plant, max_ms)?;
+            d.gains = g;
+            d.parameter = Some(("max_ms", max_ms));
+            d.sigma_ms = Some(info);
         }
         Method::Lambda { lambda: l } => {
             let l = l.unwrap_or(3.0 * plant.t());
