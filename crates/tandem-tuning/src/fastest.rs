@@ -3,7 +3,8 @@
 //!
 //! Problem: minimise `t_s(Kp, Ki)`, the settling time into the band of the continuous loop's unit
 //! step (exact delay), subject to, for every gain pair `(Kp (1 ± g), Ki (1 ± g))` (the four
-//! corners and the nominal point) and every plant of the box (a 3×3×3 grid during the search):
+//! corners and the nominal point) and every plant of the box (corners, face centres and centre
+//! during the search; the whole box, by [`crate::robust::worst_case`], for the result):
 //! overshoot ≤ `max_overshoot_pct` (+ 0.001 pp numerical slack), a settled response, and
 //! `Ms ≤ max_ms` when given.
 //!
@@ -100,6 +101,9 @@ pub struct FastestInfo {
     pub rejected_on_recheck: usize,
     /// Plants used for the constraints in the search.
     pub plants_in_search: usize,
+    /// With an uncertainty box: the worst case of the nominal gains over the whole box
+    /// (5×5×5 grid and compass search), which the design passed.
+    pub box_verification: Option<crate::robust::RobustReport>,
 }
 
 impl FastestSpec {
@@ -242,7 +246,7 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
         ki1 = ki1.max(q[1]);
     }
     let plants = match &spec.uncertainty {
-        Some(b) => b.grid(3)?,
+        Some(b) => box_plants(b)?,
         None => Vec::new(),
     };
     let duration = match &spec.uncertainty {
@@ -256,8 +260,13 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
         duration,
         search_duration: duration * SEARCH_HORIZON / 20.0,
     };
-    let (dkp, dki) = ((kp1 - kp0) / COLUMNS as f64, (ki1 - ki0) / GRID as f64);
-    let columns: Vec<Column> = (0..COLUMNS)
+    let ncol = if spec.uncertainty.is_some() {
+        COLUMNS * 3 / 4
+    } else {
+        COLUMNS
+    };
+    let (dkp, dki) = ((kp1 - kp0) / ncol as f64, (ki1 - ki0) / GRID as f64);
+    let columns: Vec<Column> = (0..ncol)
         .into_par_iter()
         .map(|c| column(&prob, &region, kp0 + (c as f64 + 0.5) * dkp, ki0, dki))
         .collect();
@@ -318,11 +327,25 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
             .collect::<Result<Vec<f64>, TuningError>>()?
             .into_iter()
             .fold(0.0, f64::max);
+        let robust = match &spec.uncertainty {
+            Some(b) => {
+                let r =
+                    crate::robust::worst_case(&PiGains::new(kp, ki)?, b, spec.settling_band, 32)?;
+                let ok = r.worst_overshoot_pct.is_some_and(|o| o <= limit)
+                    && r.worst_settling_time_s.is_some();
+                if !ok {
+                    rejected += 1;
+                    continue;
+                }
+                Some(r)
+            }
+            None => None,
+        };
         let info = FastestInfo {
             spec: *spec,
             search_settling_time_s: ts,
             search_box: [[kp0, kp1], [ki0, ki1]],
-            grid: [COLUMNS, GRID],
+            grid: [ncol, GRID],
             zoom: [STARTS, ZOOM, ZOOM_LEVELS],
             evaluations,
             feasible_grid_points,
@@ -330,6 +353,7 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
             worst_ms,
             rejected_on_recheck: rejected,
             plants_in_search: 1 + prob.plants.len(),
+            box_verification: robust,
         };
         return Ok((PiGains::new(kp, ki)?, info));
     }
@@ -337,6 +361,31 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
         constraint: "max_overshoot_pct",
         detail: "every candidate of the search failed the converged re-check".into(),
     })
+}
+
+/// The search plants of the box: its 8 corners, 6 face centres and centre (the 3×3×3 grid
+/// without edge midpoints), most aggressive first (largest `k h / |T|`) so infeasible gains
+/// fail on the first plants checked; the order changes the cost, never the result. The
+/// design is then verified on the whole box by [`crate::robust::worst_case`].
+fn box_plants(b: &PlantBox) -> Result<Vec<Fopdt>, TuningError> {
+    let g = b.grid(3)?;
+    // Grid index i·9 + j·3 + l; drop the edge midpoints (exactly one middle coordinate):
+    // corners have none, face centres two, the centre three.
+    let mut v: Vec<Fopdt> = g
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| {
+            let mids = [i / 9, (i / 3) % 3, i % 3]
+                .iter()
+                .filter(|&&c| c == 1)
+                .count();
+            mids != 1
+        })
+        .map(|(_, p)| p)
+        .collect();
+    let key = |p: &Fopdt| p.k().abs() * p.h() / p.t().abs();
+    v.sort_by(|a, c| key(c).total_cmp(&key(a)));
+    Ok(v)
 }
 
 /// One Kp column of the search.
@@ -501,7 +550,7 @@ pub fn dense_best(
         spec,
         nominal: *plant,
         plants: match &spec.uncertainty {
-            Some(b) => b.grid(3)?,
+            Some(b) => box_plants(b)?,
             None => Vec::new(),
         },
         duration: LoopSpec::default_for(plant).0,
@@ -593,6 +642,52 @@ mod tests {
     #[test]
     fn fastest_seed_left_beats_dense_search_and_sigma() {
         check(Fopdt::seed_left(), 0.280);
+    }
+
+    #[test]
+    fn robust_fastest_holds_off_the_search_grid() {
+        // Box k ± 10 %, h ± 20 %, T ± 20 %: the constraint must hold on plants the search never
+        // saw (fractions 1/8, 3/8, 5/8, 7/8 of each range: off every grid used), computed with
+        // converged metrics.
+        let p = Fopdt::seed_right();
+        let b = PlantBox::relative(&p, 0.1, 0.2, 0.2).unwrap();
+        let spec = FastestSpec {
+            uncertainty: Some(b),
+            ..FastestSpec::default()
+        };
+        let (g, info) = fastest(&p, &spec).unwrap();
+        let v = info.box_verification.unwrap();
+        assert!(v.worst_overshoot_pct.unwrap() <= OVERSHOOT_SLACK_PP);
+        let f = [0.125, 0.375, 0.625, 0.875];
+        let l = |r: [f64; 2], x: f64| r[0] + x * (r[1] - r[0]);
+        let mut worst: f64 = 0.0;
+        for a in f {
+            for c in f {
+                for d in [0.125, 0.875] {
+                    let q = Fopdt::new(l(b.k, a), l(b.h, c), l(b.t, d)).unwrap();
+                    let rspec = ResponseSpec {
+                        duration: b.duration(),
+                        ..ResponseSpec {
+                            duration: 0.0,
+                            reference: 1.0,
+                            disturbance: 0.0,
+                            band: 0.02,
+                            record_period: None,
+                        }
+                    };
+                    let (r, _) = continuous_response(&q, &g, &rspec, &Accuracy::default()).unwrap();
+                    worst = worst.max(r.step.unwrap().overshoot_pct);
+                }
+            }
+        }
+        assert!(
+            worst <= OVERSHOOT_SLACK_PP,
+            "worst off-grid overshoot {worst}"
+        );
+        // The nominal-only design overshoots somewhere in the box: the box constraint bites.
+        let (g0, _) = fastest(&p, &FastestSpec::default()).unwrap();
+        let r0 = crate::robust::worst_case(&g0, &b, 0.02, 32).unwrap();
+        assert!(r0.worst_overshoot_pct.unwrap() > 0.1, "{r0:?}");
     }
 
     #[test]

@@ -43,8 +43,18 @@ pub fn analyse_methods(
     for m in methods {
         let res = analyse(ctx, m, opts).and_then(|mut a| {
             if let Some(b) = uncertainty {
-                let g = tandem_pi::PiGains::new(a.report.kp, a.report.ki)?;
-                a.report.robust = Some(worst_case(&g, b, opts.settling_band, 32)?);
+                let done = a
+                    .report
+                    .fastest
+                    .as_ref()
+                    .and_then(|f| f.box_verification.clone());
+                a.report.robust = match done {
+                    Some(r) => Some(r),
+                    None => {
+                        let g = tandem_pi::PiGains::new(a.report.kp, a.report.ki)?;
+                        Some(worst_case(&g, b, opts.settling_band, 32)?)
+                    }
+                };
             }
             Ok(a)
         });
