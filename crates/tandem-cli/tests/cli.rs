@@ -343,3 +343,363 @@ fn demo_writes_an_offline_report() {
     assert_eq!(v["formation"]["collision"], Value::Bool(false));
     assert_eq!(v["formation_ideal_inner_loop"]["inner_loop"], "ideal");
 }
+
+/// Run, expect exit 2 and a single stderr line; return it.
+fn refused(args: &[&str]) -> String {
+    let out = tandem().args(args).assert().code(2).get_output().clone();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+    assert!(!err.contains("Some(") && !err.contains("None"), "{err}");
+    err
+}
+
+fn stdout(args: &[&str]) -> String {
+    String::from_utf8(
+        tandem()
+            .args(args)
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn fastest_design_json_contract_and_values() {
+    let v = json(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "fastest,sigma",
+        "--json",
+    ]);
+    let d = &v["designs"][0];
+    assert_eq!(d["method"], "fastest");
+    for key in ["kp", "ki", "ti", "spectral_abscissa"] {
+        assert!(d[key].is_number(), "{key}");
+    }
+    let s = &d["step"];
+    for key in ["overshoot_pct", "rise_time_s", "settling_time_s", "iae"] {
+        assert!(s[key].is_number(), "{key}");
+    }
+    for key in ["gain_margin", "phase_margin_deg", "ms", "delay_margin_s"] {
+        assert!(d["margins"][key].is_number(), "{key}");
+    }
+    assert!(s["overshoot_pct"].as_f64().unwrap() <= 1e-3);
+    let ts = s["settling_time_s"].as_f64().unwrap();
+    let sigma_ts = v["designs"][1]["step"]["settling_time_s"].as_f64().unwrap();
+    // Issue 9: about 0.28 s against PI-sigma's 0.526 s (1 % gain tolerance costs ~4 %).
+    assert!(ts < 0.3 && sigma_ts > 0.52, "{ts} {sigma_ts}");
+    assert!(d["fastest"]["evaluations"].as_u64().unwrap() > 1000);
+    assert_eq!(d["numerics"]["controller"], "continuous");
+}
+
+#[test]
+fn robust_json_and_table() {
+    let v = json(&[
+        "tune",
+        "--plant",
+        "seed-left",
+        "--method",
+        "haalman",
+        "--uncertainty",
+        "k=10%,h=20%,T=20%",
+        "--json",
+    ]);
+    let r = &v["designs"][0]["robust"];
+    let nominal = v["designs"][0]["step"]["overshoot_pct"].as_f64().unwrap();
+    // The worst case over a box containing the nominal plant is at least the nominal value.
+    assert!(r["worst_overshoot_pct"].as_f64().unwrap() >= nominal);
+    assert!(r["worst_settling_time_s"].is_number());
+    for key in ["k", "h", "T"] {
+        assert!(r["worst_plant"][key].is_number(), "{key}");
+        assert!(r["box"][key].is_array(), "{key}");
+    }
+    let t = stdout(&[
+        "tune",
+        "--plant",
+        "seed-left",
+        "--method",
+        "haalman",
+        "--uncertainty",
+        "k=5%",
+    ]);
+    assert!(
+        t.contains("worst overshoot [%]") && t.contains("worst settle [s]"),
+        "{t}"
+    );
+}
+
+#[test]
+fn bad_uncertainty_and_constraints_are_refused_in_one_line() {
+    for (spec, want) in [
+        ("k=-10%", "out of range"),
+        ("x=10%", "unknown parameter 'x'"),
+        ("", "empty box"),
+        ("k=100%", "out of range"),
+        ("k=abc", "not a percentage"),
+        ("k=1%,k=2%", "given twice"),
+    ] {
+        let e = refused(&["tune", "--plant", "seed-right", "--uncertainty", spec]);
+        assert!(
+            e.contains("--uncertainty") && e.contains(want),
+            "{spec}: {e}"
+        );
+    }
+    let e = refused(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "fastest",
+        "--max-overshoot",
+        "-1",
+    ]);
+    assert!(e.contains("--max-overshoot"), "{e}");
+    let e = refused(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "fastest",
+        "--gain-tolerance",
+        "60",
+    ]);
+    assert!(e.contains("--gain-tolerance"), "{e}");
+    // No stable PI has Ms <= 1.01: the constraint is named by its flag.
+    let e = refused(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "fastest",
+        "--max-ms",
+        "1.01",
+    ]);
+    assert!(e.contains("--max-ms"), "{e}");
+}
+
+#[test]
+fn sigma_with_max_ms_and_rounding_cost() {
+    let v = json(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "sigma",
+        "--max-ms",
+        "1.3",
+        "--round-digits",
+        "3",
+        "--json",
+    ]);
+    let d = &v["designs"][0];
+    assert!(d["margins"]["ms"].as_f64().unwrap() <= 1.3 + 1e-6);
+    let star = 13.681178;
+    let decay = d["decay_rate"].as_f64().unwrap();
+    assert!(decay < star && decay > 0.3 * star, "{decay}");
+    assert!(d["rounding"]["decay_cost_pct"].is_number());
+    assert_eq!(d["rounding"]["digits"], 3);
+}
+
+#[test]
+fn converged_haalman_overshoot_is_scale_free() {
+    // Haalman's loop depends on the plant only through time scaling (Kp k = 2T/(3h),
+    // Ti = T), so its overshoot is the same on every plant: 17.526 % (issue 9).
+    for plant in [
+        &["--plant", "seed-right"][..],
+        &["--k", "2", "--h", "0.01", "--T", "1"][..],
+    ] {
+        let mut args = vec!["tune", "--method", "haalman", "--json"];
+        args.extend_from_slice(plant);
+        let v = json(&args);
+        let os = v["designs"][0]["step"]["overshoot_pct"].as_f64().unwrap();
+        approx::assert_relative_eq!(os, 17.526, epsilon = 0.01);
+    }
+}
+
+#[test]
+fn digital_control_period_is_analysed() {
+    let v = json(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "haalman",
+        "--control-period",
+        "0.001",
+        "--json",
+    ]);
+    let d = &v["designs"][0];
+    assert_eq!(d["numerics"]["controller"], "digital");
+    let os = d["step"]["overshoot_pct"].as_f64().unwrap();
+    // A 1 ms digital PI adds phase lag: more overshoot than the continuous 17.53 %.
+    assert!(os > 17.6 && os < 20.0, "{os}");
+}
+
+#[test]
+fn regression_issue7_dt_not_below_duration() {
+    let e = refused(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--duration",
+        "1",
+        "--dt",
+        "1",
+    ]);
+    assert!(
+        e.contains("--dt") && e.contains("shorter than --duration"),
+        "{e}"
+    );
+}
+
+#[test]
+fn regression_issue7_long_duration_is_bounded() {
+    let e = refused(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--duration",
+        "50000",
+        "--dt",
+        "0.001",
+    ]);
+    assert!(e.contains("--duration") && e.contains("at most"), "{e}");
+    let e = refused(&[
+        "step",
+        "--plant",
+        "seed-right",
+        "--duration",
+        "1000",
+        "--dt",
+        "1e-5",
+        "--csv",
+        "x.csv",
+    ]);
+    assert!(e.contains("recorded samples") && e.contains("bound"), "{e}");
+}
+
+#[test]
+fn regression_issue7_huge_duration_blames_duration() {
+    let e = refused(&["tune", "--plant", "seed-right", "--duration", "1e9"]);
+    assert!(e.contains("--duration") && !e.contains("--dt"), "{e}");
+}
+
+#[test]
+fn regression_issue7_region_points_capped() {
+    let e = refused(&["region", "--plant", "seed-right", "--points", "100000000"]);
+    assert!(e.contains("--points") && e.contains("100000"), "{e}");
+}
+
+#[test]
+fn regression_issue7_roots_huge_gains_unverifiable() {
+    let out = stdout(&[
+        "roots",
+        "--plant",
+        "seed-right",
+        "--kp",
+        "1e300",
+        "--ki",
+        "1e300",
+    ]);
+    assert!(out.contains("UNVERIFIABLE"), "{out}");
+    assert!(
+        !out.contains("no root right of") && !out.contains("stable,"),
+        "{out}"
+    );
+    assert!(!out.contains("Some(") && !out.contains("None"), "{out}");
+    assert!(out.lines().all(|l| l.len() < 200), "{out}");
+    let v = json(&[
+        "roots",
+        "--plant",
+        "seed-right",
+        "--kp",
+        "1e300",
+        "--ki",
+        "1e300",
+        "--json",
+    ]);
+    assert_eq!(v["stable"], false);
+    assert_eq!(v["stability"]["kind"], "unverifiable");
+}
+
+#[test]
+fn regression_issue7_roots_marginal_agrees_with_tune() {
+    let plant = [
+        "--k", "0.25", "--h", "0.3", "--T", "0.1", "--kp", "0.5", "--ki", "0",
+    ];
+    let mut args = vec!["roots"];
+    args.extend_from_slice(&plant);
+    let out = stdout(&args);
+    assert!(
+        out.contains("MARGINAL") && !out.contains("stable, decay"),
+        "{out}"
+    );
+    let mut args = vec!["tune", "--method", "manual"];
+    args.extend_from_slice(&plant);
+    let out = stdout(&args);
+    assert!(out.contains("OUTSIDE") && out.contains("MARGINAL"), "{out}");
+    let mut args = vec!["tune", "--method", "manual", "--json"];
+    args.extend_from_slice(&plant);
+    let v = json(&args);
+    assert_eq!(v["designs"][0]["stable"], false);
+    assert!(v["designs"][0]["step"].is_null());
+}
+
+#[test]
+fn regression_issue7_error_said_once() {
+    // A reason shared by every method is said once, not once per method (the library's
+    // `no_method_reasons` has its own unit test).
+    let e = refused(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--duration",
+        "1e9",
+        "--method",
+        "all",
+    ]);
+    assert_eq!(e.matches("--duration").count(), 1, "{e}");
+}
+
+#[test]
+fn regression_issue7_step_svg_not_written_before_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("s.svg");
+    let csv = dir.path().join("c.csv");
+    // An unstable loop: the CSV cannot be written, so nothing may be.
+    refused(&[
+        "step",
+        "--plant",
+        "seed-right",
+        "--methods",
+        "manual",
+        "--kp",
+        "5",
+        "--ki",
+        "50",
+        "--svg",
+        svg.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(!svg.exists() && !csv.exists());
+    // A directory in the way: refused, and no temporary file left behind.
+    let blocked = dir.path().join("blocked.svg");
+    std::fs::create_dir(&blocked).unwrap();
+    refused(&[
+        "step",
+        "--plant",
+        "seed-right",
+        "--methods",
+        "sigma",
+        "--svg",
+        blocked.to_str().unwrap(),
+    ]);
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 1, "{left:?}");
+}

@@ -43,7 +43,9 @@ struct PlantResult {
 fn run_plant(name: &'static str) -> Result<PlantResult> {
     let plant = Fopdt::builtin(name)?;
     let ctx = PlantContext::new(&plant);
-    let (analyses, _) = analyse_methods(&ctx, &Method::all_rules(), &AnalysisOptions::default())?;
+    let mut methods = Method::all_rules().to_vec();
+    methods.push(Method::Fastest(tandem_tuning::FastestSpec::default()));
+    let (analyses, _) = analyse_methods(&ctx, &methods, &AnalysisOptions::default())?;
     let levels = super::region::levels(None, &plant)?;
     let regions = super::region::regions(&plant, &levels, 240)?
         .into_iter()
@@ -129,6 +131,19 @@ fn verdict(r: &PlantResult) -> String {
                     sd.sigma_star,
                     num(r.d_partition, 4),
                     num(sd.next_root_re, 4)
+                ));
+            }
+            let sigma_ts = r
+                .analyses
+                .iter()
+                .find(|a| a.report.sigma.is_some())
+                .and_then(|a| a.report.step.and_then(|s| s.settling_time_s));
+            if let (true, Some(st)) = (best.report.fastest.is_some(), sigma_ts) {
+                text.push_str(&format!(
+                    " It minimises the settling time directly (no overshoot, with Kp and Ki each \
+                     perturbed by 1 %), and settles {:.0} % sooner than PI-sigma ({st:.4} s), which \
+                     maximises the decay rate instead.",
+                    100.0 * (1.0 - s / st)
                 ));
             }
             text

@@ -25,7 +25,7 @@ pub fn analyse_methods(
     methods: &[Method],
     opts: &AnalysisOptions,
 ) -> Result<(Vec<Analysis>, Vec<Skipped>)> {
-    let m = tandem_tuning::pipeline::analyse_methods(ctx, methods, opts, None)?;
+    let m = tandem_tuning::pipeline::analyse_methods(ctx, methods, opts, None).map_err(explain)?;
     Ok((m.analyses, m.skipped))
 }
 
@@ -72,3 +72,32 @@ pub fn responses_csv(analyses: &[Analysis], period: Option<f64>) -> Result<Strin
 }
 
 pub use tandem_tuning::pipeline::fastest_without_overshoot;
+
+/// A library error in the CLI's words: constraints named by their flags.
+pub fn explain(e: tandem_tuning::TuningError) -> anyhow::Error {
+    use tandem_tuning::TuningError as E;
+    fn flag(c: &'static str) -> &'static str {
+        match c {
+            "max_overshoot_pct" => "--max-overshoot",
+            "max_ms" => "--max-ms",
+            "uncertainty" => "--uncertainty",
+            "gain_tolerance" => "--gain-tolerance",
+            "settling_band" => "--settling-band",
+            other => other,
+        }
+    }
+    match e {
+        E::Method { method, source } => match *source {
+            E::Infeasible { constraint, detail } => anyhow::anyhow!(
+                "method '{method}': no stable PI meets the constraint {}: {detail}",
+                flag(constraint)
+            ),
+            other => anyhow::anyhow!("method '{method}': {other}"),
+        },
+        E::Infeasible { constraint, detail } => anyhow::anyhow!(
+            "no stable PI meets the constraint {}: {detail}",
+            flag(constraint)
+        ),
+        other => other.into(),
+    }
+}

@@ -53,7 +53,8 @@ pub fn run(a: &Args) -> Result<()> {
         }
     }
     let ctx = PlantContext::new(&plant);
-    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())?;
+    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
+        .map_err(super::explain)?;
     let (analyses, skipped) = (m.analyses, m.skipped);
     // Everything is computed before anything is written.
     let mut files: Vec<(&PathBuf, String)> = Vec::new();

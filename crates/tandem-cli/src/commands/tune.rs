@@ -34,7 +34,8 @@ pub fn run(a: &Args) -> Result<()> {
     let pbox = a.rules.plant_box(&plant, a.plant.ci95()?)?;
     let methods = a.rules.methods_for(&a.method, opts.settling_band, pbox)?;
     let ctx = PlantContext::new(&plant);
-    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())?;
+    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
+        .map_err(super::explain)?;
     let (analyses, skipped) = (m.analyses, m.skipped);
     let d_partition = if analyses.iter().any(|x| x.report.sigma.is_some()) {
         largest_feasible_sigma(&plant, 1e-7)?
