@@ -37,8 +37,48 @@ pub enum TuningError {
         accepted: &'static str,
     },
     /// Unknown method name.
-    #[error("unknown method '{0}': accepted sigma, lambda, haalman, simc, amigo, manual, all")]
+    #[error(
+        "unknown method '{0}': accepted sigma, lambda, haalman, simc, amigo, fastest, manual, all"
+    )]
     UnknownMethod(String),
+    /// No PI meets the constraints of a constrained design.
+    #[error("no PI meets the constraint {constraint}: {detail}")]
+    Infeasible {
+        /// The constraint that bites.
+        constraint: &'static str,
+        /// Details.
+        detail: String,
+    },
+    /// A bad plant uncertainty.
+    #[error("uncertainty of {parameter}: {why} (got {value})")]
+    BadUncertainty {
+        /// `k`, `h` or `T`.
+        parameter: &'static str,
+        /// Offending value.
+        value: f64,
+        /// Why, in words.
+        why: &'static str,
+    },
+    /// A method of a single-method request failed.
+    #[error("method '{method}': {source}")]
+    Method {
+        /// Method name.
+        method: &'static str,
+        /// Why.
+        source: Box<TuningError>,
+    },
+    /// Every method of a list failed.
+    #[error("no method could be applied: {reasons}")]
+    NoMethodApplies {
+        /// The reasons, said once when all are the same.
+        reasons: String,
+    },
+    /// Responses were asked for but every loop is unstable.
+    #[error("no stable design to write: every closed loop is unstable")]
+    NothingToWrite,
+    /// Writing output failed.
+    #[error("write error: {0}")]
+    Io(String),
     /// Plant or simulation error.
     #[error(transparent)]
     Plant(#[from] tandem_plant::PlantError),

@@ -2,6 +2,7 @@
 
 mod classic;
 mod sigma;
+mod sigma_ms;
 
 use serde::Serialize;
 use tandem_pi::PiGains;
@@ -9,6 +10,7 @@ use tandem_plant::Fopdt;
 
 pub use classic::{amigo, haalman, lambda, simc};
 pub use sigma::{pi_sigma, SigmaDesign};
+pub use sigma_ms::{round_significant, rounding_cost, sigma_max_ms, Rounding, SigmaMsDesign};
 
 use crate::TuningError;
 
@@ -17,6 +19,11 @@ use crate::TuningError;
 pub enum Method {
     /// PI-sigma: maximum exponential decay (triple dominant root), [`pi_sigma`].
     Sigma,
+    /// The largest decay rate with `Ms ≤ max_ms`, [`sigma_max_ms`] (named `sigma`).
+    SigmaMs {
+        /// The Ms limit, > 1.
+        max_ms: f64,
+    },
     /// Lambda tuning, eq. (4); `lambda` \[s\] defaults to `3T`, [`lambda`].
     Lambda {
         /// Desired closed-loop time constant λ \[s\].
@@ -31,6 +38,8 @@ pub enum Method {
     },
     /// Åström–Hägglund AMIGO, [`amigo`].
     Amigo,
+    /// The smallest settling time under constraints, [`crate::fastest::fastest`].
+    Fastest(crate::fastest::FastestSpec),
     /// Gains picked by hand inside the stability region (the paper's Remark 1).
     Manual {
         /// Proportional gain \[V/(rad/s)\].
@@ -45,11 +54,12 @@ impl Method {
     #[must_use]
     pub fn name(&self) -> &'static str {
         match self {
-            Method::Sigma => "sigma",
+            Method::Sigma | Method::SigmaMs { .. } => "sigma",
             Method::Lambda { .. } => "lambda",
             Method::Haalman => "haalman",
             Method::Simc { .. } => "simc",
             Method::Amigo => "amigo",
+            Method::Fastest(_) => "fastest",
             Method::Manual { .. } => "manual",
         }
     }
@@ -74,13 +84,14 @@ impl Method {
             "haalman" => Ok(Method::Haalman),
             "simc" => Ok(Method::Simc { tau_c: None }),
             "amigo" => Ok(Method::Amigo),
+            "fastest" => Ok(Method::Fastest(crate::fastest::FastestSpec::default())),
             other => Err(TuningError::UnknownMethod(other.to_string())),
         }
     }
 }
 
 /// A tuned controller with what the rule used to get it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Design {
     /// Method name.
     pub method: &'static str,
@@ -91,6 +102,10 @@ pub struct Design {
     pub parameter: Option<(&'static str, f64)>,
     /// PI-sigma details.
     pub sigma: Option<SigmaDesign>,
+    /// How a `fastest` design was found.
+    pub fastest: Option<crate::fastest::FastestInfo>,
+    /// PI-sigma under an Ms limit.
+    pub sigma_ms: Option<SigmaMsDesign>,
 }
 
 /// Tune `plant` with `method`.
@@ -100,12 +115,20 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
         gains: PiGains::new(0.0, 0.0)?,
         parameter: None,
         sigma: None,
+        fastest: None,
+        sigma_ms: None,
     };
     match *method {
         Method::Sigma => {
             let s = pi_sigma(plant)?;
             d.gains = s.gains();
             d.sigma = Some(s);
+        }
+        Method::SigmaMs { max_ms } => {
+            let (g, info) = sigma_max_ms(plant, max_ms)?;
+            d.gains = g;
+            d.parameter = Some(("max_ms", max_ms));
+            d.sigma_ms = Some(info);
         }
         Method::Lambda { lambda: l } => {
             let l = l.unwrap_or(3.0 * plant.t());
@@ -119,6 +142,11 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
             d.parameter = Some(("tau_c_s", tc));
         }
         Method::Amigo => d.gains = amigo(plant)?,
+        Method::Fastest(spec) => {
+            let (g, info) = crate::fastest::fastest(plant, &spec)?;
+            d.gains = g;
+            d.fastest = Some(info);
+        }
         Method::Manual { kp, ki } => d.gains = PiGains::new(kp, ki)?,
     }
     Ok(d)
