@@ -472,6 +472,15 @@ pub fn fleet_figures(cfg: &FleetConfig, rows: &[FleetRow]) -> Result<Vec<Figure>
 /// `report.html` of a fleet run.
 #[must_use]
 pub fn fleet_report_html(r: &FleetReport, figures: &[Figure]) -> String {
+    fleet_report_html_with(r, figures, |_| {})
+}
+
+/// [`fleet_report_html`] with `extra` sections appended.
+pub fn fleet_report_html_with(
+    r: &FleetReport,
+    figures: &[Figure],
+    extra: impl FnOnce(&mut HtmlReport),
+) -> String {
     let s = &r.summary;
     let mut html = HtmlReport::new(&format!(
         "tandem simulate: {} robots, {} formation",
@@ -545,5 +554,6 @@ pub fn fleet_report_html(r: &FleetReport, figures: &[Figure]) -> String {
     for f in figures {
         html.figure(&f.svg, &f.caption, Some(&f.file));
     }
+    extra(&mut html);
     html.render()
 }

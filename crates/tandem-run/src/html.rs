@@ -124,6 +124,15 @@ pub fn html_section(
 /// `report.html` of a `simulate` run: what was run, then [`html_section`].
 #[must_use]
 pub fn report_html(report: &RunReport, figures: &[Figure]) -> String {
+    report_html_with(report, figures, |_| {})
+}
+
+/// [`report_html`] with `extra` sections appended (e.g. a Monte Carlo study).
+pub fn report_html_with(
+    report: &RunReport,
+    figures: &[Figure],
+    extra: impl FnOnce(&mut HtmlReport),
+) -> String {
     let mut html = HtmlReport::new("tandem simulate: two-robot formation");
     html.paragraph(&format!(
         "Scenario: {}. {} s at a {} s step, control period {} s, inner loop {}, formation \
@@ -143,5 +152,6 @@ pub fn report_html(report: &RunReport, figures: &[Figure]) -> String {
         report.compute_time_s
     ));
     html_section(&mut html, report, figures, None, "");
+    extra(&mut html);
     html.render()
 }

@@ -30,6 +30,7 @@
 pub mod figures;
 pub mod fleet;
 mod html;
+pub mod monte_carlo;
 pub mod outdir;
 mod report;
 pub mod sinks;
@@ -41,7 +42,7 @@ use std::path::Path;
 use thiserror::Error;
 
 pub use figures::Figure;
-pub use html::{design_rows, html_section, report_html};
+pub use html::{design_rows, html_section, report_html, report_html_with};
 pub use outdir::{OutputDir, OutputError};
 pub use report::{inner_loop_words, run, RunReport};
 pub use sinks::{timeseries_header, CsvSink, Decimated};
@@ -81,6 +82,9 @@ pub enum RunError {
     /// The summary could not be encoded.
     #[error("summary.json: {0}")]
     Json(#[from] serde_json::Error),
+    /// A Monte Carlo study that cannot be made.
+    #[error("monte carlo: {0}")]
+    MonteCarlo(String),
     /// [`run`] was given a fleet scenario.
     #[error("this scenario is a fleet (a shape, a car-like robot or the safety filter): run it with fleet::run_fleet or write_run")]
     NotAPair,
@@ -97,6 +101,19 @@ pub enum Report {
 }
 
 impl Report {
+    /// `report.html` of the run with `extra` sections appended.
+    #[must_use]
+    pub fn html(
+        &self,
+        figures: &[Figure],
+        extra: impl FnOnce(&mut tandem_report::HtmlReport),
+    ) -> String {
+        match self {
+            Self::Pair(r) => report_html_with(r, figures, extra),
+            Self::Fleet(r) => fleet::fleet_report_html_with(r, figures, extra),
+        }
+    }
+
     /// `"pass"` or `"fail"`.
     #[must_use]
     pub fn verdict(&self) -> &'static str {

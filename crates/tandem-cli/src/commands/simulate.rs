@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use tandem_run::fleet::FleetReport;
+use tandem_run::monte_carlo::{MonteCarloReport, Uncertainty};
 use tandem_run::{design_rows, inner_loop_words, OutputDir, Report, RunReport};
 use tandem_scenario::{Scenario, ValidScenario, DEFAULT_TOML};
 
@@ -27,6 +28,16 @@ pub struct Args {
     /// (dotted path; arrays by index; the value in TOML syntax or a bare word). Repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
+    /// Also run N perturbed copies (each wheel's simulated plant drawn from --uncertainty)
+    /// and write monte_carlo.json and monte_carlo.svg.
+    #[arg(long = "monte-carlo", value_name = "N")]
+    monte_carlo: Option<usize>,
+    /// Plant uncertainty box for --monte-carlo, e.g. k=10%,h=20%,T=20%.
+    #[arg(long, requires = "monte_carlo")]
+    uncertainty: Option<String>,
+    /// Seed of the Monte Carlo draws.
+    #[arg(long, default_value_t = 1, requires = "monte_carlo")]
+    seed: u64,
 }
 
 /// Arguments of `tandem scenario`.
@@ -159,6 +170,40 @@ pub fn summary_text(r: &RunReport) -> String {
     out
 }
 
+/// The readable summary of a Monte Carlo study.
+pub fn monte_carlo_text(m: &MonteCarloReport) -> String {
+    let row = |name: &str, p: &tandem_run::monte_carlo::Percentiles| {
+        vec![
+            name.to_string(),
+            format!("{:.3e}", p.p50),
+            format!("{:.3e}", p.p95),
+            format!("{:.3e}", p.max),
+        ]
+    };
+    let mut out = format!(
+        "\nmonte carlo: {} runs, seed {}, k +-{:.1} %, h +-{:.1} %, T +-{:.1} %; pass rate {:.1} %, collisions {:.1} %, closest approach {:.4} m; {:.2} s\n",
+        m.runs,
+        m.seed,
+        100.0 * m.uncertainty.k,
+        100.0 * m.uncertainty.h,
+        100.0 * m.uncertainty.t,
+        100.0 * m.pass_rate,
+        100.0 * m.collision_rate,
+        m.closest_m,
+        m.compute_time_s
+    );
+    out += &render(
+        &["after settling", "p50", "p95", "max"],
+        &[
+            row("max position error [m]", &m.max_position_error_m),
+            row("max distance error [m]", &m.max_distance_error_m),
+            row("max bearing error [rad]", &m.max_bearing_error_rad),
+            row("min body distance [m]", &m.min_distance_m),
+        ],
+    );
+    out
+}
+
 /// The readable summary of a fleet run.
 pub fn fleet_text(r: &FleetReport) -> String {
     let s = &r.summary;
@@ -239,9 +284,43 @@ pub fn fleet_text(r: &FleetReport) -> String {
     out
 }
 
+/// The Monte Carlo study of `simulate --monte-carlo`, before anything is written.
+fn monte_carlo(a: &Args, n: usize) -> Result<MonteCarloReport> {
+    let spec = a
+        .uncertainty
+        .as_deref()
+        .context("--monte-carlo needs --uncertainty, e.g. --uncertainty k=10%,h=20%,T=20%")?;
+    let [k, h, t] = crate::plant_args::parse_uncertainty(spec)?;
+    let u = Uncertainty::new(k, h, t).context("--uncertainty")?;
+    let text = match &a.scenario {
+        Some(p) => tandem_run::read_scenario(p).with_context(|| p.display().to_string())?,
+        None => DEFAULT_TOML.to_string(),
+    };
+    let scn = Scenario::parse_with_overrides(&text, &a.sets)?;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = ProgressBar::new(n as u64);
+        b.set_style(
+            ProgressStyle::with_template("monte carlo {bar:30} {pos}/{len} runs")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let r = tandem_run::monte_carlo::monte_carlo(&scn, n, a.seed, u, |done| {
+        if let Some(b) = &bar {
+            b.set_position(done as u64);
+        }
+    })
+    .context("--monte-carlo")?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    Ok(r)
+}
+
 /// `tandem simulate`.
 pub fn run(a: &Args) -> Result<()> {
     let (source, valid) = load(a.scenario.as_deref(), &a.sets)?;
+    let mc = a.monte_carlo.map(|n| monte_carlo(a, n)).transpose()?;
     let out = OutputDir::begin(&a.out)?;
     let (bar, update) = progress(valid.duration());
     let written = tandem_run::write_run(&valid, &source, out.path(), true, |t| {
@@ -251,6 +330,22 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    let mut written = written;
+    if let Some(mc) = &mc {
+        let svg = tandem_run::monte_carlo::histogram_svg(mc)?;
+        let dir = out.path();
+        write_file(
+            &dir.join("monte_carlo.json"),
+            &serde_json::to_string_pretty(mc)?,
+        )?;
+        write_file(&dir.join("monte_carlo.svg"), &svg)?;
+        let html = written.report.html(&written.figures, |h| {
+            tandem_run::monte_carlo::html_section(h, mc, &svg)
+        });
+        write_file(&dir.join("report.html"), &html)?;
+        written.files.push("monte_carlo.json".into());
+        written.files.push("monte_carlo.svg".into());
+    }
     out.commit()?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&written.report)?);
@@ -258,6 +353,9 @@ pub fn run(a: &Args) -> Result<()> {
         match &written.report {
             Report::Pair(r) => print!("{}", summary_text(r)),
             Report::Fleet(r) => print!("{}", fleet_text(r)),
+        }
+        if let Some(m) = &mc {
+            print!("{}", monte_carlo_text(m));
         }
         println!(
             "wrote {} files to {}: {}",

@@ -1,0 +1,105 @@
+//! Issue 9 item 5: `simulate --monte-carlo N --uncertainty ... --seed S`.
+use assert_cmd::Command;
+use serde_json::Value;
+
+fn tandem() -> Command {
+    Command::cargo_bin("tandem").unwrap()
+}
+
+fn study(threads: &str, out: &std::path::Path) -> Value {
+    tandem()
+        .env("RAYON_NUM_THREADS", threads)
+        .args(["simulate", "--out", out.to_str().unwrap()])
+        .args([
+            "--set",
+            "simulation.duration=20",
+            "--set",
+            "evaluation.settling_time=10",
+        ])
+        .args([
+            "--monte-carlo",
+            "6",
+            "--uncertainty",
+            "k=10%,h=20%,T=20%",
+            "--seed",
+            "5",
+        ])
+        .assert()
+        .success();
+    serde_json::from_str(&std::fs::read_to_string(out.join("monte_carlo.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn monte_carlo_contract_and_thread_independence() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = study("1", &dir.path().join("a"));
+    let b = study("2", &dir.path().join("b"));
+    assert_eq!(a["per_run"], b["per_run"]);
+    assert_eq!(a["runs"], 6);
+    assert_eq!(a["per_run"].as_array().unwrap().len(), 6);
+    for key in [
+        "max_position_error_m",
+        "max_distance_error_m",
+        "min_distance_m",
+    ] {
+        for p in ["p50", "p95", "max"] {
+            assert!(a[key][p].is_number(), "{key}.{p}");
+        }
+    }
+    let run0 = &a["per_run"][0];
+    for key in [
+        "max_position_error_m",
+        "min_distance_m",
+        "collision",
+        "passed",
+    ] {
+        assert!(!run0[key].is_null(), "{key}");
+    }
+    assert!(a["pass_rate"].as_f64().unwrap() <= 1.0);
+    let out = dir.path().join("a");
+    assert!(out.join("monte_carlo.svg").is_file());
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("Monte Carlo over the wheel plants"));
+    // p50 <= p95 <= max.
+    let m = &a["max_position_error_m"];
+    assert!(m["p50"].as_f64() <= m["p95"].as_f64() && m["p95"].as_f64() <= m["max"].as_f64());
+}
+
+#[test]
+fn bad_monte_carlo_input_is_one_line_and_writes_nothing() {
+    for (args, want) in [
+        (
+            vec!["--monte-carlo", "0", "--uncertainty", "k=10%"],
+            "0 runs",
+        ),
+        (vec!["--monte-carlo", "5"], "--uncertainty"),
+        (vec!["--monte-carlo", "5", "--uncertainty", "k=-5%"], "k"),
+        (
+            vec!["--monte-carlo", "5", "--uncertainty", "q=5%"],
+            "unknown parameter",
+        ),
+        (
+            vec!["--monte-carlo", "5", "--uncertainty", "k=abc"],
+            "percentage",
+        ),
+        (
+            vec!["--monte-carlo", "5", "--uncertainty", "k=0%,h=0%,T=0%"],
+            "empty",
+        ),
+        (
+            vec!["--monte-carlo", "999999999", "--uncertainty", "k=5%"],
+            "out of range",
+        ),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run");
+        let a = tandem()
+            .args(["simulate", "--out", out.to_str().unwrap()])
+            .args(&args)
+            .assert()
+            .code(2);
+        let e = String::from_utf8(a.get_output().stderr.clone()).unwrap();
+        assert!(e.contains(want) && e.lines().count() == 1, "{args:?}: {e}");
+        assert!(!out.exists(), "{args:?}");
+    }
+}

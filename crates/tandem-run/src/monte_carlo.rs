@@ -1,0 +1,406 @@
+//! Monte Carlo of a formation over wheel-plant uncertainty: every run draws each
+//! differential wheel's *actual* plant uniformly from a box around its design plant
+//! (`k (1 ± δk)`, `h (1 ± δh)`, `T (1 ± δT)`), keeps the PIs designed on the nominal plants,
+//! and runs the whole formation; the result is the distribution of the errors, the closest
+//! approach and the pass rate.
+//!
+//! Runs go in parallel (rayon); run `i` draws from its own generator seeded by
+//! `(seed, i)`, so the result for a seed is the same whatever the number of threads.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::Serialize;
+use tandem_plant::noise::SplitMix64;
+use tandem_plant::Fopdt;
+use tandem_report::{line_plot_svg, LinePlot, ReportError, Series};
+use tandem_robot::cascade::Discard;
+use tandem_scenario::{RobotKind, Scenario, ScenarioError, ValidRun};
+
+use crate::RunError;
+
+/// Most runs of one Monte Carlo study.
+pub const MAX_RUNS: usize = 100_000;
+
+/// Relative half-widths of the uncertainty box, each in `[0, 1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Uncertainty {
+    /// δk.
+    pub k: f64,
+    /// δh.
+    pub h: f64,
+    /// δT.
+    #[serde(rename = "T")]
+    pub t: f64,
+}
+
+impl Uncertainty {
+    /// Check each half-width is finite and in `[0, 1)`, and not all zero.
+    pub fn new(k: f64, h: f64, t: f64) -> Result<Self, RunError> {
+        for (name, v) in [("k", k), ("h", h), ("T", t)] {
+            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+                return Err(RunError::MonteCarlo(format!(
+                    "uncertainty of {name} = {v} is out of range: accepted 0 <= value < 1 \
+                     (a fraction, 0.1 = 10 %)"
+                )));
+            }
+        }
+        if k == 0.0 && h == 0.0 && t == 0.0 {
+            return Err(RunError::MonteCarlo(
+                "the uncertainty box is empty: give at least one non-zero half-width".into(),
+            ));
+        }
+        Ok(Self { k, h, t })
+    }
+
+    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<Fopdt, ScenarioError> {
+        let mut f = |x: f64, d: f64| x * (1.0 + d * (2.0 * rng.uniform() - 1.0));
+        let (k, h, t) = (f(p.k(), self.k), f(p.h(), self.h), f(p.t(), self.t));
+        Fopdt::new(k, h, t).map_err(|e| ScenarioError::Invalid {
+            key: "monte carlo plant".into(),
+            reason: e.to_string(),
+        })
+    }
+}
+
+/// One run of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct McRun {
+    /// Run index.
+    pub run: usize,
+    /// Max position error after settling \[m\]: of `x_C, y_C` for a pair, of every robot's
+    /// `|P_i − P_i,d|` for a shape.
+    pub max_position_error_m: f64,
+    /// Max |e_D| after settling \[m\] (pair; the largest `D_i` error for a shape).
+    pub max_distance_error_m: f64,
+    /// Max |e_Φ| after settling \[rad\].
+    pub max_bearing_error_rad: f64,
+    /// Minimum distance between body centres \[m\].
+    pub min_distance_m: f64,
+    /// Bodies overlapped.
+    pub collision: bool,
+    /// The verdict passed.
+    pub passed: bool,
+}
+
+/// p50, p95 and the maximum of one metric (nearest-rank percentiles).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Percentiles {
+    fn of(mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| {
+            let rank = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len());
+            v[rank - 1]
+        };
+        Self {
+            p50: at(0.5),
+            p95: at(0.95),
+            max: v.last().copied().unwrap_or(f64::NAN),
+        }
+    }
+}
+
+/// `monte_carlo.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MonteCarloReport {
+    /// Runs made.
+    pub runs: usize,
+    /// The study's seed.
+    pub seed: u64,
+    /// The box.
+    pub uncertainty: Uncertainty,
+    /// Fraction of runs whose verdict passed.
+    pub pass_rate: f64,
+    /// Fraction of runs with a collision.
+    pub collision_rate: f64,
+    /// Percentiles of `max_position_error_m`.
+    pub max_position_error_m: Percentiles,
+    /// Percentiles of `max_distance_error_m`.
+    pub max_distance_error_m: Percentiles,
+    /// Percentiles of `max_bearing_error_rad`.
+    pub max_bearing_error_rad: Percentiles,
+    /// Percentiles of `min_distance_m` (p50, p95 of the distances, and the largest; the
+    /// smallest is [`MonteCarloReport::closest_m`]).
+    pub min_distance_m: Percentiles,
+    /// The smallest `min_distance_m` of all runs \[m\].
+    pub closest_m: f64,
+    /// Wall time \[s\].
+    pub compute_time_s: f64,
+    /// Every run, in index order.
+    pub per_run: Vec<McRun>,
+}
+
+/// The generator of run `i` of the study `seed` (SplitMix64 of a mix of both).
+fn run_rng(seed: u64, i: usize) -> SplitMix64 {
+    SplitMix64::new(
+        seed ^ (i as u64)
+            .wrapping_add(1)
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    )
+}
+
+/// Run `runs` perturbed copies of `scenario` (which must validate as it is). `progress(done)`
+/// is called after each run, from any thread.
+pub fn monte_carlo(
+    scenario: &Scenario,
+    runs: usize,
+    seed: u64,
+    uncertainty: Uncertainty,
+    progress: impl Fn(usize) + Sync,
+) -> Result<MonteCarloReport, RunError> {
+    if runs == 0 || runs > MAX_RUNS {
+        return Err(RunError::MonteCarlo(format!(
+            "{runs} runs is out of range: accepted 1..={MAX_RUNS}"
+        )));
+    }
+    if scenario
+        .robots
+        .iter()
+        .any(|r| r.kind != RobotKind::Differential)
+    {
+        return Err(RunError::MonteCarlo(
+            "the Monte Carlo perturbs differential wheels only; this scenario has a car-like robot"
+                .into(),
+        ));
+    }
+    scenario.validate()?;
+    let start = Instant::now();
+    let done = AtomicUsize::new(0);
+    let per_run = (0..runs)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = run_rng(seed, i);
+            let mut scn = scenario.clone();
+            for r in &mut scn.robots {
+                if let (Some(rw), Some(lw)) = (r.right_wheel, r.left_wheel) {
+                    r.right_wheel_actual = Some(uncertainty.draw(&rw, &mut rng)?);
+                    r.left_wheel_actual = Some(uncertainty.draw(&lw, &mut rng)?);
+                }
+            }
+            let valid = scn.validate()?;
+            let run = match valid.run() {
+                ValidRun::Pair(c) => {
+                    let s = tandem_robot::simulate(c, &mut Discard, |_| {})?;
+                    McRun {
+                        run: i,
+                        max_position_error_m: s
+                            .errors
+                            .xc
+                            .max_abs_after_settling
+                            .max(s.errors.yc.max_abs_after_settling),
+                        max_distance_error_m: s.errors.distance.max_abs_after_settling,
+                        max_bearing_error_rad: s.errors.bearing.max_abs_after_settling,
+                        min_distance_m: s.min_distance_m,
+                        collision: s.collision,
+                        passed: s.passed,
+                    }
+                }
+                ValidRun::Fleet(f) => {
+                    let s = tandem_robot::cascade::fleet::simulate_fleet(f, &mut Discard, |_| {})?;
+                    let worst = |parity: usize| {
+                        s.coordinate_max_after_settling
+                            .iter()
+                            .enumerate()
+                            .filter(|(j, _)| *j >= 2 && j % 2 == parity)
+                            .map(|(_, v)| *v)
+                            .fold(0.0, f64::max)
+                    };
+                    McRun {
+                        run: i,
+                        max_position_error_m: s
+                            .robots
+                            .iter()
+                            .map(|r| r.max_abs_after_settling)
+                            .fold(0.0, f64::max),
+                        max_distance_error_m: worst(0),
+                        max_bearing_error_rad: worst(1),
+                        min_distance_m: s.min_distance_m,
+                        collision: s.collision,
+                        passed: s.passed,
+                    }
+                }
+            };
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+            Ok(run)
+        })
+        .collect::<Result<Vec<McRun>, RunError>>()?;
+    let frac =
+        |f: &dyn Fn(&McRun) -> bool| per_run.iter().filter(|r| f(r)).count() as f64 / runs as f64;
+    let col = |f: fn(&McRun) -> f64| Percentiles::of(per_run.iter().map(f).collect());
+    let min_distance = col(|r| r.min_distance_m);
+    Ok(MonteCarloReport {
+        runs,
+        seed,
+        uncertainty,
+        pass_rate: frac(&|r| r.passed),
+        collision_rate: frac(&|r| r.collision),
+        max_position_error_m: col(|r| r.max_position_error_m),
+        max_distance_error_m: col(|r| r.max_distance_error_m),
+        max_bearing_error_rad: col(|r| r.max_bearing_error_rad),
+        min_distance_m: min_distance,
+        closest_m: per_run
+            .iter()
+            .map(|r| r.min_distance_m)
+            .fold(f64::INFINITY, f64::min),
+        compute_time_s: start.elapsed().as_secs_f64(),
+        per_run,
+    })
+}
+
+/// The study as a report section: the box, the pass rate, the percentiles, the histogram.
+pub fn html_section(html: &mut tandem_report::HtmlReport, r: &MonteCarloReport, histogram: &str) {
+    html.heading(2, "Monte Carlo over the wheel plants");
+    html.paragraph(&format!(
+        "{} runs (seed {}), each wheel's simulated plant drawn uniformly from k +-{:.1} %, h          +-{:.1} %, T +-{:.1} % around its design plant, the PIs designed on the design plants.          Pass rate {:.1} %, collisions in {:.1} % of the runs, closest approach {:.4} m.          {:.2} s of compute.",
+        r.runs,
+        r.seed,
+        100.0 * r.uncertainty.k,
+        100.0 * r.uncertainty.h,
+        100.0 * r.uncertainty.t,
+        100.0 * r.pass_rate,
+        100.0 * r.collision_rate,
+        r.closest_m,
+        r.compute_time_s
+    ));
+    let row = |name: &str, p: &Percentiles| {
+        vec![
+            name.to_string(),
+            format!("{:.3e}", p.p50),
+            format!("{:.3e}", p.p95),
+            format!("{:.3e}", p.max),
+        ]
+    };
+    html.table(
+        &["metric (after settling)", "p50", "p95", "max"],
+        &[
+            row("max position error [m]", &r.max_position_error_m),
+            row("max distance error [m]", &r.max_distance_error_m),
+            row("max bearing error [rad]", &r.max_bearing_error_rad),
+            row("min body distance [m]", &r.min_distance_m),
+        ],
+    );
+    html.figure(
+        histogram,
+        "Distribution of the runs' max position error after settling.",
+        Some("monte_carlo.svg"),
+    );
+}
+
+/// A histogram of the runs' max position error after settling, as an SVG step plot.
+pub fn histogram_svg(r: &MonteCarloReport) -> Result<String, ReportError> {
+    let v: Vec<f64> = r.per_run.iter().map(|x| x.max_position_error_m).collect();
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let bins = 30usize;
+    let width = if hi > lo {
+        (hi - lo) / bins as f64
+    } else {
+        1e-9
+    };
+    let mut counts = vec![0usize; bins];
+    for x in &v {
+        let b = (((x - lo) / width) as usize).min(bins - 1);
+        counts[b] += 1;
+    }
+    let mut pts = vec![(lo, 0.0)];
+    for (b, &c) in counts.iter().enumerate() {
+        let (x0, x1) = (lo + b as f64 * width, lo + (b + 1) as f64 * width);
+        pts.push((x0, c as f64));
+        pts.push((x1, c as f64));
+    }
+    pts.push((lo + bins as f64 * width, 0.0));
+    let mut p = LinePlot::new(
+        format!(
+            "Max position error after settling over {} runs (k +-{:.0} %, h +-{:.0} %, T +-{:.0} %)",
+            r.runs,
+            100.0 * r.uncertainty.k,
+            100.0 * r.uncertainty.h,
+            100.0 * r.uncertainty.t
+        ),
+        "max position error after settling [m]",
+        "runs",
+    );
+    p.series.push(Series::new("runs per bin", pts).color(0));
+    line_plot_svg(&p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_are_nearest_rank() {
+        let p = Percentiles::of((1..=100).map(f64::from).collect());
+        assert_eq!((p.p50, p.p95, p.max), (50.0, 95.0, 100.0));
+        let p = Percentiles::of(vec![3.0]);
+        assert_eq!((p.p50, p.p95, p.max), (3.0, 3.0, 3.0));
+    }
+
+    fn short() -> Scenario {
+        Scenario::parse_with_overrides(
+            tandem_scenario::DEFAULT_TOML,
+            &[
+                "simulation.duration=20".into(),
+                "evaluation.settling_time=10".into(),
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let u = Uncertainty::new(0.1, 0.2, 0.2).unwrap();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| monte_carlo(&short(), 12, 7, u, |_| {}).unwrap());
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| monte_carlo(&short(), 12, 7, u, |_| {}).unwrap());
+        assert_eq!(one.per_run, two.per_run);
+        // Different runs draw different plants, and another seed gives other results.
+        assert_ne!(
+            one.per_run[0].max_position_error_m,
+            one.per_run[1].max_position_error_m
+        );
+        let other = monte_carlo(&short(), 12, 8, u, |_| {}).unwrap();
+        assert_ne!(one.per_run, other.per_run);
+    }
+
+    #[test]
+    fn the_drawn_plants_stay_in_the_box() {
+        let u = Uncertainty::new(0.1, 0.2, 0.3).unwrap();
+        let p = Fopdt::seed_right();
+        let mut rng = run_rng(1, 0);
+        let (mut kmin, mut kmax) = (f64::INFINITY, 0.0f64);
+        for _ in 0..2000 {
+            let q = u.draw(&p, &mut rng).unwrap();
+            assert!((q.k() / p.k() - 1.0).abs() <= 0.1);
+            assert!((q.h() / p.h() - 1.0).abs() <= 0.2);
+            assert!((q.t() / p.t() - 1.0).abs() <= 0.3);
+            kmin = kmin.min(q.k() / p.k());
+            kmax = kmax.max(q.k() / p.k());
+        }
+        // The draws fill the box (uniform: 2000 draws come within 1 % of both ends).
+        assert!(kmin < 0.901 && kmax > 1.099, "{kmin} {kmax}");
+        assert!(Uncertainty::new(0.0, 0.0, 0.0).is_err());
+        assert!(Uncertainty::new(1.0, 0.0, 0.0).is_err());
+        assert!(Uncertainty::new(-0.1, 0.0, 0.0).is_err());
+    }
+}
