@@ -147,11 +147,13 @@ pub fn fit_plots(
     title: &str,
     data: &tandem_ident::Dataset,
     id: &tandem_ident::Identification,
-) -> [LinePlot; 2] {
+) -> [LinePlot; 3] {
+    let u = &id.units;
+    let time = format!("time t [{}]", u.time);
     let mut a = LinePlot::new(
         format!("{title}: measured vs model (fit {:.2} %)", id.fit_percent),
-        "time t [s]",
-        "wheel speed y [rad/s]",
+        time.clone(),
+        format!("output y [{}]", u.output),
     );
     a.series
         .push(Series::new("measured", decimate(data.t(), data.y())).color(7));
@@ -164,12 +166,16 @@ pub fn fit_plots(
         .map(|(y, f)| y - f)
         .collect();
     let mut b = LinePlot::new(
-        format!("residuals (RMSE {:.3e} rad/s)", id.rmse),
-        "time t [s]",
-        "y - model [rad/s]",
+        format!("residuals (RMSE {:.3e} {})", id.rmse, u.output),
+        time.clone(),
+        format!("y - model [{}]", u.output),
     );
     b.series
         .push(Series::new("", decimate(data.t(), &e)).color(0));
     b.size.1 = 300;
-    [a, b]
+    let mut c = LinePlot::new("input".to_string(), time, format!("input u [{}]", u.input));
+    c.series
+        .push(Series::new("input", decimate(data.t(), data.u())).color(2));
+    c.size.1 = 300;
+    [a, b, c]
 }

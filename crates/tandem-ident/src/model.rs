@@ -64,6 +64,79 @@ pub fn unit_response(t: &[f64], du: &[f64], h: f64, tc: f64, out: &mut Vec<f64>)
     }
 }
 
+/// Exact ZOH discretisation of `e^{−hs}/(Ts+1)` at period `dt` with the delay split as
+/// `h = m dt + θ`, `0 <= θ < dt` (the modified z-transform, Jury 1964):
+///
+/// `x_j = a x_{j−1} + b1 du_{j−1−m} + b2 du_{j−2−m}`, `a = e^{−dt/T}`,
+/// `b1 = 1 − e^{−(dt−θ)/T}`, `b2 = e^{−(dt−θ)/T} − a`, with `du_i = 0` for `i < 0` (rest).
+///
+/// This is the estimator's fast path on uniform grids. It is an independent route from
+/// [`unit_response`] (which steps `tandem_plant::DelayedFopdt` or merges switching events),
+/// and the two are tested against each other and against the closed-form step response.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZohDelay {
+    /// Whole samples of delay `m`.
+    pub m: usize,
+    /// Pole `a = e^{−dt/T}`.
+    pub a: f64,
+    /// Weight of `du_{j−1−m}`.
+    pub b1: f64,
+    /// Weight of `du_{j−2−m}`.
+    pub b2: f64,
+}
+
+impl ZohDelay {
+    /// Coefficients for period `dt > 0`, delay `h >= 0`, time constant `tc > 0` \[s\].
+    #[must_use]
+    pub fn new(dt: f64, h: f64, tc: f64) -> Self {
+        let ratio = (h / dt).max(0.0);
+        let m = ratio.floor();
+        let theta = (h - m * dt).clamp(0.0, dt);
+        let a = (-dt / tc).exp();
+        let e1 = (-(dt - theta) / tc).exp();
+        Self {
+            m: if m.is_finite() {
+                m as usize
+            } else {
+                usize::MAX
+            },
+            a,
+            b1: 1.0 - e1,
+            b2: e1 - a,
+        }
+    }
+
+    /// Call `f(j, x_j)` for every sample `j` of the unit-gain response to `du`, in order,
+    /// without storing it.
+    #[inline]
+    pub fn for_each(&self, du: &[f64], mut f: impl FnMut(usize, f64)) {
+        let n = du.len();
+        let m = self.m;
+        let start = m.saturating_add(1).min(n);
+        for j in 0..start {
+            f(j, 0.0);
+        }
+        if start >= n {
+            return;
+        }
+        // j = m + 1: only du_0 has arrived.
+        let mut x = self.b1 * du[0];
+        f(start, x);
+        let (a, b1, b2) = (self.a, self.b1, self.b2);
+        for j in start + 1..n {
+            x = a * x + b1 * du[j - 1 - m] + b2 * du[j - 2 - m];
+            f(j, x);
+        }
+    }
+
+    /// The response into `out` (resized to `du.len()`).
+    pub fn fill(&self, du: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(du.len(), 0.0);
+        self.for_each(du, |j, x| out[j] = x);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,6 +193,36 @@ mod tests {
                 2.0 * (1.0 - (-(tj - t0 - 0.031) / 0.04).exp())
             };
             assert!((x[j] - exact).abs() < 1e-12, "j={j}");
+        }
+    }
+
+    #[test]
+    fn zoh_delay_matches_both_other_routes() {
+        // Whole, fractional and sub-sample delays; a multi-level input.
+        let t: Vec<f64> = (0..3000).map(|i| i as f64 * 2e-3).collect();
+        let du: Vec<f64> = t
+            .iter()
+            .map(|&t| ((t * 3.7).sin() * 4.0).round() / 2.0)
+            .collect();
+        for &(h, tc) in &[
+            (0.0, 0.05),
+            (7e-4, 0.02),
+            (0.01, 0.3),
+            (0.0333, 0.004),
+            (1.9, 0.5),
+        ] {
+            let mut a = Vec::new();
+            ZohDelay::new(2e-3, h, tc).fill(&du, &mut a);
+            let mut b = Vec::new();
+            unit_response(&t, &du, h, tc, &mut b);
+            let mut t2 = t.clone();
+            t2[2999] += 1e-7; // forces the merged-event integrator
+            let mut c = Vec::new();
+            unit_response(&t2, &du, h, tc, &mut c);
+            for j in 0..2999 {
+                approx::assert_abs_diff_eq!(a[j], b[j], epsilon = 1e-11);
+                approx::assert_abs_diff_eq!(a[j], c[j], epsilon = 1e-11);
+            }
         }
     }
 }

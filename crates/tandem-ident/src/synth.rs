@@ -28,9 +28,8 @@ impl std::str::FromStr for Signal {
             "step" => Ok(Signal::Step),
             "steps" => Ok(Signal::Steps),
             "prbs" => Ok(Signal::Prbs),
-            other => Err(IdentError::BadOption {
-                name: "--signal",
-                reason: format!("unknown signal '{other}' (accepted step, steps, prbs)"),
+            other => Err(IdentError::UnknownSignal {
+                name: crate::data::quote(other),
             }),
         }
     }
@@ -86,67 +85,91 @@ impl SynthSpec {
     }
 }
 
-fn opt(name: &'static str, reason: String) -> IdentError {
-    IdentError::BadOption { name, reason }
+fn bad(field: &'static str, value: f64, accepted: &'static str) -> IdentError {
+    IdentError::SynthParam {
+        field,
+        value,
+        accepted,
+    }
 }
 
-/// Generate the record.
+/// Largest record synthesised \[samples\].
+pub const MAX_SYNTH_SAMPLES: usize = 10_000_000;
+
+/// Generate the record. Errors name the [`SynthSpec`] field (`duration`, `sample_period`,
+/// `amplitude`, `u0`, `y0`, `noise`, `jitter`, `step_time`, `prbs_period`, `T`).
 pub fn synthesize(s: &SynthSpec) -> Result<Dataset, IdentError> {
-    let fin = |name: &'static str, v: f64| {
+    let fin = |field: &'static str, v: f64| {
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(opt(name, format!("must be a finite number, got {v}")))
+            Err(bad(field, v, "must be a finite number"))
         }
     };
-    for (name, v) in [
-        ("--duration", s.duration),
-        ("--sample-period", s.sample_period),
-    ] {
-        if fin(name, v)? <= 0.0 {
-            return Err(opt(name, format!("must be > 0 s, got {v}")));
-        }
+    if fin("duration", s.duration)? <= 0.0 {
+        return Err(bad("duration", s.duration, "must be > 0 s"));
     }
-    let n = (s.duration / s.sample_period).floor() as usize + 1;
-    if !(10..=10_000_000).contains(&n) {
-        return Err(opt(
-            "--sample-period",
-            format!("duration/sample-period gives {n} samples; accepted 10 to 1e7"),
+    if fin("sample_period", s.sample_period)? <= 0.0 {
+        return Err(bad("sample_period", s.sample_period, "must be > 0 s"));
+    }
+    let ratio = s.duration / s.sample_period;
+    if !(9.0..MAX_SYNTH_SAMPLES as f64).contains(&ratio) {
+        return Err(bad(
+            "sample_period",
+            s.sample_period,
+            "duration / sample_period must give 10 to 1e7 samples",
         ));
     }
-    if fin("--amplitude", s.amplitude)? == 0.0 {
-        return Err(opt(
-            "--amplitude",
-            "must be non-zero (an unchanging input identifies nothing)".into(),
+    let n = ratio.floor() as usize + 1;
+    if fin("amplitude", s.amplitude)? == 0.0 {
+        return Err(bad(
+            "amplitude",
+            s.amplitude,
+            "must be non-zero (an unchanging input identifies nothing)",
         ));
     }
-    fin("--u0", s.u0)?;
-    fin("--y0", s.y0)?;
-    if fin("--noise", s.noise)? < 0.0 {
-        return Err(opt(
-            "--noise",
-            format!("the noise standard deviation must be >= 0, got {}", s.noise),
+    fin("u0", s.u0)?;
+    fin("y0", s.y0)?;
+    if fin("noise", s.noise)? < 0.0 {
+        return Err(bad(
+            "noise",
+            s.noise,
+            "the noise standard deviation must be >= 0",
         ));
     }
-    if !(0.0..=0.45).contains(&fin("--jitter", s.jitter)?) {
-        return Err(opt(
-            "--jitter",
-            format!("must be in [0, 0.45] sample periods, got {}", s.jitter),
+    if !(0.0..=0.45).contains(&fin("jitter", s.jitter)?) {
+        return Err(bad(
+            "jitter",
+            s.jitter,
+            "must be in [0, 0.45] sample periods",
         ));
     }
     if s.plant.is_unstable() {
-        return Err(opt(
-            "--T",
-            "synthetic open-loop records need a stable plant (T > 0)".into(),
+        return Err(bad(
+            "T",
+            s.plant.t(),
+            "synthetic open-loop records need a stable plant (T > 0)",
         ));
     }
     let step_time = s.step_time.unwrap_or(0.1 * s.duration);
-    fin("--step-time", step_time)?;
-    let prbs = s
-        .prbs_period
-        .unwrap_or(0.02 * s.duration)
-        .max(s.sample_period);
-    fin("--prbs-period", prbs)?;
+    if !(0.0..s.duration).contains(&fin("step_time", step_time)?) {
+        return Err(bad(
+            "step_time",
+            step_time,
+            "must be in [0, duration) so that the input changes",
+        ));
+    }
+    let prbs = match s.prbs_period {
+        Some(p) if fin("prbs_period", p)? >= s.sample_period => p,
+        Some(p) => {
+            return Err(bad(
+                "prbs_period",
+                p,
+                "must be >= the sample period (one decision per sample at most)",
+            ))
+        }
+        None => (0.02 * s.duration).max(s.sample_period),
+    };
     let mut rng = SplitMix64::new(s.seed);
     let t: Vec<f64> = (0..n)
         .map(|i| {

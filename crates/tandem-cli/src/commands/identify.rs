@@ -3,11 +3,12 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
+use tandem_ident::identify::Units;
 use tandem_ident::pso::PsoOptions;
-use tandem_ident::{identify, Bounds, Columns, Dataset, IdentOptions, Identification};
+use tandem_ident::{identify, Bounds, Columns, Dataset, IdentError, IdentOptions, Identification};
 use tandem_report::stacked_svg;
 use tandem_tuning::analysis::PlantContext;
 
@@ -21,19 +22,28 @@ use crate::table::render;
 pub struct Args {
     /// CSV file with a header row.
     file: PathBuf,
-    /// Name of the time column [s].
+    /// Name of the time column.
     #[arg(long, default_value = "time")]
     time_col: String,
-    /// Name of the input column [V].
+    /// Name of the input column.
     #[arg(long, default_value = "input")]
     input_col: String,
-    /// Name of the output column [rad/s].
+    /// Name of the output column.
     #[arg(long, default_value = "output")]
     output_col: String,
-    /// Particles in the swarm (>= 2).
+    /// Unit of the time column (labels tables, JSON and SVG axes; the fit is unit-agnostic).
+    #[arg(long, default_value = "s")]
+    time_unit: String,
+    /// Unit of the input column.
+    #[arg(long, default_value = "V")]
+    input_unit: String,
+    /// Unit of the output column.
+    #[arg(long, default_value = "rad/s")]
+    output_unit: String,
+    /// Particles in the swarm (2 to 4096).
     #[arg(long, default_value_t = 32)]
     swarm: usize,
-    /// Maximum swarm iterations (>= 1).
+    /// Maximum swarm iterations (1 to 100000; particles x (iterations + 1) x searched samples <= 2e10).
     #[arg(long, default_value_t = 120)]
     iterations: usize,
     /// Seed: the same seed gives the same result.
@@ -60,15 +70,40 @@ pub struct Args {
     sim: SimArgs,
 }
 
+/// A unit label: 1 to 32 printable characters.
+fn unit(flag: &str, v: &str) -> Result<String> {
+    if v.is_empty() || v.chars().count() > 32 || v.chars().any(char::is_control) {
+        bail!("{flag}: a unit label must be 1 to 32 printable characters");
+    }
+    Ok(v.to_string())
+}
+
+/// The library's structured errors, with this command's flag names added.
+fn flagged(e: IdentError) -> anyhow::Error {
+    let flag = match &e {
+        IdentError::SwarmSize { .. } => "--swarm",
+        IdentError::Iterations { .. } => "--iterations",
+        IdentError::SwarmWork { .. } => "--swarm/--iterations",
+        IdentError::Bounds(_) => "--bounds",
+        IdentError::SameColumn { .. } => "--time-col/--input-col/--output-col",
+        _ => return anyhow!(e),
+    };
+    anyhow!(e).context(flag)
+}
+
 pub fn run(a: &Args) -> Result<()> {
     let cols = Columns {
         time: a.time_col.clone(),
         input: a.input_col.clone(),
         output: a.output_col.clone(),
     };
-    let data = Dataset::from_csv(&a.file, &cols)?;
+    let units = Units {
+        time: unit("--time-unit", &a.time_unit)?,
+        input: unit("--input-unit", &a.input_unit)?,
+        output: unit("--output-unit", &a.output_unit)?,
+    };
     let bounds = match &a.bounds {
-        Some(s) => Bounds::parse(s)?,
+        Some(s) => Bounds::parse(s).map_err(|e| flagged(e.into()))?,
         None => Bounds::default(),
     };
     let opts = IdentOptions {
@@ -80,7 +115,12 @@ pub fn run(a: &Args) -> Result<()> {
         },
         bounds,
         refine: !a.no_refine,
+        units,
     };
+    // Options first (cheap), then the data.
+    tandem_ident::identify::check_swarm(&opts.pso, 10).map_err(flagged)?;
+    cols.check().map_err(flagged)?;
+    let data = Dataset::from_csv(&a.file, &cols)?;
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = ProgressBar::new(a.iterations as u64);
         b.set_style(
@@ -94,9 +134,13 @@ pub fn run(a: &Args) -> Result<()> {
             b.set_position(i as u64);
         }
     })
+    .map_err(flagged)
     .with_context(|| format!("identification of {} failed", a.file.display()))?;
     if let Some(b) = bar {
         b.finish_and_clear();
+    }
+    for w in &id.warnings {
+        eprintln!("warning: {w}");
     }
     if let Some(path) = &a.svg {
         let name = a
@@ -139,38 +183,48 @@ pub fn run(a: &Args) -> Result<()> {
 }
 
 fn print_identification(src: &str, id: &Identification) {
+    let u = &id.units;
     println!(
-        "{src}: {} samples ({} grid), u0 = {} V (first input sample)\n",
+        "{src}: {} samples ({} grid), u0 = {} {} (first input sample)\n",
         id.samples,
         if id.uniform_sampling {
             "uniform"
         } else {
             "non-uniform"
         },
-        id.offsets.u0
+        id.offsets.u0,
+        u.u0
     );
     let p = id.plant;
     let se = id.std_errors;
     let ci = id.ci95;
     let row = |name: &str, v: f64, s: Option<f64>, c: Option<[f64; 2]>, unit: &str| {
+        let clipped = id.ci95_clipped.contains(&name);
         vec![
             name.to_string(),
             format!("{v:.6}"),
             s.map_or("-".into(), |s| format!("{s:.2e}")),
-            c.map_or("-".into(), |c| format!("[{:.6}, {:.6}]", c[0], c[1])),
+            c.map_or("-".into(), |c| {
+                format!(
+                    "[{:.6}, {:.6}]{}",
+                    c[0],
+                    c[1],
+                    if clipped { " (clipped)" } else { "" }
+                )
+            }),
             unit.to_string(),
         ]
     };
     let rows = vec![
-        row("k", p.k(), se.map(|s| s.k), ci.map(|c| c.k), "(rad/s)/V"),
-        row("h", p.h(), se.map(|s| s.h), ci.map(|c| c.h), "s"),
-        row("T", p.t(), se.map(|s| s.t), ci.map(|c| c.t), "s"),
+        row("k", p.k(), se.map(|s| s.k), ci.map(|c| c.k), &u.k),
+        row("h", p.h(), se.map(|s| s.h), ci.map(|c| c.h), &u.h),
+        row("T", p.t(), se.map(|s| s.t), ci.map(|c| c.t), &u.t),
         row(
             "y0",
             id.offsets.y0,
             se.map(|s| s.y0),
             ci.map(|c| c.y0),
-            "rad/s",
+            &u.y0,
         ),
     ];
     print!(
@@ -187,26 +241,47 @@ fn print_identification(src: &str, id: &Identification) {
         )
     );
     println!(
-        "\nfit {:.3} % (NRMSE), RMSE {:.4e} rad/s; residuals: mean {:.2e}, std {:.3e}, max |e| {:.3e}, lag-1 autocorrelation {:.3}",
+        "\nfit {:.3} % (NRMSE), RMSE {:.4e} {}; residuals: mean {:.2e}, std {:.3e}, max |e| {:.3e} {}, lag-1 autocorrelation {:.3}",
         id.fit_percent,
         id.rmse,
+        u.output,
         id.residuals.mean,
         id.residuals.std,
         id.residuals.max_abs,
+        u.output,
         id.residuals.lag1_autocorrelation
     );
+    let s = &id.search;
     println!(
-        "PSO: {} particles, {} iterations ({}), {} model evaluations, seed {}, SSE {:.6e}",
-        id.pso.swarm,
-        id.pso.iterations,
-        if id.pso.converged {
-            "converged"
+        "optimum: {} ({}); profile scan {} x {} cells on {} samples{}",
+        if s.optimum_established {
+            "established"
         } else {
-            "iteration limit"
+            "NOT established"
         },
-        id.pso.evaluations,
-        id.pso.seed,
-        id.pso.cost
+        s.established_by,
+        s.scan_h_points,
+        s.scan_t_points,
+        s.search_samples,
+        if s.decimation > 1 {
+            format!(" (every {}th), refined on all {}", s.decimation, id.samples)
+        } else {
+            String::new()
+        }
+    );
+    let status = if id.pso.converged {
+        "converged".to_string()
+    } else if id.pso.stopped_by_tolerance {
+        format!(
+            "stopped by tolerance, {:.3e} % above the optimum",
+            s.swarm_excess_percent
+        )
+    } else {
+        "iteration limit".to_string()
+    };
+    println!(
+        "PSO: {} particles, {} iterations ({status}), {} model evaluations, seed {}, SSE {:.6e}",
+        id.pso.swarm, id.pso.iterations, id.pso.evaluations, id.pso.seed, id.pso.cost
     );
     if let Some(r) = id.refinement {
         println!(
@@ -218,4 +293,7 @@ fn print_identification(src: &str, id: &Identification) {
         "time {:.3} s; uncertainty: {}",
         id.time_s, id.uncertainty_method
     );
+    for w in &id.warnings {
+        println!("warning: {w}");
+    }
 }

@@ -2,8 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{anyhow, Result};
 use tandem_ident::synth::{synthesize, to_csv, Signal, SynthSpec};
+use tandem_ident::IdentError;
 
 use super::write_file;
 use crate::plant_args::PlantArgs;
@@ -43,7 +44,7 @@ pub struct Args {
     /// Time of the first input change [s] (default 10 % of the duration).
     #[arg(long, allow_negative_numbers = true)]
     step_time: Option<f64>,
-    /// PRBS decision period [s] (default 2 % of the duration).
+    /// PRBS decision period [s], >= --sample-period (default 2 % of the duration).
     #[arg(long, allow_negative_numbers = true)]
     prbs_period: Option<f64>,
     /// Output CSV (columns time,input,output).
@@ -55,7 +56,7 @@ pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
     let spec = SynthSpec {
         plant,
-        signal: a.signal.parse::<Signal>()?,
+        signal: a.signal.parse::<Signal>().map_err(flagged)?,
         duration: a.duration,
         sample_period: a.sample_period,
         amplitude: a.amplitude,
@@ -67,7 +68,7 @@ pub fn run(a: &Args) -> Result<()> {
         step_time: a.step_time,
         prbs_period: a.prbs_period,
     };
-    let d = synthesize(&spec).context("cannot synthesise")?;
+    let d = synthesize(&spec).map_err(flagged)?;
     write_file(&a.out, &to_csv(&d))?;
     println!(
         "wrote {} samples ({} s, {} signal, noise std {} rad/s) of plant {name} (k = {}, h = {} s, T = {} s) to {}",
@@ -81,4 +82,24 @@ pub fn run(a: &Args) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// The library's structured errors, with this command's flag names.
+fn flagged(e: IdentError) -> anyhow::Error {
+    match &e {
+        IdentError::SynthParam {
+            field,
+            value,
+            accepted,
+        } => {
+            let flag = if *field == "T" {
+                "T".to_string()
+            } else {
+                field.replace('_', "-")
+            };
+            anyhow!("--{flag} {value}: {accepted}")
+        }
+        IdentError::UnknownSignal { .. } => anyhow!(e).context("--signal"),
+        _ => anyhow!(e).context("cannot synthesise"),
+    }
 }
