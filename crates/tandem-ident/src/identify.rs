@@ -757,13 +757,18 @@ pub fn identify(
         parallel,
         ..opts.pso
     };
-    let sw = minimize(
-        |p: &[f64]| search.project(p[0], p[1].exp()).sse,
-        &[h_b.0, t_b.0.ln()],
-        &[h_b.1, t_b.1.ln()],
+    // The swarm searches `(ln(h − h_lo + Δ), ln T)`: like the scan, dense near the smallest
+    // delays, where a linear coordinate would leave a few-sample delay almost unvisited.
+    let hmap = |s: f64| (s.exp() - search.step + h_b.0).clamp(h_b.0, h_b.1);
+    let s_b = (search.step.ln(), (h_b.1 - h_b.0 + search.step).ln());
+    let mut sw = minimize(
+        |p: &[f64]| search.project(hmap(p[0]), p[1].exp()).sse,
+        &[s_b.0, t_b.0.ln()],
+        &[s_b.1, t_b.1.ln()],
         &pso_opts,
         progress,
     );
+    sw.best[0] = hmap(sw.best[0]);
 
     // Refinement of the candidates on the search record.
     let k_b = opts.bounds.k.unwrap_or((-f64::MAX, f64::MAX));

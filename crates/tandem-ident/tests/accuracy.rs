@@ -1,152 +1,189 @@
-//! The accuracy requirements on synthetic data with fixed seeds.
-use tandem_ident::synth::{synthesize, to_csv, Signal, SynthSpec};
-use tandem_ident::{identify, Columns, Dataset, IdentOptions};
+//! Accuracy on records made by an independent route (tests/common: superposition of
+//! closed-form step responses, not the estimator's recursion), with fixed seeds.
+mod common;
+
+use approx::assert_relative_eq;
+use common::{open_loop, Rng};
+use tandem_ident::synth::{synthesize, to_csv, SynthSpec};
+use tandem_ident::{identify, Columns, Dataset, IdentOptions, Identification};
 use tandem_plant::Fopdt;
 
-fn fit(spec: &SynthSpec) -> tandem_ident::Identification {
-    let d = synthesize(spec).unwrap();
-    identify(&d, &IdentOptions::default(), |_, _| {}).unwrap()
+/// A record of `truth`: time grid, input, offsets, white noise of std `noise`.
+fn record(truth: &Fopdt, t: Vec<f64>, u: Vec<f64>, y0: f64, noise: f64, seed: u64) -> Dataset {
+    let clean = open_loop(&t, &u, truth.k(), truth.h(), truth.t());
+    let mut rng = Rng::new(seed);
+    let y = clean
+        .iter()
+        .map(|c| y0 + c + noise * rng.normal())
+        .collect();
+    Dataset::new(t, u, y, "test").unwrap()
 }
 
-fn check(id: &tandem_ident::Identification, truth: &Fopdt, rel: f64, h_abs: f64) {
+fn step(n: usize, dt: f64, at: f64, u0: f64, amp: f64) -> (Vec<f64>, Vec<f64>) {
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
+    let u = t
+        .iter()
+        .map(|&t| if t >= at { u0 + amp } else { u0 })
+        .collect();
+    (t, u)
+}
+
+fn fit(d: &Dataset) -> Identification {
+    identify(d, &IdentOptions::default(), |_, _| {}).unwrap()
+}
+
+fn check(id: &Identification, truth: &Fopdt, rel: f64, h_abs: f64) {
     let p = id.plant;
-    assert!(
-        (p.k() / truth.k() - 1.0).abs() < rel,
-        "k {} vs {}",
-        p.k(),
-        truth.k()
-    );
-    assert!(
-        (p.t() / truth.t() - 1.0).abs() < rel,
-        "T {} vs {}",
-        p.t(),
-        truth.t()
-    );
-    assert!(
-        (p.h() - truth.h()).abs() < h_abs,
-        "h {} vs {}",
-        p.h(),
-        truth.h()
-    );
+    assert_relative_eq!(p.k(), truth.k(), max_relative = rel);
+    assert_relative_eq!(p.t(), truth.t(), max_relative = rel);
+    approx::assert_abs_diff_eq!(p.h(), truth.h(), epsilon = h_abs);
 }
 
 #[test]
-fn noise_free_recovers_to_1e_4() {
+fn noise_free_recovers_to_1e_6() {
     for truth in [Fopdt::seed_right(), Fopdt::seed_left()] {
-        let id = fit(&SynthSpec {
-            u0: 2.0,
-            y0: 0.5,
-            ..SynthSpec::step(truth)
-        });
-        let p = id.plant;
-        for (a, b) in [(p.k(), truth.k()), (p.h(), truth.h()), (p.t(), truth.t())] {
-            assert!((a / b - 1.0).abs() < 1e-4, "{a} vs {b}");
-        }
-        assert!((id.offsets.y0 - 0.5).abs() < 1e-6 && (id.offsets.u0 - 2.0).abs() < 1e-15);
-        assert!(id.fit_percent > 99.99);
+        let (t, u) = step(1501, 1e-3, 0.15, 2.0, 1.0);
+        let id = fit(&record(&truth, t, u, 0.5, 0.0, 1));
+        check(&id, &truth, 1e-6, 1e-8);
+        assert_relative_eq!(id.offsets.y0, 0.5, max_relative = 1e-8);
+        assert_relative_eq!(id.offsets.u0, 2.0);
+        assert!(id.fit_percent > 99.9999, "{}", id.fit_percent);
+        assert!(id.warnings.is_empty(), "{:?}", id.warnings);
     }
 }
 
 #[test]
 fn step_1khz_one_percent_noise_with_offset() {
-    // 1.5 s step at 1 kHz, noise 1 % of the output change k·A, offsets on input and output.
     let truth = Fopdt::seed_right();
     for seed in [1, 2, 3] {
-        let id = fit(&SynthSpec {
-            u0: 3.0,
-            y0: 1.2,
-            noise: 0.01 * truth.k(),
-            seed,
-            ..SynthSpec::step(truth)
-        });
+        let (t, u) = step(1501, 1e-3, 0.15, 3.0, 1.0);
+        let id = fit(&record(&truth, t, u, 1.2, 0.01 * truth.k(), seed));
         check(&id, &truth, 0.02, 2e-3);
-        // The reported 95 % interval covers the truth for k (asymptotic theory, 3 seeds).
-        let ci = id.ci95.unwrap();
-        assert!(ci.k[0] < truth.k() && truth.k() < ci.k[1], "{ci:?}");
+        assert!(id.search.optimum_established && id.warnings.is_empty());
     }
 }
 
 #[test]
 fn multi_level_500hz_two_percent_noise() {
     let truth = Fopdt::seed_left();
-    let spec = SynthSpec {
-        signal: Signal::Steps,
-        duration: 4.0,
-        sample_period: 2e-3,
-        noise: 0.02 * truth.k(),
-        y0: -0.3,
-        seed: 11,
-        ..SynthSpec::step(truth)
-    };
-    check(&fit(&spec), &truth, 0.02, 2e-3);
+    let t: Vec<f64> = (0..2001).map(|i| i as f64 * 2e-3).collect();
+    let levels = [0.0, 0.7, -0.4, 1.0, 0.2, -0.9, 0.5, -0.1];
+    let u = t
+        .iter()
+        .map(|&t| levels[((t / 0.5) as usize).min(7)])
+        .collect();
+    let id = fit(&record(&truth, t, u, -0.3, 0.02 * truth.k(), 11));
+    check(&id, &truth, 0.02, 2e-3);
 }
 
 #[test]
 fn dead_time_dominant_plant() {
-    // h = 3 T: same relative accuracy; h tolerance scaled (2 ms on a 0.084 s delay ≈ 2.4 %).
+    // h = 3 T: same relative accuracy; h tolerance scaled (2.4 % of 0.3 s).
     let truth = Fopdt::new(0.8, 0.3, 0.1).unwrap();
-    let spec = SynthSpec {
-        duration: 3.0,
-        noise: 0.01 * 0.8,
-        seed: 5,
-        ..SynthSpec::step(truth)
-    };
-    check(&fit(&spec), &truth, 0.02, 0.024 * 0.3);
+    let (t, u) = step(3001, 1e-3, 0.3, 0.0, 1.0);
+    check(
+        &fit(&record(&truth, t, u, 0.0, 0.008, 5)),
+        &truth,
+        0.02,
+        0.024 * 0.3,
+    );
 }
 
 #[test]
 fn non_uniform_sampling_prbs() {
     let truth = Fopdt::seed_right();
-    let spec = SynthSpec {
-        signal: Signal::Prbs,
-        duration: 3.0,
-        jitter: 0.3,
-        noise: 0.01 * truth.k(),
-        prbs_period: Some(0.05),
-        seed: 9,
-        ..SynthSpec::step(truth)
-    };
-    let id = fit(&spec);
+    let mut rng = Rng::new(9);
+    let t: Vec<f64> = (0..3001)
+        .map(|i| {
+            (i as f64
+                + if i == 0 {
+                    0.0
+                } else {
+                    0.6 * (rng.uniform() - 0.5)
+                })
+                * 1e-3
+        })
+        .collect();
+    let mut level = 1.0;
+    let u = t
+        .iter()
+        .enumerate()
+        .map(|(i, _)| {
+            if i >= 300 && i % 50 == 0 && rng.uniform() < 0.5 {
+                level = -level;
+            }
+            if i < 300 {
+                0.0
+            } else {
+                level
+            }
+        })
+        .collect();
+    let id = fit(&record(&truth, t, u, 0.0, 0.01 * truth.k(), 9));
     assert!(!id.uniform_sampling);
     check(&id, &truth, 0.02, 2e-3);
 }
 
 #[test]
 fn same_seed_same_result_and_csv_round_trip() {
-    let truth = Fopdt::seed_left();
     let spec = SynthSpec {
         noise: 0.01,
         seed: 4,
-        ..SynthSpec::step(truth)
+        ..SynthSpec::step(Fopdt::seed_left())
     };
     let d = synthesize(&spec).unwrap();
-    let a = identify(&d, &IdentOptions::default(), |_, _| {}).unwrap();
-    let b = identify(&d, &IdentOptions::default(), |_, _| {}).unwrap();
+    let a = fit(&d);
+    let b = fit(&d);
     assert_eq!(a.plant, b.plant);
     assert_eq!(a.pso.evaluations, b.pso.evaluations);
     let d2 = Dataset::from_csv_bytes(to_csv(&d).as_bytes(), "rt", &Columns::default()).unwrap();
-    let c = identify(&d2, &IdentOptions::default(), |_, _| {}).unwrap();
-    assert!((c.plant.k() / a.plant.k() - 1.0).abs() < 1e-6);
+    let c = fit(&d2);
+    assert_relative_eq!(c.plant.k(), a.plant.k(), max_relative = 1e-6);
 }
 
+/// The README's Monte Carlo claim, asserted: 30 noise seeds of the 1 kHz seed-right step with
+/// 1 % noise. For each of k, h, T: the bias is within 3 standard errors of the mean
+/// (3σ/√30 ≈ 0.55σ), the reported standard errors match the spread within a factor 1.5
+/// (30 samples give the spread to about ±13 %), and the 95 % interval covers the truth at
+/// least 26 times in 30 (P(X ≤ 25) ≈ 1.6 % for a true 95 % interval).
 #[test]
-fn standard_errors_match_monte_carlo_spread() {
-    // Independent route to the uncertainty: the spread of estimates over 12 noise seeds must
-    // agree with the Jacobian standard error within a factor 1.6 (12 samples give the sample
-    // standard deviation to roughly ±25 %).
+fn monte_carlo_30_seeds_bias_spread_and_coverage() {
     let truth = Fopdt::seed_right();
-    let ks: Vec<(f64, f64)> = (100..112)
-        .map(|seed| {
-            let id = fit(&SynthSpec {
-                noise: 0.02,
-                seed,
-                ..SynthSpec::step(truth)
-            });
-            (id.plant.t(), id.std_errors.unwrap().t)
-        })
-        .collect();
-    let mean = ks.iter().map(|p| p.0).sum::<f64>() / ks.len() as f64;
-    let sd = (ks.iter().map(|p| (p.0 - mean).powi(2)).sum::<f64>() / (ks.len() - 1) as f64).sqrt();
-    let se = ks.iter().map(|p| p.1).sum::<f64>() / ks.len() as f64;
-    assert!(sd / se < 1.6 && se / sd < 1.6, "spread {sd}, reported {se}");
+    let mut est: Vec<[f64; 3]> = Vec::new();
+    let mut se: Vec<[f64; 3]> = Vec::new();
+    let mut covered = [0usize; 3];
+    for seed in 1000..1030 {
+        let (t, u) = step(1501, 1e-3, 0.15, 3.0, 1.0);
+        let id = fit(&record(&truth, t, u, 1.2, 0.01 * truth.k(), seed));
+        let p = [id.plant.k(), id.plant.h(), id.plant.t()];
+        let s = id.std_errors.unwrap();
+        let c = id.ci95.unwrap();
+        for (i, (ci, v)) in [(c.k, truth.k()), (c.h, truth.h()), (c.t, truth.t())]
+            .iter()
+            .enumerate()
+        {
+            covered[i] += usize::from(ci[0] <= *v && *v <= ci[1]);
+        }
+        est.push(p);
+        se.push([s.k, s.h, s.t]);
+    }
+    let n = est.len() as f64;
+    let tv = [truth.k(), truth.h(), truth.t()];
+    for i in 0..3 {
+        let mean = est.iter().map(|p| p[i]).sum::<f64>() / n;
+        let sd = (est.iter().map(|p| (p[i] - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let se_mean = se.iter().map(|s| s[i]).sum::<f64>() / n;
+        let bias = (mean - tv[i]) / sd;
+        eprintln!(
+            "param {i}: bias {bias:+.3} sd, spread/reported {:.3}, covered {}/30",
+            sd / se_mean,
+            covered[i]
+        );
+        assert!(bias.abs() <= 3.0 / n.sqrt(), "param {i}: bias {bias} sd");
+        assert!(
+            (1.0 / 1.5..=1.5).contains(&(sd / se_mean)),
+            "param {i}: {sd} vs {se_mean}"
+        );
+        assert!(covered[i] >= 26, "param {i}: covered {}", covered[i]);
+    }
 }
