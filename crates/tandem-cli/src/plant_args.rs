@@ -45,10 +45,27 @@ impl PlantArgs {
     }
 }
 
-/// The `plant` object `{k, h, T}` of a JSON file written by `tandem identify --json`.
+/// Largest `--from` file accepted [bytes]: an identification's JSON is a few KiB.
+pub const MAX_FROM_BYTES: u64 = 16 << 20;
+
+/// The `plant` object `{k, h, T}` of a JSON file written by `tandem identify --json`. Read
+/// with a size cap, so a device or FIFO cannot exhaust memory.
 fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    use std::io::Read;
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_FROM_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    if bytes.len() as u64 > MAX_FROM_BYTES {
+        bail!(
+            "{}: larger than {MAX_FROM_BYTES} bytes, the accepted maximum for --from",
+            path.display()
+        );
+    }
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("{} is not valid JSON (not UTF-8 text)", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not valid JSON", path.display()))?;
     let get = |key: &str| {

@@ -56,6 +56,8 @@ pub const SCAN_CANDIDATES: usize = 4;
 pub const POOR_FIT_PERCENT: f64 = 50.0;
 /// Lag-1 residual autocorrelation above which a warning is given.
 pub const AUTOCORRELATION_WARNING: f64 = 0.8;
+/// Salt of the derived seed of the one swarm restart (when the first swarm disagrees).
+pub const RESTART_SALT: u64 = 0x9E37_79B9_7F4A_7C15;
 /// Relative SSE agreement between the swarm's and the scan's refined minima.
 pub const AGREEMENT_TOL: f64 = 1e-6;
 
@@ -306,12 +308,19 @@ pub struct SearchSummary {
     pub swarm_refined_cost: f64,
     /// `100 (swarm_refined / best − 1)`: how far above the best the swarm alone ended \[%\].
     pub swarm_excess_percent: f64,
+    /// Swarm restarts (0 or 1: a second swarm, seed `seed ^` [`RESTART_SALT`], runs when the
+    /// first one's refined minimum is above the scan's).
+    pub swarm_restarts: usize,
     /// The swarm's and the scan's refined minima agree (within [`AGREEMENT_TOL`]).
     pub agreement: bool,
     /// The optimum is established: scan and swarm agree, or the swarm found the lower one.
     pub optimum_established: bool,
     /// In words.
     pub established_by: String,
+    /// Wall time of the global phase (scan, swarm, refinement on the search record) \[s\].
+    pub global_time_s: f64,
+    /// Wall time of the refinement on the full record \[s\] (0 without decimation).
+    pub full_refine_time_s: f64,
 }
 
 /// An identified plant with everything needed to trust it. Field names are a JSON contract.
@@ -490,18 +499,35 @@ impl<'a> Rec<'a> {
         self.response(hb, tc, xb);
         self.response(h, tc - dtc, xc);
         self.response(h, tc + dtc, xd);
-        let mut jtj = Matrix4::zeros();
-        let mut jtr = Vector4::zeros();
+        // Upper triangle of JᵀJ (the last column of J is 1) and Jᵀr, in scalars.
+        let mut a = [0.0f64; 10];
+        let mut g = [0.0f64; 4];
         let mut sse = 0.0;
         let (ih, it) = (k / (hb - ha), k / (2.0 * dtc));
         for i in 0..x.len() {
-            let row = Vector4::new(x[i], ih * (xb[i] - xa[i]), it * (xd[i] - xc[i]), 1.0);
-            let r = y0 + k * x[i] - self.y[i];
-            jtj += row * row.transpose();
-            jtr += row * r;
+            let (j0, j1, j2) = (x[i], ih * (xb[i] - xa[i]), it * (xd[i] - xc[i]));
+            let r = y0 + k * j0 - self.y[i];
+            a[0] += j0 * j0;
+            a[1] += j0 * j1;
+            a[2] += j0 * j2;
+            a[3] += j0;
+            a[4] += j1 * j1;
+            a[5] += j1 * j2;
+            a[6] += j1;
+            a[7] += j2 * j2;
+            a[8] += j2;
+            g[0] += j0 * r;
+            g[1] += j1 * r;
+            g[2] += j2 * r;
+            g[3] += r;
             sse += r * r;
         }
-        (jtj, jtr, sse)
+        a[9] = x.len() as f64;
+        let jtj = Matrix4::new(
+            a[0], a[1], a[2], a[3], a[1], a[4], a[5], a[6], a[2], a[5], a[7], a[8], a[3], a[6],
+            a[8], a[9],
+        );
+        (jtj, Vector4::from(g), sse)
     }
 
     /// Decimated copy: every `m`-th sample of time and output, the input averaged over each
@@ -582,7 +608,7 @@ fn levenberg_marquardt(
                 (jtj, jtr, cost) = rec.normal(&p, lo[1], &mut bufs);
                 lambda = (lambda / 3.0).max(1e-12);
                 accepted = true;
-                if rel < 1e-13 || moved < 1e-12 {
+                if rel < 1e-12 || moved < 1e-10 {
                     return Fit {
                         p,
                         sse: cost,
@@ -761,15 +787,19 @@ pub fn identify(
     // delays, where a linear coordinate would leave a few-sample delay almost unvisited.
     let hmap = |s: f64| (s.exp() - search.step + h_b.0).clamp(h_b.0, h_b.1);
     let s_b = (search.step.ln(), (h_b.1 - h_b.0 + search.step).ln());
-    let mut sw = minimize(
-        |p: &[f64]| search.project(hmap(p[0]), p[1].exp()).sse,
-        &[s_b.0, t_b.0.ln()],
-        &[s_b.1, t_b.1.ln()],
-        &pso_opts,
-        progress,
-    );
-    sw.best[0] = hmap(sw.best[0]);
-
+    let run_swarm = |o: &PsoOptions, prog: &mut dyn FnMut(usize, usize)| {
+        let mut sw = minimize(
+            |p: &[f64]| search.project(hmap(p[0]), p[1].exp()).sse,
+            &[s_b.0, t_b.0.ln()],
+            &[s_b.1, t_b.1.ln()],
+            o,
+            prog,
+        );
+        sw.best[0] = hmap(sw.best[0]);
+        sw
+    };
+    let mut progress = progress;
+    let mut sw = run_swarm(&pso_opts, &mut progress);
     // Refinement of the candidates on the search record.
     let k_b = opts.bounds.k.unwrap_or((-f64::MAX, f64::MAX));
     let lo = [k_b.0, h_b.0, t_b.0, -f64::MAX];
@@ -809,19 +839,45 @@ pub fn identify(
     };
     let mut scan_fits = refine_all(&scan_starts);
     scan_fits.sort_by(|a, b| a.sse.total_cmp(&b.sse));
-    let (swp, sws) = start_point(search, sw.best[0], sw.best[1].exp());
-    let swarm_fit = refine_on(search, swp, sws);
     let scan_refined_cost = scan_fits.first().map_or(f64::INFINITY, |f| f.sse);
-    let best_cost = scan_refined_cost.min(swarm_fit.sse);
-    let scale = best_cost.max(1e-300 * search.syy.max(1e-300));
-    let agreement = (swarm_fit.sse - scan_refined_cost).abs() <= AGREEMENT_TOL * scale
-        || (swarm_fit.p[1] - scan_fits.first().map_or(f64::NAN, |f| f.p[1])).abs()
-            <= 1e-9 * search.step
-            && (swarm_fit.p[2] / scan_fits.first().map_or(f64::NAN, |f| f.p[2]) - 1.0).abs()
-                <= 1e-9;
-    let swarm_lower = swarm_fit.sse < scan_refined_cost && !agreement;
+    // Agreement of a refined swarm minimum with the scan's, and whether it is the lower.
+    let compare = |f: &Fit| {
+        let scale = scan_refined_cost
+            .min(f.sse)
+            .max(1e-300 * search.syy.max(1e-300));
+        let same_point = scan_fits.first().is_some_and(|g| {
+            (f.p[1] - g.p[1]).abs() <= 1e-9 * search.step && (f.p[2] / g.p[2] - 1.0).abs() <= 1e-9
+        });
+        let agree = (f.sse - scan_refined_cost).abs() <= AGREEMENT_TOL * scale || same_point;
+        (agree, f.sse < scan_refined_cost && !agree, scale)
+    };
+    let (swp, sws) = start_point(search, sw.best[0], sw.best[1].exp());
+    let mut swarm_fit = refine_on(search, swp, sws);
+    let (mut agreement, mut swarm_lower, mut scale) = compare(&swarm_fit);
+    let mut swarm_restarts = 0;
+    if !agreement && !swarm_lower {
+        // One restart with a derived seed: a second independent swarm.
+        let again = run_swarm(
+            &PsoOptions {
+                seed: opts.pso.seed ^ RESTART_SALT,
+                ..pso_opts
+            },
+            &mut |_, _| {},
+        );
+        swarm_restarts = 1;
+        let (p, s) = start_point(search, again.best[0], again.best[1].exp());
+        let fit2 = refine_on(search, p, s);
+        let (a2, l2, sc2) = compare(&fit2);
+        sw.evaluations += again.evaluations;
+        if a2 || l2 || fit2.sse < swarm_fit.sse {
+            swarm_fit = fit2;
+            (agreement, swarm_lower, scale) = (a2, l2, sc2);
+        }
+    }
     let swarm_excess_percent = 100.0 * (swarm_fit.sse / scale - 1.0).max(0.0);
-    let established_by = if agreement {
+    let established_by = if agreement && swarm_restarts > 0 {
+        "profile scan and swarm reach the same minimum (the swarm after one restart)".to_string()
+    } else if agreement {
         "profile scan and swarm reach the same minimum".to_string()
     } else if swarm_lower {
         format!(
@@ -839,10 +895,13 @@ pub fn identify(
     cands.sort_by(|a, b| a.sse.total_cmp(&b.sse));
 
     // Fine phase on the full record.
+    let global_time_s = start.elapsed().as_secs_f64();
     let (best, cost_before) = if decimation > 1 {
         let mut distinct: Vec<Fit> = Vec::new();
         for c in &cands {
-            if distinct.len() == 2 {
+            // A second basin is refined on the full record only when the search record
+            // cannot tell it from the best (within 1 %).
+            if distinct.len() == 2 || (!distinct.is_empty() && c.sse > 1.01 * cands[0].sse) {
                 break;
             }
             if distinct.iter().all(|d| {
@@ -869,6 +928,11 @@ pub fn identify(
         };
         let (p0, _) = start_point(&full, h0, t0);
         (cands[0], full.sse(&p0, &mut Vec::new()))
+    };
+    let full_refine_time_s = if decimation > 1 {
+        start.elapsed().as_secs_f64() - global_time_s
+    } else {
+        0.0
     };
     let [k, h, tc, y0] = best.p;
     for (quantity, value) in [("k", k), ("h", h), ("T", tc), ("y0", y0), ("SSE", best.sse)] {
@@ -1092,9 +1156,12 @@ pub fn identify(
             scan_refined_cost,
             swarm_refined_cost: swarm_fit.sse,
             swarm_excess_percent,
+            swarm_restarts,
             agreement,
             optimum_established,
             established_by,
+            global_time_s,
+            full_refine_time_s,
         },
         pso: PsoSummary {
             swarm: opts.pso.swarm,

@@ -264,7 +264,10 @@ fn print_identification(src: &str, id: &Identification) {
         s.scan_t_points,
         s.search_samples,
         if s.decimation > 1 {
-            format!(" (every {}th), refined on all {}", s.decimation, id.samples)
+            format!(
+                " (decimated by {}), refined on all {} ({:.3} s + {:.3} s)",
+                s.decimation, id.samples, s.global_time_s, s.full_refine_time_s
+            )
         } else {
             String::new()
         }
