@@ -42,13 +42,9 @@ fn bench(c: &mut Criterion) {
         b.iter(|| identify(black_box(&data), &opts, |_, _| {}).expect("identifies"))
     });
     let du: Vec<f64> = data.u().iter().map(|u| u - 3.0).collect();
-    g.bench_function("model_eval_1500_samples", |b| {
+    g.bench_function("projected_cost_1500_samples", |b| {
         let z = ZohDelay::new(1e-3, 0.0843, 0.0561);
-        b.iter(|| {
-            let mut s = 0.0;
-            z.for_each(black_box(&du), |_, x| s += x);
-            s
-        })
+        b.iter(|| z.sums(black_box(&du), data.y()))
     });
     g.finish();
     let mut g = c.benchmark_group("identify_long");

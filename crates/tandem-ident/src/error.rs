@@ -211,7 +211,7 @@ pub enum IdentError {
         max: f64,
     },
     /// A search-bound specification is wrong.
-    #[error("{0}")]
+    #[error(transparent)]
     Bounds(#[from] BoundsError),
     /// A synthetic-record parameter is out of range.
     #[error("{field} = {value}: {accepted}")]

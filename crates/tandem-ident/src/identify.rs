@@ -390,6 +390,8 @@ struct Rec<'a> {
     /// Mean sample interval.
     step: f64,
     ymean: f64,
+    /// Centred output `y − ȳ`.
+    yc: Vec<f64>,
     syy: f64,
     k_bounds: Option<(f64, f64)>,
 }
@@ -409,8 +411,10 @@ impl<'a> Rec<'a> {
         let n = t.len();
         let step = (t[n - 1] - t[0]) / (n - 1) as f64;
         let ymean = y.iter().sum::<f64>() / n as f64;
-        let syy = y.iter().map(|v| (v - ymean).powi(2)).sum();
+        let yc: Vec<f64> = y.iter().map(|v| v - ymean).collect();
+        let syy = yc.iter().map(|v| v * v).sum();
         Self {
+            yc,
             dt: uniform.then_some(step),
             step,
             t,
@@ -435,24 +439,19 @@ impl<'a> Rec<'a> {
 
     /// Variable projection: best `k`, `y0` and the SSE for `(h, T)`, in one pass.
     fn project(&self, h: f64, tc: f64) -> Proj {
-        let (mut sx, mut sxx, mut sxy) = (0.0, 0.0, 0.0);
-        let ym = self.ymean;
-        let y = &self.y;
-        let mut acc = |j: usize, x: f64| {
-            sx += x;
-            sxx += x * x;
-            sxy += x * (y[j] - ym);
-        };
-        match self.dt {
-            Some(dt) => ZohDelay::new(dt, h, tc).for_each(&self.du, &mut acc),
+        let (sx, sxx, sxy) = match self.dt {
+            Some(dt) => ZohDelay::new(dt, h, tc).sums(&self.du, &self.yc),
             None => BUF.with(|b| {
                 let mut b = b.borrow_mut();
                 unit_response(&self.t, &self.du, h, tc, &mut b);
-                for (j, &x) in b.iter().enumerate() {
-                    acc(j, x);
-                }
+                b.iter()
+                    .zip(self.yc.iter())
+                    .fold((0.0, 0.0, 0.0), |(a, c, d), (&x, &w)| {
+                        (a + x, c + x * x, d + x * w)
+                    })
             }),
-        }
+        };
+        let ym = self.ymean;
         let n = self.n() as f64;
         let xbar = sx / n;
         let sxx_c = (sxx - sx * xbar).max(0.0);

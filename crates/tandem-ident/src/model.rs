@@ -129,6 +129,29 @@ impl ZohDelay {
         }
     }
 
+    /// Sums `(Σx, Σx², Σx·w)` of the response against weights `w` (same length as `du`) in one
+    /// pass, without storing the response: the kernel of variable projection.
+    #[must_use]
+    pub fn sums(&self, du: &[f64], w: &[f64]) -> (f64, f64, f64) {
+        let n = du.len().min(w.len());
+        let m = self.m;
+        if m >= n.saturating_sub(1) {
+            return (0.0, 0.0, 0.0);
+        }
+        let (a, b1, b2) = (self.a, self.b1, self.b2);
+        let (mut x, mut prev) = (0.0, 0.0);
+        let (mut sx, mut sxx, mut sxw) = (0.0, 0.0, 0.0);
+        // x_j for j = m+1 .. n−1 uses du_{j−1−m} (= d) and du_{j−2−m} (= prev).
+        for (&d, &wj) in du[..n - m - 1].iter().zip(&w[m + 1..n]) {
+            x = a * x + b1 * d + b2 * prev;
+            prev = d;
+            sx += x;
+            sxx += x * x;
+            sxw += x * wj;
+        }
+        (sx, sxx, sxw)
+    }
+
     /// The response into `out` (resized to `du.len()`).
     pub fn fill(&self, du: &[f64], out: &mut Vec<f64>) {
         out.clear();
@@ -223,6 +246,14 @@ mod tests {
                 approx::assert_abs_diff_eq!(a[j], b[j], epsilon = 1e-11);
                 approx::assert_abs_diff_eq!(a[j], c[j], epsilon = 1e-11);
             }
+            // The one-pass sums equal the sums of the stored response.
+            let w: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.37).cos()).collect();
+            let (sx, sxx, sxw) = ZohDelay::new(2e-3, h, tc).sums(&du, &w);
+            approx::assert_relative_eq!(sx, a.iter().sum::<f64>(), max_relative = 1e-12);
+            let s2: f64 = a.iter().map(|x| x * x).sum();
+            approx::assert_relative_eq!(sxx, s2, max_relative = 1e-12);
+            let s3: f64 = a.iter().zip(&w).map(|(x, w)| x * w).sum();
+            approx::assert_relative_eq!(sxw, s3, max_relative = 1e-10, epsilon = 1e-9);
         }
     }
 }
