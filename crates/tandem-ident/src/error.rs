@@ -174,6 +174,16 @@ pub enum IdentError {
         /// Range of the output.
         variation: f64,
     },
+    /// The best model explains almost nothing of the output.
+    #[error("{what}: the best model explains almost none of the output (fit {fit_percent:.3} % < {min_percent} %); the output does not respond measurably to the input")]
+    NoFit {
+        /// Source name.
+        what: String,
+        /// Fit of the best model \[%\].
+        fit_percent: f64,
+        /// Smallest fit accepted as a result \[%\].
+        min_percent: f64,
+    },
     /// The fit produced a non-finite number (overflow in the data's scale).
     #[error("{what}: the fit is not finite ({quantity} = {value}); rescale the data")]
     NonFiniteFit {

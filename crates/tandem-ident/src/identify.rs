@@ -52,6 +52,8 @@ pub const SEARCH_SAMPLES: usize = 16_384;
 pub const SCAN_DENSE_SAMPLES: usize = 32;
 /// Local minima of the scan refined by Levenberg–Marquardt.
 pub const SCAN_CANDIDATES: usize = 4;
+/// Fit below which there is no result: the output does not respond measurably \[%\].
+pub const MIN_FIT_PERCENT: f64 = 1.0;
 /// Fit below which a warning is given \[%\].
 pub const POOR_FIT_PERCENT: f64 = 50.0;
 /// Lag-1 residual autocorrelation above which a warning is given.
@@ -1006,6 +1008,13 @@ pub fn identify(
     } else {
         0.0
     };
+    if fit_percent < MIN_FIT_PERCENT {
+        return Err(IdentError::NoFit {
+            what: data.source().to_string(),
+            fit_percent,
+            min_percent: MIN_FIT_PERCENT,
+        });
+    }
 
     // Uncertainty at the optimum (the Jacobian of the final point on the full record).
     let jtj = if opts.refine && best.iterations > 0 {
@@ -1185,4 +1194,86 @@ pub fn identify(
         time_s: start.elapsed().as_secs_f64(),
         fitted,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn data(u: impl Fn(usize) -> f64, y: impl FnMut(usize) -> f64) -> Dataset {
+        let t = (0..200).map(|i| i as f64 * 0.01).collect();
+        Dataset::new(t, (0..200).map(u).collect(), (0..200).map(y).collect(), "d").unwrap()
+    }
+
+    #[test]
+    fn regression_issue8_no_response_refused() {
+        // The input changes only at the last sample: no model response exists at all.
+        let d = data(
+            |i| f64::from(u8::from(i == 199)),
+            |i| (i as f64 * 0.3).sin(),
+        );
+        let e = identify(&d, &IdentOptions::default(), |_, _| {}).unwrap_err();
+        assert!(matches!(e, IdentError::NoResponse { .. }), "{e}");
+        // The output is noise unrelated to the input: refused, not a "fit".
+        let mut s = 7u64;
+        let d = data(
+            |i| f64::from(u8::from(i >= 20)),
+            |_| {
+                s = s.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                ((s >> 33) as f64 / (1u64 << 31) as f64) - 0.5
+            },
+        );
+        let e = identify(&d, &IdentOptions::default(), |_, _| {}).unwrap_err();
+        assert!(matches!(e, IdentError::NoFit { .. }), "{e}");
+    }
+
+    #[test]
+    fn bounds_parse_refuses_repeats_and_names_the_part() {
+        assert_eq!(
+            Bounds::parse("k=1:2,k=2:3").unwrap_err(),
+            BoundsError::Repeated { name: "k" }
+        );
+        let b = Bounds::parse(" h=0:0.5 , T=0.01:2 ").unwrap();
+        assert_eq!((b.h, b.t, b.k), (Some((0.0, 0.5)), Some((0.01, 2.0)), None));
+        assert!(matches!(
+            Bounds::parse("T=0:1").unwrap_err(),
+            BoundsError::NonPositiveT { .. }
+        ));
+    }
+
+    #[test]
+    fn swarm_caps_are_enforced() {
+        let o = |swarm, iterations| PsoOptions {
+            swarm,
+            iterations,
+            ..PsoOptions::default()
+        };
+        assert!(check_swarm(&o(32, 120), 1500).is_ok());
+        assert_eq!(
+            check_swarm(&o(1, 120), 1500).unwrap_err(),
+            IdentError::SwarmSize {
+                swarm: 1,
+                max: MAX_SWARM
+            }
+        );
+        assert!(matches!(
+            check_swarm(&o(32, MAX_ITERATIONS + 1), 1500),
+            Err(IdentError::Iterations { .. })
+        ));
+        assert!(matches!(
+            check_swarm(&o(MAX_SWARM, MAX_ITERATIONS), 1500),
+            Err(IdentError::SwarmWork { .. })
+        ));
+    }
+
+    #[test]
+    fn h_grid_is_dense_near_zero_and_reaches_the_bound() {
+        let g = h_grid((0.0, 1.0), 1e-3);
+        assert_eq!(&g[..5], &[0.0, 2.5e-4, 5e-4, 7.5e-4, 1e-3]);
+        assert!(g.windows(2).all(|w| w[1] > w[0]));
+        approx::assert_relative_eq!(*g.last().unwrap(), 1.0);
+        let t = t_grid((1e-3, 10.0));
+        assert_eq!(t.len(), 32);
+        approx::assert_relative_eq!(t[31], 10.0, max_relative = 1e-12);
+    }
 }
