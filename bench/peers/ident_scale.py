@@ -6,7 +6,7 @@ Records are written by `tandem synth` (seed-right plant, 1 kHz, PRBS with 50 ms 
 1 % noise, offsets u0 = 3 V, y0 = 1.2 rad/s). For each record:
 
 * tandem: `tandem identify FILE --json`, the process wall time (CSV parsing included) and its
-  peak resident set size (os.wait4), and the fit time it reports (`time_s`); median of 3 runs.
+  peak resident set size (GNU time), and the fit time it reports (`time_s`); median of 3 runs.
 * SciPy 1.15.3: least_squares (trf) on the exact ZOH fractional-delay model run by
   scipy.signal.lfilter (the model of ident_scipy.py), started 10 % off tandem's estimate;
   its SSE is compared with tandem's (a local check of tandem's optimum, not a global search).
@@ -14,7 +14,6 @@ Records are written by `tandem synth` (seed-right plant, 1 kHz, PRBS with 50 ms 
 Usage: bench/peers/run.sh ident_scale.py [--quick]   (--quick: skip the 5e6 record)
 """
 import json
-import os
 import statistics
 import subprocess
 import sys
@@ -35,14 +34,14 @@ def sh(*args):
 
 
 def run_measured(args):
+    """Wall time and peak RSS of one run. The RSS comes from GNU time (`/usr/bin/time -f %M`):
+    a child's ru_maxrss would include the forked Python interpreter's pages before exec."""
     t0 = time.perf_counter()
-    p = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-    out = p.stdout.read()
-    _, status, ru = os.wait4(p.pid, 0)
+    p = subprocess.run(["/usr/bin/time", "-f", "%M", *args], cwd=ROOT, capture_output=True,
+                       text=True, check=True)
     wall = time.perf_counter() - t0
-    if status != 0:
-        raise RuntimeError(f"{args}: exit status {status}")
-    return out, wall, ru.ru_maxrss / 1024.0  # MiB
+    kib = int(p.stderr.strip().splitlines()[-1])
+    return p.stdout, wall, kib / 1024.0  # MiB
 
 
 def model(p, du, dt):

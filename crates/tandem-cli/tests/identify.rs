@@ -51,13 +51,15 @@ fn synth_identify_tune_round_trip() {
         v["plant"]["h"].as_f64().unwrap(),
         v["plant"]["T"].as_f64().unwrap(),
     );
-    assert!(
-        (k / 1.1257 - 1.0).abs() < 0.02
-            && (t / 0.0333 - 1.0).abs() < 0.02
-            && (h - 0.0954).abs() < 2e-3
-    );
+    approx::assert_relative_eq!(k, 1.1257, max_relative = 0.02);
+    approx::assert_relative_eq!(t, 0.0333, max_relative = 0.02);
+    approx::assert_abs_diff_eq!(h, 0.0954, epsilon = 2e-3);
     assert!(v["fit_percent"].as_f64().unwrap() > 90.0);
-    assert!((v["offsets"]["u0"].as_f64().unwrap() - 1.5).abs() < 1e-12);
+    approx::assert_relative_eq!(
+        v["offsets"]["u0"].as_f64().unwrap(),
+        1.5,
+        max_relative = 1e-12
+    );
     for key in [
         "rmse",
         "std_errors",
@@ -139,7 +141,7 @@ fn custom_columns_and_bounds() {
         .clone();
     let v: Value = serde_json::from_slice(&out).unwrap();
     assert_eq!(v["uniform_sampling"], false);
-    assert!((v["plant"]["h"].as_f64().unwrap() - 0.0954).abs() < 1e-4);
+    approx::assert_abs_diff_eq!(v["plant"]["h"].as_f64().unwrap(), 0.0954, epsilon = 1e-4);
     assert_eq!(v["pso"]["bounds"]["h"][1], 0.3);
 }
 

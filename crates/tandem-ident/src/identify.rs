@@ -441,7 +441,7 @@ impl<'a> Rec<'a> {
 
     /// Variable projection: best `k`, `y0` and the SSE for `(h, T)`, in one pass.
     fn project(&self, h: f64, tc: f64) -> Proj {
-        let (sx, sxx, sxy) = match self.dt {
+        let sums = match self.dt {
             Some(dt) => ZohDelay::new(dt, h, tc).sums(&self.du, &self.yc),
             None => BUF.with(|b| {
                 let mut b = b.borrow_mut();
@@ -453,6 +453,31 @@ impl<'a> Rec<'a> {
                     })
             }),
         };
+        self.finish(sums)
+    }
+
+    /// Projected SSE of one delay and several time constants (four per pass on a uniform
+    /// grid).
+    fn project_row(&self, h: f64, ts: &[f64]) -> Vec<f64> {
+        let Some(dt) = self.dt else {
+            return ts.iter().map(|&tc| self.project(h, tc).sse).collect();
+        };
+        let mut out = Vec::with_capacity(ts.len());
+        for c in ts.chunks(4) {
+            if c.len() == 4 {
+                let z: [ZohDelay; 4] = std::array::from_fn(|i| ZohDelay::new(dt, h, c[i]));
+                for s in ZohDelay::sums4(&z, &self.du, &self.yc) {
+                    out.push(self.finish(s).sse);
+                }
+            } else {
+                out.extend(c.iter().map(|&tc| self.project(h, tc).sse));
+            }
+        }
+        out
+    }
+
+    /// `(k, y0, SSE)` from the sums `(Σx, Σx², Σx (y − ȳ))`.
+    fn finish(&self, (sx, sxx, sxy): (f64, f64, f64)) -> Proj {
         let ym = self.ymean;
         let n = self.n() as f64;
         let xbar = sx / n;
@@ -703,7 +728,7 @@ pub fn check_swarm(pso: &PsoOptions, search_samples: usize) -> Result<(), IdentE
 /// let spec = SynthSpec { noise: 0.01, ..SynthSpec::step(Fopdt::seed_right()) };
 /// let data = synthesize(&spec).unwrap();
 /// let id = identify(&data, &IdentOptions::default(), |_, _| {}).unwrap();
-/// assert!((id.plant.h() - 0.084).abs() < 1e-3);
+/// approx::assert_abs_diff_eq!(id.plant.h(), 0.084, epsilon = 1e-3);
 /// assert!(id.search.optimum_established && id.warnings.is_empty());
 /// ```
 pub fn identify(
@@ -738,7 +763,7 @@ pub fn identify(
     // Profile scan.
     let hs = h_grid(h_b, search.step);
     let ts = t_grid(t_b);
-    let row = |&h: &f64| -> Vec<f64> { ts.iter().map(|&tc| search.project(h, tc).sse).collect() };
+    let row = |&h: &f64| -> Vec<f64> { search.project_row(h, &ts) };
     let grid: Vec<Vec<f64>> = if parallel {
         hs.par_iter().map(row).collect()
     } else {

@@ -1,16 +1,18 @@
 //! Identification of wheel-speed plants `G(s) = k e^{−hs}/(Ts+1)` from measured data, as in the
 //! paper's section 3 ("System parameter's identification", PSO), made trustworthy:
 //!
-//! * [`data`] — CSV loading with line-precise validation;
+//! * [`data`] — streaming CSV loading within size caps, with line-precise validation;
 //! * [`model`] — the exact response of the FOPDT model to a zero-order-hold input on any
-//!   (also non-uniform) time grid, the delay exact;
+//!   (also non-uniform) time grid, the delay exact (modified z-transform on uniform grids);
 //! * [`pso`] — a seeded global-best particle swarm with Clerc–Kennedy constriction;
-//! * [`lm`] — Levenberg–Marquardt refinement;
-//! * [`identify`](mod@identify) — the estimator and its report (fit %, RMSE, residuals,
-//!   standard errors);
-//! * [`synth`] — synthetic data for tests, tutorials and the demo.
+//! * [`lm`] — a generic Levenberg–Marquardt refinement;
+//! * [`identify`](mod@identify) — the estimator (variable projection, profile scan, PSO,
+//!   refinement, coarse to fine) and its report (fit %, RMSE, residuals, standard errors,
+//!   how the optimum was established, warnings);
+//! * [`synth`] — synthetic data for tutorials and the demo.
 //!
-//! Units: time \[s\], input \[V\], output \[rad/s\].
+//! Units: SI by default — time \[s\], input \[V\], output \[rad/s\]; the estimator is
+//! unit-agnostic and [`identify::Units`] labels other units in the report.
 #![warn(missing_docs)]
 #![deny(clippy::float_cmp)]
 

@@ -152,6 +152,37 @@ impl ZohDelay {
         (sx, sxx, sxw)
     }
 
+    /// [`ZohDelay::sums`] for four time constants sharing one delay (`m` equal) in one pass:
+    /// four independent recursions interleaved, so the CPU overlaps their latencies.
+    /// Falls back to four passes when the delays differ.
+    #[must_use]
+    pub fn sums4(z: &[ZohDelay; 4], du: &[f64], w: &[f64]) -> [(f64, f64, f64); 4] {
+        let m = z[0].m;
+        if z.iter().any(|q| q.m != m) {
+            return std::array::from_fn(|i| z[i].sums(du, w));
+        }
+        let n = du.len().min(w.len());
+        if m >= n.saturating_sub(1) {
+            return [(0.0, 0.0, 0.0); 4];
+        }
+        let a: [f64; 4] = std::array::from_fn(|i| z[i].a);
+        let b1: [f64; 4] = std::array::from_fn(|i| z[i].b1);
+        let b2: [f64; 4] = std::array::from_fn(|i| z[i].b2);
+        let mut x = [0.0f64; 4];
+        let mut s = [[0.0f64; 3]; 4];
+        let mut prev = 0.0;
+        for (&d, &wj) in du[..n - m - 1].iter().zip(&w[m + 1..n]) {
+            for i in 0..4 {
+                x[i] = a[i] * x[i] + b1[i] * d + b2[i] * prev;
+                s[i][0] += x[i];
+                s[i][1] += x[i] * x[i];
+                s[i][2] += x[i] * wj;
+            }
+            prev = d;
+        }
+        std::array::from_fn(|i| (s[i][0], s[i][1], s[i][2]))
+    }
+
     /// The response into `out` (resized to `du.len()`).
     pub fn fill(&self, du: &[f64], out: &mut Vec<f64>) {
         out.clear();
@@ -182,14 +213,14 @@ mod tests {
         let mut slow = Vec::new();
         unit_response(&t2, &du, h, tc, &mut slow);
         for j in 0..1999 {
-            assert!((fast[j] - slow[j]).abs() < 1e-12, "j={j}");
+            approx::assert_abs_diff_eq!(fast[j], slow[j], epsilon = 1e-12);
             // The step applied at the sample t = 0.1 acts from 0.1 + h.
             let exact = if t[j] < 0.1 + h {
                 0.0
             } else {
                 1.0 - (-(t[j] - 0.1 - h) / tc).exp()
             };
-            assert!((fast[j] - exact).abs() < 1e-12, "j={j}");
+            approx::assert_abs_diff_eq!(fast[j], exact, epsilon = 1e-12);
         }
     }
 
@@ -215,7 +246,7 @@ mod tests {
             } else {
                 2.0 * (1.0 - (-(tj - t0 - 0.031) / 0.04).exp())
             };
-            assert!((x[j] - exact).abs() < 1e-12, "j={j}");
+            approx::assert_abs_diff_eq!(x[j], exact, epsilon = 1e-12);
         }
     }
 
@@ -245,6 +276,17 @@ mod tests {
             for j in 0..2999 {
                 approx::assert_abs_diff_eq!(a[j], b[j], epsilon = 1e-11);
                 approx::assert_abs_diff_eq!(a[j], c[j], epsilon = 1e-11);
+            }
+            // Four at once equal four single passes.
+            let zs: [ZohDelay; 4] =
+                std::array::from_fn(|i| ZohDelay::new(2e-3, h, tc * (1.0 + i as f64)));
+            let w0: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.11).sin()).collect();
+            let four = ZohDelay::sums4(&zs, &du, &w0);
+            for i in 0..4 {
+                let one = zs[i].sums(&du, &w0);
+                approx::assert_relative_eq!(four[i].0, one.0, max_relative = 1e-14);
+                approx::assert_relative_eq!(four[i].1, one.1, max_relative = 1e-14);
+                approx::assert_relative_eq!(four[i].2, one.2, max_relative = 1e-14);
             }
             // The one-pass sums equal the sums of the stored response.
             let w: Vec<f64> = (0..3000).map(|i| (i as f64 * 0.37).cos()).collect();

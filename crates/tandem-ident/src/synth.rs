@@ -1,7 +1,9 @@
-//! Synthetic records from a known plant: for tests, tutorials and the demo.
+//! Synthetic records from a known plant: for tutorials, benches and the demo.
 //!
-//! `y = y0 + k x(t) + noise`, with `x` from the same exact ZOH model the estimator fits
-//! ([`crate::model::unit_response`]), so a noise-free record is fitted exactly.
+//! `y = y0 + k x(t) + noise`, with `x` from [`crate::model::unit_response`]
+//! (`tandem_plant`'s delay-line simulator on uniform grids, merged events otherwise), not
+//! from the estimator's own recursion. The accuracy tests do not use this generator: they
+//! build records by superposing closed-form step responses (`tests/common`).
 
 use tandem_plant::Fopdt;
 
