@@ -52,6 +52,11 @@ pub const SEARCH_SAMPLES: usize = 16_384;
 pub const SCAN_DENSE_SAMPLES: usize = 32;
 /// Local minima of the scan refined by Levenberg–Marquardt.
 pub const SCAN_CANDIDATES: usize = 4;
+/// Records up to this length get a profile-likelihood interval for `h`; longer ones the
+/// clipped Wald interval.
+pub const PROFILE_MAX_SAMPLES: usize = 50_000;
+/// `χ²₁` 95 % quantile: the profile interval is `{h : SSE_p(h) <= SSE (1 + q/(n − 4))}`.
+const CHI2_1_95: f64 = 3.841_458_820_694_124;
 /// Fit below which there is no result: the output does not respond measurably \[%\].
 pub const MIN_FIT_PERCENT: f64 = 1.0;
 /// Fit below which a warning is given \[%\].
@@ -342,8 +347,11 @@ pub struct Identification {
     pub std_errors: Option<PerParameter<f64>>,
     /// 95 % intervals `[lo, hi]`, clipped to `h >= 0`, `T >= 0` (see `ci95_clipped`).
     pub ci95: Option<PerParameter<[f64; 2]>>,
-    /// Parameters whose interval was clipped at a physical limit (`h`, `T`).
+    /// Parameters whose interval was clipped at a physical limit or search bound (`h`, `T`).
     pub ci95_clipped: Vec<&'static str>,
+    /// How the `h` interval was computed: `profile likelihood` (records up to
+    /// [`PROFILE_MAX_SAMPLES`]) or `wald` (`± 1.96 σ`).
+    pub ci95_h_method: &'static str,
     /// How the uncertainty was computed.
     pub uncertainty_method: &'static str,
     /// Residual statistics.
@@ -690,6 +698,92 @@ fn t_grid(t_b: (f64, f64)) -> Vec<f64> {
     (0..m)
         .map(|i| (a + (b - a) * i as f64 / (m - 1) as f64).exp())
         .collect()
+}
+
+/// Profile-likelihood 95 % interval of `h` (Venzon & Moolgavkar, *Appl. Stat.* 37, 1988):
+/// the delays whose profile SSE, minimised over `k`, `y0` (projection) and `T` (golden
+/// section in `ln T` within ±0.5 of the optimum), stays below `SSE (1 + χ²₁,₀.₉₅/(n − 4))`.
+/// Each end is bracketed outward from `h0` by doubling steps and located by 24 bisections;
+/// the profile is continuous but not smooth in `h`, which bisection does not need. Returns
+/// the interval and whether each end stopped at a search bound.
+fn profile_h(
+    rec: &Rec,
+    (h0, t0, sse0): (f64, f64, f64),
+    h_b: (f64, f64),
+    t_b: (f64, f64),
+    sigma: f64,
+) -> ([f64; 2], [bool; 2]) {
+    let thr = sse0 * (1.0 + CHI2_1_95 / (rec.n() as f64 - 4.0));
+    let (ulo, uhi) = (
+        (t0.ln() - 0.5).max(t_b.0.ln()),
+        (t0.ln() + 0.5).min(t_b.1.ln()),
+    );
+    let prof = |h: f64| {
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        let f = |u: f64| rec.project(h, u.exp()).sse;
+        let (mut a, mut b) = (ulo, uhi);
+        let (mut c, mut d) = (b - g * (b - a), a + g * (b - a));
+        let (mut fc, mut fd) = (f(c), f(d));
+        for _ in 0..25 {
+            if fc < fd {
+                (b, d, fd) = (d, c, fc);
+                c = b - g * (b - a);
+                fc = f(c);
+            } else {
+                (a, c, fc) = (c, d, fd);
+                d = a + g * (b - a);
+                fd = f(d);
+            }
+        }
+        fc.min(fd).min(f(t0.ln()))
+    };
+    let mut ends = [h0; 2];
+    let mut at_bound = [false; 2];
+    let first = if sigma.is_finite() && sigma > 0.0 {
+        2.0 * sigma
+    } else {
+        0.25 * rec.step
+    };
+    for (side, dir) in [(0usize, -1.0f64), (1, 1.0)] {
+        let bound = if side == 0 { h_b.0 } else { h_b.1 };
+        let mut inside = h0;
+        let mut step = first.max(1e-9 * rec.step);
+        let mut outside = None;
+        for _ in 0..40 {
+            let mut cand = h0 + dir * step;
+            let last = (cand - bound) * dir >= 0.0;
+            if last {
+                cand = bound;
+            }
+            if prof(cand) > thr {
+                outside = Some(cand);
+                break;
+            }
+            inside = cand;
+            if last {
+                break;
+            }
+            step *= 2.0;
+        }
+        match outside {
+            Some(mut out) => {
+                for _ in 0..24 {
+                    let mid = 0.5 * (inside + out);
+                    if prof(mid) > thr {
+                        out = mid;
+                    } else {
+                        inside = mid;
+                    }
+                }
+                ends[side] = inside;
+            }
+            None => {
+                ends[side] = inside;
+                at_bound[side] = true;
+            }
+        }
+    }
+    (ends, at_bound)
 }
 
 /// Check swarm settings against the caps; `search_samples` is the length of the record the
@@ -1065,6 +1159,13 @@ pub fn identify(
         warnings.push(msg);
     };
     let mut clipped = Vec::new();
+    let h_profile = (n <= PROFILE_MAX_SAMPLES && sse > 1e-20 * full.syy && opts.refine)
+        .then(|| profile_h(&full, (h, tc, sse), h_b, t_b, se.map_or(f64::NAN, |s| s.h)));
+    let ci95_h_method = if h_profile.is_some() {
+        "profile likelihood"
+    } else {
+        "wald"
+    };
     let ci = se.map(|s| {
         let w = |v: f64, s: f64| [v - 1.96 * s, v + 1.96 * s];
         let mut c = PerParameter {
@@ -1073,7 +1174,12 @@ pub fn identify(
             t: w(tc, s.t),
             y0: w(y0, s.y0),
         };
-        if c.h[0] < 0.0 {
+        if let Some((ends, at_bound)) = h_profile {
+            c.h = ends;
+            if at_bound[0] || at_bound[1] {
+                clipped.push("h");
+            }
+        } else if c.h[0] < 0.0 {
             c.h[0] = 0.0;
             clipped.push("h");
         }
@@ -1132,15 +1238,31 @@ pub fn identify(
     }
     if let (Some(c), Some(s)) = (ci, se) {
         for &name in &clipped {
-            let (v, sd, unit) = if name == "h" {
-                (h, s.h, &u.time)
-            } else {
-                (tc, s.t, &u.time)
+            let msg = match (name, h_profile) {
+                ("h", Some((_, at))) => {
+                    format!(
+                    "the 95 % profile interval of h reaches the {} {:.6e} {} ({}) and is cut there",
+                    if at[0] { "lower search bound" } else { "upper search bound" },
+                    if at[0] { c.h[0] } else { c.h[1] },
+                    u.time,
+                    if at[0] && h_b.0 == 0.0 {
+                        "the physical limit h >= 0"
+                    } else {
+                        "a search bound"
+                    }
+                )
+                }
+                _ => {
+                    let (v, sd) = if name == "h" { (h, s.h) } else { (tc, s.t) };
+                    format!(
+                        "the 95 % interval of {name} ({v:.6e} +- {:.3e} {}) crosses the physical limit {name} {} 0 and is clipped there",
+                        1.96 * sd,
+                        u.time,
+                        if name == "h" { ">=" } else { ">" }
+                    )
+                }
             };
-            warn(
-                "interval_clipped",
-                format!("the 95 % interval of {name} ({:.6e} +- {:.3e} {unit}) crosses the physical limit {name} {} 0 and is clipped there", v, 1.96 * sd, if name == "h" { ">=" } else { ">" }),
-            );
+            warn("interval_clipped", msg);
         }
         if c.k[0] < 0.0 && c.k[1] > 0.0 {
             warn(
@@ -1171,7 +1293,12 @@ pub fn identify(
         std_errors: se,
         ci95: ci,
         ci95_clipped: clipped,
-        uncertainty_method: "jacobian: cov = s^2 (J^T J)^-1 at the optimum, 95 % = +-1.96 sigma, clipped at h >= 0 and T > 0",
+        ci95_h_method,
+        uncertainty_method: if h_profile.is_some() {
+            "h: profile likelihood, SSE_p(h) <= SSE (1 + 3.84/(n - 4)); k, T, y0: jacobian, cov = s^2 (J^T J)^-1, 95 % = +-1.96 sigma, T clipped at T > 0"
+        } else {
+            "jacobian: cov = s^2 (J^T J)^-1 at the optimum, 95 % = +-1.96 sigma, clipped at h >= 0 and T > 0"
+        },
         residuals: ResidualStats {
             mean,
             std: var.sqrt(),

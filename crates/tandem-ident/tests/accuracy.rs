@@ -187,3 +187,42 @@ fn monte_carlo_30_seeds_bias_spread_and_coverage() {
         assert!(covered[i] >= 26, "param {i}: covered {}", covered[i]);
     }
 }
+
+/// Where the likelihood is regular (a clear delay, 1 % noise), the profile-likelihood interval
+/// of `h` agrees with the Jacobian's `± 1.96 σ` (two independent routes to the same
+/// asymptotic interval).
+#[test]
+fn profile_interval_of_h_matches_wald_when_regular() {
+    let truth = Fopdt::seed_right();
+    let (t, u) = step(1501, 1e-3, 0.15, 3.0, 1.0);
+    let id = fit(&record(&truth, t, u, 1.2, 0.01 * truth.k(), 2));
+    assert_eq!(id.ci95_h_method, "profile likelihood");
+    let ci = id.ci95.unwrap().h;
+    let s = id.std_errors.unwrap().h;
+    assert_relative_eq!(ci[1] - ci[0], 2.0 * 1.96 * s, max_relative = 0.05);
+    assert_relative_eq!(0.5 * (ci[0] + ci[1]), id.plant.h(), epsilon = 0.05 * s);
+}
+
+/// A delay-free plant: the `h` interval respects `h >= 0` (no negative delays) and says so.
+#[test]
+fn regression_issue8_h_interval_respects_zero() {
+    let truth = Fopdt::new(1.0, 0.0, 0.05).unwrap();
+    let (t, u) = step(1000, 1e-3, 0.1, 0.0, 1.0);
+    let id = fit(&record(&truth, t, u, 0.0, 0.02, 8));
+    let ci = id.ci95.unwrap();
+    assert!(ci.h[0] >= 0.0 && ci.h[1] > id.plant.h(), "{ci:?}");
+    assert!(ci.t[0] > 0.0);
+    assert_eq!(
+        ci.h[0] == 0.0,
+        id.ci95_clipped.contains(&"h"),
+        "{:?}",
+        id.ci95_clipped
+    );
+    if ci.h[0] == 0.0 {
+        assert!(id.warning_codes.contains(&"interval_clipped"));
+    }
+    // The estimate at h = 0 is on its bound: said too.
+    if id.plant.h() == 0.0 {
+        assert!(id.warning_codes.contains(&"on_bound"), "{:?}", id.warnings);
+    }
+}
