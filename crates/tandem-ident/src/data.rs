@@ -12,7 +12,7 @@ use crate::IdentError;
 /// Fewest samples accepted: four parameters plus enough to judge the fit.
 pub const MIN_SAMPLES: usize = 10;
 /// Most data rows accepted (memory bound: about 24 bytes per row held, plus the estimator's
-/// working buffers, see [`crate::identify`]).
+/// working buffers, see [`crate::identify`](mod@crate::identify)).
 pub const MAX_SAMPLES: usize = 10_000_000;
 /// Largest CSV file accepted \[bytes\] (1 GiB).
 pub const MAX_FILE_BYTES: u64 = 1 << 30;
