@@ -52,7 +52,7 @@ pub struct Args {
     /// Search bounds, e.g. k=0.5:2,h=0:0.2,T=0.01:1 (default: derived from the data).
     #[arg(long, allow_hyphen_values = true)]
     bounds: Option<String>,
-    /// Skip the Levenberg-Marquardt refinement (swarm result only).
+    /// Skip the Levenberg-Marquardt refinement (the best scan cell or swarm position, k and y0 projected).
     #[arg(long)]
     no_refine: bool,
     /// Print JSON instead of a table.
