@@ -690,10 +690,10 @@ fn h_grid(h_b: (f64, f64), step: f64) -> Vec<f64> {
     out
 }
 
-/// The profile scan's time-constant grid: log-spaced, 8 per decade, 16 to 64 points.
+/// The profile scan's time-constant grid: log-spaced, 8 per decade, 16 to 96 points.
 fn t_grid(t_b: (f64, f64)) -> Vec<f64> {
     let decades = (t_b.1 / t_b.0).log10();
-    let m = ((8.0 * decades).ceil() as usize).clamp(16, 64);
+    let m = ((8.0 * decades).ceil() as usize).clamp(16, 96);
     let (a, b) = (t_b.0.ln(), t_b.1.ln());
     (0..m)
         .map(|i| (a + (b - a) * i as f64 / (m - 1) as f64).exp())
@@ -855,8 +855,18 @@ pub fn identify(
     let parallel = opts.pso.parallel && search.n() >= 500;
 
     // Profile scan.
-    let hs = h_grid(h_b, search.step);
-    let ts = t_grid(t_b);
+    // The scan covers the bounds, but no delay beyond the record's span (no response at
+    // all) and no time constant more than 100 times outside the default range (a step or an
+    // integrator there): such cells carry no information and would thin the grid. The swarm
+    // and the refinement still search the whole box.
+    let scan_h = (h_b.0, h_b.1.min(h_b.0.max(span)));
+    let t_def = ((data.min_interval() / 10.0).max(1e-5 * span), 2.0 * span);
+    let scan_t = match (t_b.0.max(t_def.0 / 100.0), t_b.1.min(t_def.1 * 100.0)) {
+        (lo, hi) if lo < hi => (lo, hi),
+        _ => t_b,
+    };
+    let hs = h_grid(scan_h, search.step);
+    let ts = t_grid(scan_t);
     let row = |&h: &f64| -> Vec<f64> { search.project_row(h, &ts) };
     let grid: Vec<Vec<f64>> = if parallel {
         hs.par_iter().map(row).collect()
@@ -1190,13 +1200,15 @@ pub fn identify(
         c
     });
     let u = &opts.units;
-    let on = |v: f64, b: (f64, f64), log: bool| {
+    // On a bound: within 1e-6 of the bound width, the width capped by the parameter's own
+    // scale (the span for h, one e-fold for ln T, |k| for k) so a huge box flags nothing.
+    let on = |v: f64, b: (f64, f64), log: bool, scale: f64| {
         let (v, lo, hi) = if log {
             (v.ln(), b.0.ln(), b.1.ln())
         } else {
             (v, b.0, b.1)
         };
-        let tol = 1e-6 * (hi - lo);
+        let tol = 1e-6 * (hi - lo).min(scale);
         if v - lo <= tol {
             Some(("lower", b.0))
         } else if hi - v <= tol {
@@ -1205,12 +1217,12 @@ pub fn identify(
             None
         }
     };
-    for (name, v, b, log, unit) in [
-        ("h", h, Some(h_b), false, u.time.clone()),
-        ("T", tc, Some(t_b), true, u.time.clone()),
-        ("k", k, opts.bounds.k, false, u.gain()),
+    for (name, v, b, log, scale, unit) in [
+        ("h", h, Some(h_b), false, span, u.time.clone()),
+        ("T", tc, Some(t_b), true, 1.0, u.time.clone()),
+        ("k", k, opts.bounds.k, false, k.abs(), u.gain()),
     ] {
-        if let Some((side, bound)) = b.and_then(|b| on(v, b, log)) {
+        if let Some((side, bound)) = b.and_then(|b| on(v, b, log, scale)) {
             let hint = if name == "h" && side == "lower" && bound == 0.0 {
                 "the delay is zero or below what the record resolves"
             } else {

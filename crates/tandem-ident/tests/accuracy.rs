@@ -226,3 +226,23 @@ fn regression_issue8_h_interval_respects_zero() {
         assert!(id.warning_codes.contains(&"on_bound"), "{:?}", id.warnings);
     }
 }
+
+/// Absurdly wide bounds neither thin the scan nor flag an estimate as "on a bound".
+#[test]
+fn regression_issue8_huge_bounds_still_find_the_optimum() {
+    let truth = Fopdt::seed_right();
+    let (t, u) = step(1501, 1e-3, 0.15, 3.0, 1.0);
+    let d = record(&truth, t, u, 1.2, 0.01 * truth.k(), 1);
+    let base = fit(&d);
+    let opts = IdentOptions {
+        bounds: tandem_ident::Bounds::parse("h=0:1e300,T=1e-300:1e300").unwrap(),
+        ..IdentOptions::default()
+    };
+    let wide = identify(&d, &opts, |_, _| {}).unwrap();
+    assert_relative_eq!(wide.sse, base.sse, max_relative = 1e-6);
+    assert!(
+        !wide.warning_codes.contains(&"on_bound"),
+        "{:?}",
+        wide.warnings
+    );
+}
