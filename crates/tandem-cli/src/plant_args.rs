@@ -59,7 +59,8 @@ fn read_from_json(path: &std::path::Path) -> Result<serde_json::Value> {
         .with_context(|| format!("cannot read {} as UTF-8 text", path.display()))?;
     if text.len() as u64 > MAX_FROM_BYTES {
         bail!(
-            "--from {}: larger than the bound of {} MiB for an identification JSON",
+            "--from {}: larger than the bound of {MAX_FROM_BYTES} bytes ({} MiB) for an \
+             identification JSON",
             path.display(),
             MAX_FROM_BYTES >> 20
         );
