@@ -167,6 +167,18 @@ impl PlantContext {
 }
 
 /// Tune with `method` and analyse the result.
+///
+/// ```
+/// use tandem_plant::Fopdt;
+/// use tandem_tuning::analysis::{analyse, AnalysisOptions, PlantContext};
+/// use tandem_tuning::Method;
+///
+/// let ctx = PlantContext::new(&Fopdt::seed_right());
+/// let a = analyse(&ctx, &Method::Sigma, &AnalysisOptions::default()).unwrap();
+/// // PI-sigma on the paper's right wheel: Kp = 0.2384 V/(rad/s), no overshoot.
+/// assert!((a.report.kp - 0.2384).abs() < 1e-4);
+/// assert!(a.report.step.unwrap().overshoot_pct < 0.01);
+/// ```
 pub fn analyse(
     ctx: &PlantContext,
     method: &Method,

@@ -387,6 +387,19 @@ fn desired(cfg: &CascadeConfig, path: &mut PathStepper, n: usize) -> (FormationS
 ///
 /// Returns [`RobotError::Diverged`] if the state stops being finite, so no NaN ever reaches
 /// a sink or the summary.
+///
+/// ```no_run
+/// # fn config() -> tandem_robot::CascadeConfig { unimplemented!() }
+/// use tandem_robot::cascade::Discard;
+/// // A configuration built in code (or by `tandem_scenario::Scenario::validate`).
+/// let valid = config().validate()?;
+/// let mut rows = Vec::new(); // any SampleSink: a Vec keeps every row
+/// let summary = tandem_robot::simulate(&valid, &mut rows, |_| {})?;
+/// assert_eq!(rows.len(), valid.rows());
+/// let again = tandem_robot::simulate(&valid, &mut Discard, |_| {})?; // summary only
+/// assert_eq!(summary, again);
+/// # Ok::<(), tandem_robot::RobotError>(())
+/// ```
 pub fn simulate(
     valid: &ValidCascade,
     sink: &mut (impl SampleSink + ?Sized),
