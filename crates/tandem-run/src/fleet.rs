@@ -538,19 +538,7 @@ pub fn fleet_report_html_with(
         s.min_clearance_m,
         100.0 * s.safety_active_fraction
     ));
-    let checks: Vec<Vec<String>> = s
-        .checks
-        .iter()
-        .map(|c| {
-            vec![
-                c.name.clone(),
-                format!("{:.4e}", c.value),
-                format!("{:.4e}", c.limit),
-                if c.pass { "pass" } else { "FAIL" }.to_string(),
-            ]
-        })
-        .collect();
-    html.table(&["check", "value", "limit", "result"], &checks);
+    crate::html::checks_table(&mut html, &s.checks);
     for f in figures {
         html.figure(&f.svg, &f.caption, Some(&f.file));
     }

@@ -103,8 +103,15 @@ pub fn html_section(
         100.0 * s.saturation_fraction,
         100.0 * s.reference_scaled_fraction
     ));
-    let checks: Vec<Vec<String>> = s
-        .checks
+    checks_table(html, &s.checks);
+    for f in figures {
+        html.figure(&f.svg, &f.caption, Some(&format!("{prefix}{}", f.file)));
+    }
+}
+
+/// The verdict's checks as a table.
+pub fn checks_table(html: &mut HtmlReport, checks: &[tandem_robot::cascade::Check]) {
+    let rows: Vec<Vec<String>> = checks
         .iter()
         .map(|c| {
             vec![
@@ -115,10 +122,7 @@ pub fn html_section(
             ]
         })
         .collect();
-    html.table(&["check", "value", "limit", "result"], &checks);
-    for f in figures {
-        html.figure(&f.svg, &f.caption, Some(&format!("{prefix}{}", f.file)));
-    }
+    html.table(&["check", "value", "limit", "result"], &rows);
 }
 
 /// `report.html` of a `simulate` run: what was run, then [`html_section`].

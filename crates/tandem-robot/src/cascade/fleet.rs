@@ -23,8 +23,8 @@ use tandem_plant::noise::SplitMix64;
 
 use super::summary::Acc;
 use super::{
-    multiple_steps, ErrorStats, InnerLoop, Robot, RobotSample, RobotSetup, Thresholds, Wheel,
-    WheelSetup,
+    check_robot, run_checks, ErrorStats, InnerLoop, Robot, RobotSample, RobotSetup, Thresholds,
+    Wheel, WheelSetup,
 };
 use crate::error::{coordinate, finite, positive, RobotError};
 use crate::formation::{control_law, geometry, points, tracking_error, FormationGains};
@@ -223,24 +223,16 @@ impl ValidFleet {
 impl FleetConfig {
     /// Check every field once. Names are field paths (`robots[2].wheelbase`, `gains[3]`).
     pub fn validate(self) -> Result<ValidFleet, RobotError> {
-        let (steps, nc, ns) = multiple_steps(
-            self.duration,
-            self.step,
-            self.control_period,
-            self.sample_period,
+        let (steps, nc, ns) = run_checks(
+            [
+                self.duration,
+                self.step,
+                self.control_period,
+                self.sample_period,
+            ],
+            &self.law.gains(),
+            &self.trajectory,
         )?;
-        for (i, k) in self.law.gains().iter().enumerate() {
-            if k * self.control_period >= 2.0 {
-                return Err(RobotError::GainTooHighForPeriod {
-                    name: format!("gains[{i}]"),
-                    gain: *k,
-                    control_period: self.control_period,
-                });
-            }
-        }
-        self.trajectory
-            .validate()
-            .map_err(|e| e.rename(|n| format!("trajectory.{n}")))?;
         let n = self.robots.len();
         match &self.law {
             FleetLaw::Pair {
@@ -275,21 +267,7 @@ impl FleetConfig {
         for (i, v) in self.robots.iter().enumerate() {
             let p = format!("robots[{i}]");
             match v {
-                VehicleSetup::Differential(r) => {
-                    coordinate(&format!("{p}.point[0]"), r.point[0])?;
-                    coordinate(&format!("{p}.point[1]"), r.point[1])?;
-                    finite(&format!("{p}.heading"), r.heading)?;
-                    positive(&format!("{p}.voltage_limit"), r.voltage_limit)?;
-                    positive(&format!("{p}.radius"), r.radius)?;
-                    for (w, s) in [("right", &r.right), ("left", &r.left)] {
-                        if s.actual.is_unstable() || s.design.is_unstable() {
-                            return Err(RobotError::Invalid {
-                                name: format!("{p}.{w}"),
-                                reason: "plants must be stable (T > 0)".into(),
-                            });
-                        }
-                    }
-                }
+                VehicleSetup::Differential(r) => check_robot(&p, r)?,
                 VehicleSetup::Ackermann(r) => {
                     coordinate(&format!("{p}.point[0]"), r.point[0])?;
                     coordinate(&format!("{p}.point[1]"), r.point[1])?;

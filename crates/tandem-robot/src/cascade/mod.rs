@@ -27,7 +27,7 @@ mod summary;
 mod validate;
 
 pub use summary::{Check, ErrorStats, FormationErrors, Summary};
-pub(crate) use validate::multiple_steps;
+pub(crate) use validate::{check_robot, run_checks};
 pub use validate::{ValidCascade, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE};
 
 use serde::{Deserialize, Serialize};

@@ -131,29 +131,69 @@ pub(crate) fn multiple_steps(
     Ok((steps, nc, ns))
 }
 
+/// The checks every run shares: its periods ([`multiple_steps`]), its gains against the
+/// control period, and its trajectory. Returns the step counts.
+pub(crate) fn run_checks(
+    [duration, step, control_period, sample_period]: [f64; 4],
+    gains: &[f64],
+    trajectory: &crate::PlanarPath,
+) -> Result<(usize, usize, usize), RobotError> {
+    let counts = multiple_steps(duration, step, control_period, sample_period)?;
+    // Sampled every Tc with the rates held, eq. (7) gives e[n+1] ≈ (1 − k Tc) e[n]: Theorem 1
+    // (continuous time) holds for the sampled law only while k Tc < 2.
+    for (i, k) in gains.iter().enumerate() {
+        if k * control_period >= 2.0 {
+            return Err(RobotError::GainTooHighForPeriod {
+                name: format!("gains[{i}]"),
+                gain: *k,
+                control_period,
+            });
+        }
+    }
+    trajectory
+        .validate()
+        .map_err(|e| e.rename(|n| format!("trajectory.{n}")))?;
+    Ok(counts)
+}
+
+/// The checks of one differential robot, its names prefixed by `n` (`robots[0]`).
+pub(crate) fn check_robot(n: &str, r: &super::RobotSetup) -> Result<(), RobotError> {
+    coordinate(&format!("{n}.point[0]"), r.point[0])?;
+    coordinate(&format!("{n}.point[1]"), r.point[1])?;
+    finite(&format!("{n}.heading"), r.heading)?;
+    positive(&format!("{n}.voltage_limit"), r.voltage_limit)?;
+    positive(&format!("{n}.radius"), r.radius)?;
+    if finite(&format!("{n}.speed_noise"), r.speed_noise)? < 0.0 {
+        return Err(RobotError::OutOfRange {
+            name: format!("{n}.speed_noise"),
+            value: r.speed_noise,
+            accepted: ">= 0 rad/s".into(),
+        });
+    }
+    for (w, s) in [("right", &r.right), ("left", &r.left)] {
+        if s.actual.is_unstable() || s.design.is_unstable() {
+            return Err(RobotError::Invalid {
+                name: format!("{n}.{w}"),
+                reason: "wheel plants must be stable (T > 0)".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
 impl CascadeConfig {
     /// Check every field once; the result is what [`super::simulate`] runs.
     pub fn validate(self) -> Result<ValidCascade, RobotError> {
-        let (steps, nc, ns) = multiple_steps(
-            self.duration,
-            self.step,
-            self.control_period,
-            self.sample_period,
+        let (steps, nc, ns) = run_checks(
+            [
+                self.duration,
+                self.step,
+                self.control_period,
+                self.sample_period,
+            ],
+            &self.gains.diagonal(),
+            &self.trajectory,
         )?;
-        // Sampled every Tc with the rates held, eq. (7) gives e[n+1] ≈ (1 − k Tc) e[n]: Theorem 1
-        // (continuous time) holds for the sampled law only while k Tc < 2.
-        for (i, k) in self.gains.diagonal().iter().enumerate() {
-            if k * self.control_period >= 2.0 {
-                return Err(RobotError::GainTooHighForPeriod {
-                    name: format!("gains[{i}]"),
-                    gain: *k,
-                    control_period: self.control_period,
-                });
-            }
-        }
-        self.trajectory
-            .validate()
-            .map_err(|e| e.rename(|n| format!("trajectory.{n}")))?;
         self.distance.validate("distance")?;
         // A desired distance that reaches 0 asks for a singular formation: refuse it up front
         // (checked on a 1000-point grid of the run for time functions).
@@ -180,27 +220,7 @@ impl CascadeConfig {
             });
         }
         for (i, r) in self.robots.iter().enumerate() {
-            let n = format!("robots[{i}]");
-            coordinate(&format!("{n}.point[0]"), r.point[0])?;
-            coordinate(&format!("{n}.point[1]"), r.point[1])?;
-            finite(&format!("{n}.heading"), r.heading)?;
-            positive(&format!("{n}.voltage_limit"), r.voltage_limit)?;
-            positive(&format!("{n}.radius"), r.radius)?;
-            if finite(&format!("{n}.speed_noise"), r.speed_noise)? < 0.0 {
-                return Err(RobotError::OutOfRange {
-                    name: format!("{n}.speed_noise"),
-                    value: r.speed_noise,
-                    accepted: ">= 0 rad/s".into(),
-                });
-            }
-            for (w, s) in [("right", &r.right), ("left", &r.left)] {
-                if s.actual.is_unstable() || s.design.is_unstable() {
-                    return Err(RobotError::Invalid {
-                        name: format!("{n}.{w}"),
-                        reason: "wheel plants must be stable (T > 0)".into(),
-                    });
-                }
-            }
+            check_robot(&format!("robots[{i}]"), r)?;
         }
         let [a, b] = &self.robots;
         let d = (a.point[0] - b.point[0]).hypot(a.point[1] - b.point[1]);
