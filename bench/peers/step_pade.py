@@ -8,10 +8,9 @@ reference step on a 1e-4 s grid. Measured in one run:
 * python-control 0.10.2: `feedback(C * P_pade_n)` + `step_response` for Pade orders 1-10,
   timed with timeit.
 
-Accuracy reference: the continuous PI loop, obtained from tandem's exact sampled-data
-simulation at dt = 2e-5 s and 1e-5 s by Richardson extrapolation (the sampled loop converges
-at first order in dt, see tandem-plant's convergence test). Errors are max |y - y_ref| over
-the grid.
+Accuracy reference: the continuous PI loop, tandem's converged fourth-order solution of the
+delay-differential loop (`tandem step` without --control-period), recorded on the same grid.
+Errors are max |y - y_ref| over the grid.
 
 Usage: bench/peers/run.sh step_pade.py
 """
@@ -34,9 +33,10 @@ def sh(*args):
     return subprocess.run(args, cwd=ROOT, check=True, capture_output=True, text=True).stdout
 
 
-def tandem_step(dt, path):
+def tandem_step(dt, path, digital=True):
+    extra = ["--control-period", repr(dt)] if digital else []
     sh(str(TANDEM), "step", "--plant", "seed-right", "--methods", "sigma", "--duration", str(DURATION),
-       "--dt", repr(dt), "--csv", str(path))
+       "--dt", repr(dt), "--csv", str(path), *extra)
     data = np.genfromtxt(path, delimiter=",", names=True)
     return data["t"], data["y_sigma"]
 
@@ -53,12 +53,10 @@ def main():
     grid = np.linspace(0.0, DURATION, int(round(DURATION / DT)) + 1)
 
     with tempfile.TemporaryDirectory() as d:
-        ta, ya = tandem_step(2e-5, Path(d) / "a.csv")
-        tb, yb = tandem_step(1e-5, Path(d) / "b.csv")
+        tb, yb = tandem_step(DT, Path(d) / "b.csv", digital=False)
         tt, yt = tandem_step(DT, Path(d) / "c.csv")
-    y_ref = 2.0 * on_grid(tb, yb, grid) - on_grid(ta, ya, grid)
+    y_ref = on_grid(tb, yb, grid)
     err_tandem = np.max(np.abs(on_grid(tt, yt, grid) - y_ref))
-    err_fine = np.max(np.abs(on_grid(tb, yb, grid) - y_ref))
 
     print("running criterion for tandem (cargo bench -p tandem-plant --bench step) ...", file=sys.stderr)
     sh("cargo", "bench", "-q", "-p", "tandem-plant", "--bench", "step", "--", "--noplot", "step_2s_dt1e-4_recorded")
@@ -82,8 +80,7 @@ def main():
 
     print(f"plant seed-right, PI-sigma Kp={kp:.6f} Ki={ki:.6f}; 2 s step on a {DT:g} s grid "
           f"({grid.size} samples)")
-    print(f"reference: Richardson extrapolation of tandem at dt=2e-5/1e-5 "
-          f"(tandem at 1e-5 differs from it by {err_fine:.1e})\n")
+    print("reference: tandem's converged continuous-loop solution (RK4 + Hermite, exact delay)\n")
     print("| method | time per response | tandem speed-up | max abs error vs exact |")
     print("|---|---:|---:|---:|")
     print(f"| tandem, exact delay, digital PI at dt = 1e-4 s | {t_tandem * 1e6:.1f} us | 1.0x | {err_tandem:.2e} |")

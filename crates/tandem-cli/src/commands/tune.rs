@@ -217,13 +217,15 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
         }
         if let Some(q) = &r.rounding {
             println!(
-                "{}: gains rounded to {} significant digits (Kp {}, Ki {}): decay {} 1/s, cost {} %",
+                "{}: gains rounded to {} significant digits (Kp {}, Ki {}): decay {} 1/s, cost {} % \
+                 of the decay rate, Ms {}",
                 r.method,
                 q.digits,
                 crate::table::sig(q.kp),
                 crate::table::sig(q.ki),
                 num(q.decay_rate, 4),
-                num(q.decay_cost_pct, 3)
+                num(q.decay_cost_pct, 3),
+                fixed_or_sci(q.ms, 3)
             );
         }
         if let Some(nm) = &r.numerics {

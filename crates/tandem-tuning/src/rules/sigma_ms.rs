@@ -173,8 +173,11 @@ pub struct Rounding {
     pub ki: f64,
     /// Decay rate of the rounded gains \[1/s\] (`None`: unstable).
     pub decay_rate: Option<f64>,
-    /// `100 (1 − decay_rounded / decay)` \[%\].
+    /// `100 (1 − decay_rounded / decay)` \[%\] (negative: rounding happened to gain decay,
+    /// possible for designs that are not the decay maximum).
     pub decay_cost_pct: Option<f64>,
+    /// Maximum sensitivity of the rounded gains.
+    pub ms: f64,
 }
 
 /// `x` rounded to `digits` significant digits.
@@ -199,8 +202,10 @@ pub fn rounding_cost(
         round_significant(gains.kp(), digits),
         round_significant(gains.ki(), digits),
     );
-    let sp = closed_loop_spectrum(plant, &PiGains::new(kp, ki)?, None)?;
+    let rounded = PiGains::new(kp, ki)?;
+    let sp = closed_loop_spectrum(plant, &rounded, None)?;
     let d = sp.spectral_abscissa.filter(|s| *s < 0.0).map(|s| -s);
+    let ms = margins(plant, &rounded)?.ms;
     Ok(Rounding {
         digits,
         kp,
@@ -210,6 +215,7 @@ pub fn rounding_cost(
             (Some(a), Some(b)) if a > 0.0 => Some(100.0 * (1.0 - b / a)),
             _ => None,
         },
+        ms,
     })
 }
 
