@@ -703,3 +703,26 @@ fn regression_issue7_step_svg_not_written_before_failure() {
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
     assert_eq!(left.len(), 1, "{left:?}");
 }
+
+#[test]
+fn regression_issue7_from_device_is_bounded() {
+    // A device or FIFO as --from: read with a size cap, refused in one line.
+    if std::path::Path::new("/dev/zero").exists() {
+        let e = refused(&["tune", "--from", "/dev/zero"]);
+        assert!(e.contains("--from") && e.contains("MiB"), "{e}");
+    }
+}
+
+#[test]
+fn regression_issue7_region_error_has_no_debug_text() {
+    let e = refused(&[
+        "region",
+        "--plant",
+        "seed-right",
+        "--sigma",
+        "100",
+        "--svg",
+        "/tmp/never.svg",
+    ]);
+    assert!(e.contains("[100] 1/s") && !e.contains("100.0]"), "{e}");
+}

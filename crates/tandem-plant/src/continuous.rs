@@ -423,7 +423,28 @@ fn converge(
     loop {
         let m2 = 2 * m;
         let last = m2 >= acc.max_steps;
-        let (cur, step) = run(m2, false)?;
+        let (cur, step) = match run(m2, false) {
+            Ok(x) => x,
+            // Refinement beyond the time or memory bound: report the last run, unconverged.
+            Err(PlantError::TooManySteps { .. } | PlantError::DelayLineTooLong { .. }) => {
+                let (out, step) = run(m, record)?;
+                return Ok((
+                    ResponseRun {
+                        step: prev.step,
+                        disturbance: prev.disturbance,
+                        response: out.response,
+                    },
+                    Convergence {
+                        steps_per_scale: m,
+                        step_s: step,
+                        overshoot_change_pp: f64::INFINITY,
+                        relative_change: f64::INFINITY,
+                        converged: false,
+                    },
+                ));
+            }
+            Err(e) => return Err(e),
+        };
         let (dos, drel) = change(&prev, &cur);
         let ok = dos <= acc.overshoot_pp / 2.0 && drel <= acc.relative / 2.0;
         if ok || last {

@@ -115,7 +115,11 @@ pub fn run(a: &Args) -> Result<()> {
     let found: Vec<StabilityRegion> = regs.iter().filter_map(|(_, r)| r.clone()).collect();
     if let Some(path) = &a.svg {
         if found.is_empty() {
-            bail!("no region to draw: no PI controller achieves any of the decay levels {lv:?}");
+            let list: Vec<String> = lv.iter().map(|v| crate::table::sig(*v)).collect();
+            bail!(
+                "no region to draw: no PI controller achieves any of the decay levels [{}] 1/s",
+                list.join(", ")
+            );
         }
         let svg = line_plot_svg(&region_plot(
             &format!("Stability regions with decay levels, {name}"),

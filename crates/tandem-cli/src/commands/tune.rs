@@ -233,8 +233,8 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
                 println!(
                     "{}: warning: the metrics did not converge to 0.01 pp / 0.1 % (last change {} pp, {} relative)",
                     r.method,
-                    fixed_or_sci(nm.step.overshoot_change_pp, 4),
-                    fixed_or_sci(nm.step.relative_change.max(nm.disturbance.relative_change), 2)
+                    num(Some(nm.step.overshoot_change_pp), 4),
+                    num(Some(nm.step.relative_change.max(nm.disturbance.relative_change)), 2)
                 );
             }
         }

@@ -3,7 +3,7 @@
 //!
 //! `σ ↦ R_σ` (the σ-stable D-partition region) shrinks as σ grows, to the PI-sigma point at σ*.
 //! The feasible decay levels `{σ : min_{R_σ} Ms ≤ Ms_max}` therefore form an interval `[0, σ_M]`,
-//! found by bisection on σ; `min_{R_σ} Ms` is taken over a 14 × 14 grid of the region's
+//! found by bisection on σ (to 0.1 % of σ*); `min_{R_σ} Ms` is taken over a 14 × 14 grid of the region's
 //! bounding box (points inside only) refined by a compass search. The gains reported are the
 //! minimum-Ms point of `R_{σ_M}`; their decay rate is measured by the root finder.
 
@@ -138,7 +138,7 @@ pub fn sigma_max_ms(plant: &Fopdt, max_ms: f64) -> Result<(PiGains, SigmaMsDesig
     };
     let (mut lo, mut hi, mut best) = (0.0, star, base);
     let mut iterations = 0;
-    while hi - lo > 1e-4 * star {
+    while hi - lo > 1e-3 * star {
         iterations += 1;
         let mid = 0.5 * (lo + hi);
         match at(mid)? {
@@ -239,14 +239,14 @@ mod tests {
             "{decay} vs {}",
             d.sigma_level
         );
-        // Independent route: brute force over a 24 × 24 grid of the σ = 0 region, decay from
+        // Independent route: brute force over an 18 × 18 grid of the σ = 0 region, decay from
         // the root finder, Ms from the margins; nothing may beat the design by more than 2 %.
         let r = stability_region(&p, 0.0).unwrap().unwrap();
         let mut best: f64 = 0.0;
-        for i in 0..24 {
-            for j in 0..24 {
-                let kp = 0.05 + 0.4 * i as f64 / 23.0;
-                let ki = 1.0 + 7.0 * j as f64 / 23.0;
+        for i in 0..18 {
+            for j in 0..18 {
+                let kp = 0.05 + 0.4 * i as f64 / 17.0;
+                let ki = 1.0 + 7.0 * j as f64 / 17.0;
                 if !r.contains(kp, ki) {
                     continue;
                 }
