@@ -217,13 +217,15 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
         }
         if let Some(q) = &r.rounding {
             println!(
-                "{}: gains rounded to {} significant digits (Kp {}, Ki {}): decay {} 1/s, cost {} %",
+                "{}: gains rounded to {} significant digits (Kp {}, Ki {}): decay {} 1/s, cost {} % \
+                 of the decay rate, Ms {}",
                 r.method,
                 q.digits,
                 crate::table::sig(q.kp),
                 crate::table::sig(q.ki),
                 num(q.decay_rate, 4),
-                num(q.decay_cost_pct, 3)
+                num(q.decay_cost_pct, 3),
+                fixed_or_sci(q.ms, 3)
             );
         }
         if let Some(nm) = &r.numerics {
@@ -231,8 +233,8 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
                 println!(
                     "{}: warning: the metrics did not converge to 0.01 pp / 0.1 % (last change {} pp, {} relative)",
                     r.method,
-                    fixed_or_sci(nm.step.overshoot_change_pp, 4),
-                    fixed_or_sci(nm.step.relative_change.max(nm.disturbance.relative_change), 2)
+                    num(Some(nm.step.overshoot_change_pp), 4),
+                    num(Some(nm.step.relative_change.max(nm.disturbance.relative_change)), 2)
                 );
             }
         }
