@@ -25,7 +25,7 @@
 mod summary;
 mod validate;
 
-pub use summary::{Check, ErrorStats, FormationErrors, Summary};
+pub use summary::{Check, ErrorStats, FormationErrors, Summary, SummaryBuilder};
 pub use validate::{ValidCascade, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE};
 
 use serde::{Deserialize, Serialize};

@@ -80,6 +80,64 @@ pub struct Summary {
     pub steps: usize,
 }
 
+/// Builds a [`Summary`] from control updates measured outside [`crate::simulate`] (a live
+/// run on real or remote robots), with the same statistics and verdict as a simulation.
+#[derive(Debug, Clone, Default)]
+pub struct SummaryBuilder(Measurements);
+
+impl SummaryBuilder {
+    /// Nothing measured yet.
+    #[must_use]
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// One control update at time `t` \[s\]: the tracking error `p_d − p`, the distance
+    /// between the two axle midpoints \[m\], D \[m\], whether a wheel voltage was limited and
+    /// whether wheel-speed references were scaled. `settled` selects the `_after_settling`
+    /// statistics too.
+    #[allow(clippy::too_many_arguments)]
+    pub fn control_update(
+        &mut self,
+        t: f64,
+        settled: bool,
+        error: &[f64; 4],
+        body_distance: f64,
+        point_distance: f64,
+        saturated: bool,
+        scaled: bool,
+    ) {
+        let m = &mut self.0;
+        for (a, &e) in m.acc.iter_mut().zip(error) {
+            a.add(e, settled);
+        }
+        let b2 = body_distance * body_distance;
+        if b2 < m.min_body2 {
+            m.min_body2 = b2;
+            m.min_body_t = t;
+        }
+        m.min_point = m.min_point.min(point_distance);
+        if point_distance < SINGULAR_DISTANCE && m.singular.is_none() {
+            m.singular = Some(t);
+        }
+        m.n_ctl += 1;
+        m.n_sat += usize::from(saturated);
+        m.n_scaled += usize::from(scaled);
+    }
+
+    /// Control updates so far.
+    #[must_use]
+    pub fn updates(&self) -> usize {
+        self.0.n_ctl
+    }
+
+    /// The summary and verdict under `cfg`'s thresholds; `steps` is reported as is.
+    #[must_use]
+    pub fn finish(&self, cfg: &CascadeConfig, steps: usize) -> Summary {
+        self.0.summary(cfg, steps)
+    }
+}
+
 #[derive(Debug, Default, Clone, Copy)]
 pub(crate) struct Acc {
     sum2: f64,

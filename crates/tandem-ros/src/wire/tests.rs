@@ -1,0 +1,263 @@
+//! Golden bytes derived by hand from the CDR rules (see `cdr.rs`) and the `.msg` definitions,
+//! and the type hashes ROS 2 publishes for these messages.
+
+use super::cdr::CdrError;
+use super::msg::*;
+use super::rmw::*;
+use super::typehash;
+
+const TWIST_HASH: &str = "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a";
+const ODOM_HASH: &str = "RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0";
+
+#[test]
+fn type_hashes_match_ros2() {
+    // Computed here from the type descriptions (REP 2011), compared with the hashes that
+    // ROS 2 Jazzy's generated type support carries.
+    assert_eq!(Twist::type_hash(), TWIST_HASH);
+    assert_eq!(Odometry::type_hash(), ODOM_HASH);
+    // One field changed changes the hash: the test can fail.
+    let mut d = Twist::type_description();
+    d.main.fields[0].name = "linea";
+    assert_ne!(typehash::rihs01(&d), TWIST_HASH);
+}
+
+#[test]
+fn canonical_json_of_twist_is_the_rep_2011_text() {
+    let j = typehash::canonical_json(&Twist::type_description());
+    let field = |n: &str, t: u8, nested: &str| {
+        format!("{{\"name\": \"{n}\", \"type\": {{\"type_id\": {t}, \"capacity\": 0, \"string_capacity\": 0, \"nested_type_name\": \"{nested}\"}}}}")
+    };
+    let v3 = "geometry_msgs/msg/Vector3";
+    let expected = format!(
+        "{{\"type_description\": {{\"type_name\": \"geometry_msgs/msg/Twist\", \"fields\": [{}, {}]}}, \
+         \"referenced_type_descriptions\": [{{\"type_name\": \"{v3}\", \"fields\": [{}, {}, {}]}}]}}",
+        field("linear", 1, v3),
+        field("angular", 1, v3),
+        field("x", 11, ""),
+        field("y", 11, ""),
+        field("z", 11, "")
+    );
+    assert_eq!(j, expected);
+}
+
+#[test]
+fn twist_golden_bytes() {
+    let t = Twist {
+        linear: Vector3 {
+            x: 1.0,
+            y: 0.0,
+            z: 0.0,
+        },
+        angular: Vector3 {
+            x: 0.0,
+            y: 2.0,
+            z: -0.5,
+        },
+    };
+    #[rustfmt::skip]
+    let expected: [u8; 52] = [
+        // Encapsulation: representation id CDR_LE = 0x0001 (big-endian in the header), options 0.
+        0x00, 0x01, 0x00, 0x00,
+        // linear.x = 1.0 = 0x3FF0_0000_0000_0000, little-endian; body offset 0 (aligned to 8).
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xF0, 0x3F,
+        // linear.y = 0.0, linear.z = 0.0.
+        0, 0, 0, 0, 0, 0, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0,
+        // angular.x = 0.0.
+        0, 0, 0, 0, 0, 0, 0, 0,
+        // angular.y = 2.0 = 0x4000_0000_0000_0000.
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40,
+        // angular.z = -0.5 = 0xBFE0_0000_0000_0000 (sign bit, exponent 1022).
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xE0, 0xBF,
+    ];
+    assert_eq!(t.to_cdr(), expected);
+    assert_eq!(Twist::from_cdr(&expected).unwrap(), t);
+    // Truncated, NaN, trailing data: refused with the field named.
+    assert!(matches!(
+        Twist::from_cdr(&expected[..51]),
+        Err(CdrError::Truncated { .. })
+    ));
+    let mut nan = expected;
+    nan[44..52].copy_from_slice(&f64::NAN.to_le_bytes());
+    let e = Twist::from_cdr(&nan).unwrap_err().to_string();
+    assert!(e.contains("twist.angular") && e.contains("finite"), "{e}");
+    let mut long = expected.to_vec();
+    long.extend_from_slice(&[0; 8]);
+    assert!(matches!(
+        Twist::from_cdr(&long),
+        Err(CdrError::Trailing { .. })
+    ));
+}
+
+fn odom() -> Odometry {
+    let mut pc = [0.0; 36];
+    pc[0] = 0.25; // var(x)
+    pc[35] = 0.5; // var(yaw)
+    let mut tc = [0.0; 36];
+    tc[7] = -1.0; // row 1, column 1 (var(vy)), an odd value to find
+    Odometry {
+        header: Header {
+            stamp: Time {
+                sec: 0x0102_0304,
+                nanosec: 5,
+            },
+            frame_id: "r1/odom".into(),
+        },
+        child_frame_id: "r1/base_link".into(),
+        pose: PoseWithCovariance {
+            pose: Pose {
+                position: Point {
+                    x: 1.0,
+                    y: 2.0,
+                    z: 0.0,
+                },
+                orientation: Quaternion::from_yaw(0.0),
+            },
+            covariance: pc,
+        },
+        twist: TwistWithCovariance {
+            twist: Twist {
+                linear: Vector3 {
+                    x: 0.5,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                angular: Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 1.0,
+                },
+            },
+            covariance: tc,
+        },
+    }
+}
+
+#[test]
+fn odometry_golden_layout() {
+    let b = odom().to_cdr();
+    // Body offsets (after the 4-byte header): 0 sec, 4 nanosec, 8 len("r1/odom\0") = 8,
+    // 12..20 the text, 20 len("r1/base_link\0") = 13, 24..37 the text, 3 bytes of padding to
+    // align the first double at 40; position 40..64, orientation 64..96, pose covariance
+    // 96..384 (36 doubles, no length: a fixed array), twist 384..432, twist covariance
+    // 432..720. The payload is 4 + 720 bytes.
+    assert_eq!(b.len(), 724);
+    let body = &b[4..];
+    assert_eq!(&b[..4], &[0, 1, 0, 0]);
+    assert_eq!(&body[0..8], &[4, 3, 2, 1, 5, 0, 0, 0]);
+    assert_eq!(&body[8..12], &[8, 0, 0, 0]);
+    assert_eq!(&body[12..20], b"r1/odom\0");
+    assert_eq!(&body[20..24], &[13, 0, 0, 0]);
+    assert_eq!(&body[24..37], b"r1/base_link\0");
+    assert_eq!(&body[37..40], &[0, 0, 0]);
+    let f = |o: usize| f64::from_le_bytes(body[o..o + 8].try_into().unwrap());
+    assert_eq!((f(40), f(48), f(56)), (1.0, 2.0, 0.0));
+    assert_eq!((f(64), f(72), f(80), f(88)), (0.0, 0.0, 0.0, 1.0)); // x y z w
+    assert_eq!((f(96), f(96 + 35 * 8)), (0.25, 0.5));
+    assert_eq!((f(384), f(384 + 40)), (0.5, 1.0)); // linear.x, angular.z
+    assert_eq!(f(432 + 7 * 8), -1.0);
+    assert_eq!(Odometry::from_cdr(&b).unwrap(), odom());
+    // A bad frame id (no NUL) is one clear error.
+    let mut bad = b.clone();
+    bad[4 + 19] = b'x';
+    let e = Odometry::from_cdr(&bad).unwrap_err().to_string();
+    assert!(e.contains("header.frame_id"), "{e}");
+}
+
+#[test]
+fn quaternion_yaw_round_trip() {
+    for &yaw in &[0.0, 0.3, -2.0, 3.1, -3.1] {
+        let q = Quaternion::from_yaw(yaw);
+        assert!((q.yaw() - yaw).abs() < 1e-12, "{yaw}");
+        assert!((q.z * q.z + q.w * q.w - 1.0).abs() < 1e-15);
+    }
+    // An independent route: rotating the x axis by q gives (cos yaw, sin yaw).
+    let q = Quaternion::from_yaw(0.7);
+    let (x, y) = (
+        1.0 - 2.0 * q.z * q.z,         // R00 with qx = qy = 0
+        2.0 * (q.x * q.y + q.z * q.w), // R10
+    );
+    assert!((x - 0.7f64.cos()).abs() < 1e-15 && (y - 0.7f64.sin()).abs() < 1e-15);
+}
+
+#[test]
+fn time_from_seconds() {
+    let t = Time::from_secs_f64(12.25);
+    assert_eq!((t.sec, t.nanosec), (12, 250_000_000));
+    assert_eq!(t.as_secs_f64(), 12.25);
+    assert_eq!(Time::from_secs_f64(f64::NAN), Time::default());
+}
+
+#[test]
+fn key_expressions() {
+    assert_eq!(
+        topic_keyexpr::<Twist>(0, "/r1/cmd_vel").unwrap(),
+        format!("0/r1/cmd_vel/geometry_msgs::msg::dds_::Twist_/{TWIST_HASH}")
+    );
+    assert_eq!(
+        topic_keyexpr::<Odometry>(7, "/r2/odom").unwrap(),
+        format!("7/r2/odom/nav_msgs::msg::dds_::Odometry_/{ODOM_HASH}")
+    );
+    for bad in ["r1/cmd_vel", "/r1//cmd_vel", "/1r/x", "/r 1/x", "/"] {
+        assert!(topic_keyexpr::<Twist>(0, bad).is_err(), "{bad}");
+    }
+    assert!(check_node_name("tandem_formation").is_ok());
+    assert!(check_node_name("r-1").is_err());
+}
+
+#[test]
+fn liveliness_tokens() {
+    let n = NodeIdentity {
+        domain: 0,
+        zid: "1234abcd".into(),
+        node_id: 0,
+        namespace: "/".into(),
+        name: "r1".into(),
+    };
+    assert_eq!(n.node_token(), "@ros2_lv/0/1234abcd/0/0/NN/%/%/r1");
+    assert_eq!(
+        n.topic_token::<Odometry>(1, EntityKind::Publisher, "/r1/odom", 10)
+            .unwrap(),
+        format!("@ros2_lv/0/1234abcd/0/1/MP/%/%/r1/%r1%odom/nav_msgs::msg::dds_::Odometry_/{ODOM_HASH}/::,10:,:,:,,")
+    );
+    assert_eq!(
+        n.topic_token::<Twist>(2, EntityKind::Subscription, "/r1/cmd_vel", 42)
+            .unwrap(),
+        format!("@ros2_lv/0/1234abcd/0/2/MS/%/%/r1/%r1%cmd_vel/geometry_msgs::msg::dds_::Twist_/{TWIST_HASH}/::,:,:,:,,")
+    );
+}
+
+#[test]
+fn attachment_golden_bytes() {
+    let gid: [u8; 16] = std::array::from_fn(|i| i as u8);
+    let a = Attachment {
+        sequence_number: 1,
+        source_timestamp: 0x0102_0304_0506_0708,
+        source_gid: gid,
+    };
+    let b = a.encode(AttachmentFormat::Values);
+    #[rustfmt::skip]
+    let mut expected = vec![
+        // sequence_number: i64 little-endian.
+        1, 0, 0, 0, 0, 0, 0, 0,
+        // source_timestamp: i64 little-endian.
+        8, 7, 6, 5, 4, 3, 2, 1,
+        // source_gid: a sequence, LEB128 length 16 = 0x10, then the bytes.
+        0x10,
+    ];
+    expected.extend(0u8..16);
+    assert_eq!(b, expected);
+    assert_eq!(b.len(), 33);
+    assert_eq!(Attachment::decode(&b).unwrap(), a);
+    // The keyed layout: each value after its name (LEB128 length, UTF-8 bytes).
+    let k = a.encode(AttachmentFormat::Keyed);
+    assert_eq!(&k[..16], b"\x0fsequence_number");
+    assert_eq!(k.len(), 33 + 16 + 17 + 11);
+    assert_eq!(Attachment::decode(&k).unwrap(), a);
+    assert!(Attachment::decode(&b[..32]).is_err());
+    let mut wrong = b.clone();
+    wrong[16] = 24;
+    assert!(Attachment::decode(&wrong).is_err());
+    assert!(Distro::parse("humble").is_err());
+    assert_eq!(Distro::parse("Jazzy").unwrap(), Distro::Jazzy);
+}
