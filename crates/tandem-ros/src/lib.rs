@@ -88,7 +88,11 @@ impl RosError {
             | Self::Rmw(_)
             | Self::Scenario(_)
             | Self::Decode { .. } => 2,
-            Self::Run(tandem_run::RunError::Scenario(_)) => 2,
+            Self::Run(tandem_run::RunError::Scenario(_))
+            | Self::Run(tandem_run::RunError::Io {
+                what: "cannot read",
+                ..
+            }) => 2,
             _ => 1,
         }
     }

@@ -81,13 +81,21 @@ enum Command {
         #[arg(long, allow_hyphen_values = true)]
         pose: Option<String>,
         /// Odometry rate (Hz).
-        #[arg(long = "odom-rate", default_value_t = 50.0)]
+        #[arg(
+            long = "odom-rate",
+            default_value_t = 50.0,
+            allow_negative_numbers = true
+        )]
         odom_rate: f64,
         /// Stop when no command came for this long (s).
-        #[arg(long = "cmd-timeout", default_value_t = 0.5)]
+        #[arg(
+            long = "cmd-timeout",
+            default_value_t = 0.5,
+            allow_negative_numbers = true
+        )]
         cmd_timeout: f64,
         /// Exit after this long (s); default: until SIGINT.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
         #[command(flatten)]
         session: SessionArgs,
@@ -101,13 +109,21 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         /// Run time (s) from the first odometry of both robots (default: simulation.duration).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
         /// Odometry older than this (s) stops every robot until it is fresh again.
-        #[arg(long = "odom-timeout", default_value_t = 0.3)]
+        #[arg(
+            long = "odom-timeout",
+            default_value_t = 0.3,
+            allow_negative_numbers = true
+        )]
         odom_timeout: f64,
         /// Wait at most this long (s) for the robots' first odometry.
-        #[arg(long = "start-timeout", default_value_t = 30.0)]
+        #[arg(
+            long = "start-timeout",
+            default_value_t = 30.0,
+            allow_negative_numbers = true
+        )]
         start_timeout: f64,
         /// Output directory.
         #[arg(long, default_value = "tandem-out/live")]

@@ -56,6 +56,10 @@ fn bad_arguments_get_one_line_and_exit_2() {
     one_line_exit_2(&["sim-robot", "--nme", "r1"], "--nme");
     one_line_exit_2(&["formation", "--odom-timeout", "-1"], "--odom-timeout");
     one_line_exit_2(&["formation", "--duration", "0"], "--duration");
+    one_line_exit_2(
+        &["sim-robot", "--name", "r1", "--duration", "-3"],
+        "--duration",
+    );
     one_line_exit_2(&["formation", "/nonexistent/s.toml"], "/nonexistent/s.toml");
     one_line_exit_2(
         &["formation", "--set", "simulation.step=-1"],
