@@ -603,3 +603,142 @@ mod erased {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_robot::cascade::Sample;
+    use tandem_robot::InnerLoop;
+    use tandem_scenario::Scenario;
+
+    fn scenario(overrides: &[&str]) -> ValidScenario {
+        let o: Vec<String> = overrides.iter().map(|s| (*s).to_string()).collect();
+        Scenario::parse_with_overrides(tandem_scenario::DEFAULT_TOML, &o)
+            .unwrap()
+            .validate()
+            .unwrap()
+    }
+
+    /// The law closed around kinematic robots (body rates = commands, exact arcs) must
+    /// reproduce `tandem_robot::simulate` with the ideal inner loop, which computes the same
+    /// law through its own code path (the cascade's references and wheel map).
+    #[test]
+    fn law_on_kinematic_robots_reproduces_the_ideal_cascade() {
+        let valid = scenario(&[
+            "simulation.duration=5",
+            "simulation.inner_loop=\"ideal\"",
+            "output.sample_period=0.001",
+            "evaluation.settling_time=1",
+        ]);
+        let cfg = valid.config();
+        assert_eq!(cfg.inner_loop, InnerLoop::Ideal);
+        let mut rows: Vec<Sample> = Vec::new();
+        let sim = tandem_robot::simulate(valid.cascade(), &mut rows, |_| {}).unwrap();
+        let mut poses = [0, 1].map(|i| {
+            let r = &cfg.robots[i];
+            CachedPose::new(r.drive.pose_from_point(r.point[0], r.point[1], r.heading))
+        });
+        let mut builder = SummaryBuilder::new();
+        let mut worst: f64 = 0.0;
+        for (n, row) in rows.iter().enumerate() {
+            let t = n as f64 * cfg.step;
+            let law = evaluate_law(cfg, t, &[poses[0].pose, poses[1].pose]);
+            for i in 0..2 {
+                worst = worst
+                    .max((law.points[2 * i] - row.robots[i].x).abs())
+                    .max((law.points[2 * i + 1] - row.robots[i].y).abs());
+            }
+            // The simulator evaluates its statistics at every control instant, the last
+            // one included, and advances the robots after every one but the last.
+            let (bx, by) = (
+                poses[0].pose.x - poses[1].pose.x,
+                poses[0].pose.y - poses[1].pose.y,
+            );
+            builder.control_update(
+                t,
+                t >= cfg.settling_time,
+                &law.error,
+                (bx * bx + by * by).sqrt(),
+                law.actual.distance,
+                false,
+                false,
+            );
+            if n + 1 < rows.len() {
+                for (p, (v, w)) in poses.iter_mut().zip(law.commands) {
+                    p.advance(v, w, cfg.step);
+                }
+            }
+        }
+        assert!(worst < 1e-9, "points differ by {worst} m");
+        // The summary assembled from outside matches the simulator's own statistics.
+        let live = builder.finish(cfg, sim.steps);
+        let pairs = [
+            (live.errors.xc.rms, sim.errors.xc.rms),
+            (live.errors.distance.max_abs, sim.errors.distance.max_abs),
+            (
+                live.errors.bearing.max_abs_after_settling,
+                sim.errors.bearing.max_abs_after_settling,
+            ),
+            (live.min_distance_m, sim.min_distance_m),
+        ];
+        for (a, b) in pairs {
+            assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-3), "{a} vs {b}");
+        }
+        assert_eq!(live.verdict, sim.verdict);
+    }
+
+    #[test]
+    fn jitter_quantiles_and_option_ranges() {
+        let mut v: Vec<f64> = (0..=100).map(f64::from).collect();
+        v.reverse();
+        let j = Jitter::from_lateness(&mut v);
+        assert_eq!(
+            (j.samples, j.p50_s, j.p99_s, j.max_s),
+            (101, 50.0, 99.0, 100.0)
+        );
+        assert_eq!(Jitter::from_lateness(&mut []).samples, 0);
+        let ok = FormationOptions {
+            duration: None,
+            odom_timeout: 0.3,
+            start_timeout: 30.0,
+            out: "x".into(),
+        };
+        assert!(check_options(&ok).is_ok());
+        for bad in [
+            FormationOptions {
+                odom_timeout: 0.0,
+                ..ok.clone()
+            },
+            FormationOptions {
+                duration: Some(f64::NAN),
+                ..ok.clone()
+            },
+            FormationOptions {
+                start_timeout: -1.0,
+                ..ok.clone()
+            },
+        ] {
+            assert!(matches!(check_options(&bad), Err(RosError::Arg { .. })));
+        }
+    }
+
+    #[test]
+    fn predicted_pose_follows_the_measured_arc() {
+        let m = Measured {
+            pose: Pose {
+                x: 0.0,
+                y: 0.0,
+                phi: 0.0,
+            },
+            v: 0.2,
+            w: 0.5,
+            at: Instant::now(),
+        };
+        let later = m.at + Duration::from_millis(400);
+        let p = predicted(&m, later);
+        // Closed form of the arc: x = (v/ω) sin(ωt), y = (v/ω)(1 − cos(ωt)).
+        let (r, a): (f64, f64) = (0.2 / 0.5, 0.5 * 0.4);
+        assert!((p.x - r * a.sin()).abs() < 1e-12 && (p.y - r * (1.0 - a.cos())).abs() < 1e-12);
+        assert!((p.phi - a).abs() < 1e-12);
+    }
+}

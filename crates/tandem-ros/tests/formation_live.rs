@@ -184,3 +184,99 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
     assert!(csv.lines().count() > 1500, "{} rows", csv.lines().count());
     assert!(out.join("report.html").exists());
 }
+
+#[test]
+fn sigint_sends_zero_commands_and_still_writes_the_outputs() {
+    let port = free_port();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("int");
+    let formation = Proc::spawn(
+        "formation",
+        &[
+            "formation",
+            "--set",
+            "simulation.control_period=0.01",
+            "--duration",
+            "60",
+            "--start-timeout",
+            "20",
+            "--listen",
+            &ep(port),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    let _r1 = Proc::spawn(
+        "r1",
+        &[
+            "sim-robot",
+            "--name",
+            "r1",
+            "--connect",
+            &ep(port),
+            "--duration",
+            "40",
+        ],
+    );
+    let _r2 = Proc::spawn(
+        "r2",
+        &[
+            "sim-robot",
+            "--name",
+            "r2",
+            "--connect",
+            &ep(port),
+            "--duration",
+            "40",
+        ],
+    );
+    let opts = SessionOptions {
+        connect: vec![ep(port)],
+        listen: vec!["tcp/127.0.0.1:0".into()],
+        ..Default::default()
+    };
+    let mut mon = RosNode::new(opts.open().unwrap(), &opts, "monitor").unwrap();
+    let log: Arc<Mutex<Vec<(usize, f64, f64)>>> = Arc::default();
+    let mut subs = Vec::new();
+    for (i, topic) in ["/r1/cmd_vel", "/r2/cmd_vel"].iter().enumerate() {
+        let l = Arc::clone(&log);
+        subs.push(
+            mon.subscribe::<Twist, _>(topic, move |r| {
+                let m = r.expect("commands decode").message;
+                l.lock().unwrap().push((i, m.linear.x, m.angular.z));
+            })
+            .unwrap(),
+        );
+    }
+    let t0 = Instant::now();
+    while log.lock().unwrap().iter().filter(|c| c.1 != 0.0).count() < 100 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(25),
+            "the formation never ran"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let pid = formation.0.as_ref().unwrap().id().to_string();
+    let st = std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let (code, stdout, stderr) = formation.wait(Duration::from_secs(20));
+    assert_eq!(code, Some(0), "{stdout}\n{stderr}");
+    std::thread::sleep(Duration::from_millis(300));
+    let l = log.lock().unwrap();
+    for i in 0..2 {
+        let last = l.iter().rev().find(|c| c.0 == i).unwrap();
+        assert_eq!(
+            (last.1, last.2),
+            (0.0, 0.0),
+            "robot {}: last command {last:?}",
+            i + 1
+        );
+    }
+    let live: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("live.json")).unwrap()).unwrap();
+    assert_eq!(live["interrupted"], true);
+    assert!(out.join("summary.json").exists() && out.join("report.html").exists());
+}
