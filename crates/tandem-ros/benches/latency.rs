@@ -104,11 +104,7 @@ fn round_trip() {
         })
         .expect("publish");
         let limit = sent + Duration::from_secs(1);
-        loop {
-            let Ok((at, got)) = rx.recv_timeout(limit.saturating_duration_since(Instant::now()))
-            else {
-                break;
-            };
+        while let Ok((at, got)) = rx.recv_timeout(limit.saturating_duration_since(Instant::now())) {
             if (got - v).abs() < 1e-12 {
                 if k >= 20 {
                     rtt.push(at.duration_since(sent).as_secs_f64());
