@@ -26,7 +26,7 @@ pub mod fleet;
 mod summary;
 mod validate;
 
-pub use summary::{Check, ErrorStats, FormationErrors, Summary};
+pub use summary::{Check, ErrorStats, FormationErrors, Summary, SummaryBuilder};
 pub(crate) use validate::{check_robot, run_checks};
 pub use validate::{ValidCascade, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE};
 
