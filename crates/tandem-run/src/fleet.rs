@@ -226,65 +226,33 @@ pub struct FleetRow {
     pub robots: Vec<FleetRobotSample>,
 }
 
-/// At most `capacity` evenly spaced rows of a fleet run plus the last (stride doubling, as
-/// [`crate::Decimated`]).
+/// At most `capacity` evenly spaced rows of a fleet run plus the last (a
+/// [`crate::sinks::Thinned`] of rows).
 #[derive(Debug, Clone)]
-pub struct FleetDecimated {
-    capacity: usize,
-    stride: usize,
-    seen: usize,
-    kept: Vec<FleetRow>,
-    last: Option<FleetRow>,
-}
+pub struct FleetDecimated(crate::sinks::Thinned<FleetRow>);
 
 impl FleetDecimated {
     /// A buffer of at most `capacity` (at least 2) rows.
     #[must_use]
     pub fn new(capacity: usize) -> Self {
-        Self {
-            capacity: capacity.max(2),
-            stride: 1,
-            seen: 0,
-            kept: Vec::new(),
-            last: None,
-        }
+        Self(crate::sinks::Thinned::new(capacity))
     }
 
     /// The kept rows in time order, ending with the last.
     #[must_use]
-    pub fn into_rows(mut self) -> Vec<FleetRow> {
-        if let Some(last) = self.last {
-            if self.kept.last().is_none_or(|k| k.t < last.t) {
-                self.kept.push(last);
-            }
-        }
-        self.kept
+    pub fn into_rows(self) -> Vec<FleetRow> {
+        self.0.into_items()
     }
 }
 
 impl FleetSink for FleetDecimated {
     fn record(&mut self, s: &FleetSample<'_>) -> Result<(), RobotError> {
-        let own = || FleetRow {
+        self.0.push(|| FleetRow {
             t: s.t,
             centroid: s.centroid,
             centroid_d: s.centroid_d,
             robots: s.robots.to_vec(),
-        };
-        if self.seen.is_multiple_of(self.stride) {
-            if self.kept.len() == self.capacity {
-                let mut i = 0;
-                self.kept.retain(|_| {
-                    i += 1;
-                    (i - 1) % 2 == 0
-                });
-                self.stride *= 2;
-            }
-            if self.seen.is_multiple_of(self.stride) {
-                self.kept.push(own());
-            }
-        }
-        self.seen += 1;
-        self.last = Some(own());
+        });
         Ok(())
     }
 }

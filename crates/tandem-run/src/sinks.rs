@@ -141,20 +141,19 @@ impl<W: Write> SampleSink for CsvSink<W> {
     }
 }
 
-/// Keeps at most `capacity` evenly spaced samples of a run of any length, plus the last one:
-/// when full it drops every other sample and doubles its stride. Memory: `capacity + 1`
-/// samples (about 300 bytes each).
+/// At most `capacity` evenly spaced items of a stream of any length, plus the last one:
+/// when full it drops every other item and doubles its stride. Memory: `capacity + 1` items.
 #[derive(Debug, Clone)]
-pub struct Decimated {
+pub struct Thinned<T> {
     capacity: usize,
     stride: usize,
     seen: usize,
-    kept: Vec<Sample>,
-    last: Option<Sample>,
+    kept: Vec<T>,
+    last: Option<T>,
 }
 
-impl Decimated {
-    /// A buffer of at most `capacity` (at least 2) samples.
+impl<T> Thinned<T> {
+    /// A buffer of at most `capacity` (at least 2) items.
     #[must_use]
     pub fn new(capacity: usize) -> Self {
         let capacity = capacity.max(2);
@@ -167,20 +166,9 @@ impl Decimated {
         }
     }
 
-    /// The kept samples in time order, ending with the run's last sample.
-    #[must_use]
-    pub fn into_samples(mut self) -> Vec<Sample> {
-        if let Some(last) = self.last {
-            if self.kept.last().is_none_or(|k| k.t < last.t) {
-                self.kept.push(last);
-            }
-        }
-        self.kept
-    }
-}
-
-impl SampleSink for Decimated {
-    fn record(&mut self, s: &Sample) -> Result<(), RobotError> {
+    /// Offer the next item; `make` is called only when it is kept.
+    pub fn push(&mut self, make: impl Fn() -> T) {
+        let mut pushed = false;
         if self.seen.is_multiple_of(self.stride) {
             if self.kept.len() == self.capacity {
                 let mut i = 0;
@@ -191,11 +179,45 @@ impl SampleSink for Decimated {
                 self.stride *= 2;
             }
             if self.seen.is_multiple_of(self.stride) {
-                self.kept.push(*s);
+                self.kept.push(make());
+                pushed = true;
             }
         }
+        // The newest item is held apart when not kept, so the stream's end is always shown.
+        self.last = if pushed { None } else { Some(make()) };
         self.seen += 1;
-        self.last = Some(*s);
+    }
+
+    /// The kept items in order, ending with the stream's last.
+    #[must_use]
+    pub fn into_items(mut self) -> Vec<T> {
+        self.kept.extend(self.last);
+        self.kept
+    }
+}
+
+/// Keeps at most `capacity` evenly spaced samples of a run of any length, plus the last one
+/// (a [`Thinned`] of samples). Memory: `capacity + 1` samples (about 300 bytes each).
+#[derive(Debug, Clone)]
+pub struct Decimated(Thinned<Sample>);
+
+impl Decimated {
+    /// A buffer of at most `capacity` (at least 2) samples.
+    #[must_use]
+    pub fn new(capacity: usize) -> Self {
+        Self(Thinned::new(capacity))
+    }
+
+    /// The kept samples in time order, ending with the run's last sample.
+    #[must_use]
+    pub fn into_samples(self) -> Vec<Sample> {
+        self.0.into_items()
+    }
+}
+
+impl SampleSink for Decimated {
+    fn record(&mut self, s: &Sample) -> Result<(), RobotError> {
+        self.0.push(|| *s);
         Ok(())
     }
 }
