@@ -121,6 +121,58 @@ pub fn damped_pinv(j: &Matrix4<f64>, lambda: f64) -> Option<Matrix4<f64>> {
         .map(|m| jt * m)
 }
 
+/// The bearing error `wrap(Φ_d − atan2(dy, dx))` of eq. (7), computed as the angle from
+/// `d = (dx, dy)` to the desired direction `u_d = (cos Φ_d, sin Φ_d)`:
+/// `atan2(d × u_d, d · u_d)`. The control loop calls it every period with a desired bearing
+/// that rarely changes, so `sin Φ_d, cos Φ_d` are cached, and for the small errors of a
+/// tracking formation (`|d × u_d| <= 0.05 (d · u_d)`) the arctangent is its series
+/// `z − z³/3 + … − z¹¹/11` (truncation below `0.05¹³/13 ≈ 1e-18` rad), with no library call;
+/// larger errors take `atan2`.
+#[derive(Debug, Clone, Copy)]
+pub struct BearingError {
+    phi_d: f64,
+    s: f64,
+    c: f64,
+}
+
+impl Default for BearingError {
+    fn default() -> Self {
+        Self {
+            phi_d: f64::NAN,
+            s: 0.0,
+            c: 1.0,
+        }
+    }
+}
+
+impl BearingError {
+    /// Largest `|z| = |d × u_d| / (d · u_d)` for the series.
+    const SERIES_MAX: f64 = 0.05;
+
+    /// `wrap(Φ_d − atan2(dy, dx))` \[rad\], in (−π, π]; NaN in, NaN out.
+    #[inline]
+    pub fn of(&mut self, phi_d: f64, dx: f64, dy: f64) -> f64 {
+        if phi_d != self.phi_d {
+            (self.s, self.c) = phi_d.sin_cos();
+            self.phi_d = phi_d;
+        }
+        let cross = dx * self.s - dy * self.c;
+        let dot = dx * self.c + dy * self.s;
+        if dot > 0.0 && cross.abs() <= Self::SERIES_MAX * dot {
+            const I3: f64 = 1.0 / 3.0;
+            const I5: f64 = 1.0 / 5.0;
+            const I7: f64 = 1.0 / 7.0;
+            const I9: f64 = 1.0 / 9.0;
+            const I11: f64 = 1.0 / 11.0;
+            let z = cross / dot;
+            let z2 = z * z;
+            z * (1.0 - z2 * (I3 - z2 * (I5 - z2 * (I7 - z2 * (I9 - z2 * I11)))))
+        } else {
+            wrap_angle(phi_d - dy.atan2(dx))
+        }
+    }
+}
+
 /// Wrap an angle to (−π, π].
 #[inline]
 #[must_use]
@@ -219,6 +271,34 @@ mod tests {
         for i in 0..4 {
             assert_abs_diff_eq!(back[i], q[i], epsilon = 1e-15);
         }
+    }
+
+    #[test]
+    fn bearing_error_matches_the_atan2_route() {
+        // An independent route: the difference of two library atan2 angles, wrapped.
+        let mut be = BearingError::default();
+        let mut worst = 0.0f64;
+        let mut series = 0;
+        for i in 0..=72 {
+            let phi_d = -std::f64::consts::PI + f64::from(i) * std::f64::consts::TAU / 72.0;
+            for err in [
+                0.0, 1e-12, -3e-7, 1e-3, -0.02, 0.0499, -0.05, 0.051, 0.3, -1.0, 2.5, 3.1,
+            ] {
+                for d in [1e-3, 0.5, 40.0] {
+                    let phi = phi_d - err;
+                    let (dx, dy) = (d * phi.cos(), d * phi.sin());
+                    let want = wrap_angle(phi_d - dy.atan2(dx));
+                    let got = be.of(phi_d, dx, dy);
+                    worst = worst.max((got - want).abs());
+                    series += usize::from(f64::abs(err) < 0.049);
+                }
+            }
+        }
+        // Both routes round sin/cos/atan2 at the ulp level of angles up to π: 1e-15 rad.
+        assert!(worst < 1e-15, "worst difference {worst:e} rad");
+        assert!(series > 1000);
+        assert!(be.of(f64::NAN, 1.0, 0.0).is_nan());
+        assert!(be.of(0.0, f64::NAN, 0.0).is_nan());
     }
 
     #[test]

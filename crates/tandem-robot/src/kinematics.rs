@@ -208,7 +208,7 @@ impl CachedPose {
     /// `sin Δφ/Δφ` and `(cos Δφ − 1)/Δφ` for small steps, there is no cancellation as `ω → 0`
     /// and no trigonometric call in the common case (the heading's sine and cosine are
     /// rotated, and recomputed from φ every 1024 steps).
-    #[inline]
+    #[inline(always)]
     pub fn advance(&mut self, v: f64, w: f64, dt: f64) {
         let dphi = w * dt;
         let (s, c) = (self.s, self.c);

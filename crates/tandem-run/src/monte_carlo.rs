@@ -1,5 +1,6 @@
-//! Monte Carlo of a formation over wheel-plant uncertainty: every run draws each
-//! differential wheel's *actual* plant uniformly from a box around its design plant
+//! Monte Carlo of a formation over actuator-plant uncertainty: every run draws each
+//! actuator's *actual* plant (both wheels of a differential robot; the traction and the
+//! steering servo of a car-like one) uniformly from a box around its design plant
 //! (`k (1 ± δk)`, `h (1 ± δh)`, `T (1 ± δT)`), keeps the PIs designed on the nominal plants,
 //! and runs the whole formation; the result is the distribution of the errors, the closest
 //! approach and the pass rate.
@@ -15,8 +16,9 @@ use serde::Serialize;
 use tandem_plant::noise::SplitMix64;
 use tandem_plant::Fopdt;
 use tandem_report::{line_plot_svg, LinePlot, ReportError, Series};
-use tandem_robot::cascade::Discard;
-use tandem_scenario::{RobotKind, Scenario, ScenarioError, ValidRun};
+use tandem_robot::cascade::fleet::{simulate_fleet, FleetConfig, VehicleSetup};
+use tandem_robot::cascade::{Discard, WheelSetup};
+use tandem_scenario::{Scenario, ValidRun};
 
 use crate::RunError;
 
@@ -54,13 +56,11 @@ impl Uncertainty {
         Ok(Self { k, h, t })
     }
 
-    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<Fopdt, ScenarioError> {
+    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<Fopdt, RunError> {
         let mut f = |x: f64, d: f64| x * (1.0 + d * (2.0 * rng.uniform() - 1.0));
         let (k, h, t) = (f(p.k(), self.k), f(p.h(), self.h), f(p.t(), self.t));
-        Fopdt::new(k, h, t).map_err(|e| ScenarioError::Invalid {
-            key: "monte carlo plant".into(),
-            reason: e.to_string(),
-        })
+        Fopdt::new(k, h, t)
+            .map_err(|e| RunError::MonteCarlo(format!("a drawn plant is not valid: {e}")))
     }
 }
 
@@ -149,6 +149,15 @@ fn run_rng(seed: u64, i: usize) -> SplitMix64 {
     )
 }
 
+/// Every actuator of a fleet, in robot order: a differential robot's right then left wheel,
+/// a car's drive then steering servo.
+fn actuators(cfg: &mut FleetConfig) -> impl Iterator<Item = &mut WheelSetup> {
+    cfg.robots.iter_mut().flat_map(|r| match r {
+        VehicleSetup::Differential(d) => [&mut d.right, &mut d.left],
+        VehicleSetup::Ackermann(a) => [&mut a.drive, &mut a.steering],
+    })
+}
+
 /// Run `runs` perturbed copies of `scenario` (which must validate as it is). `progress(done)`
 /// is called after each run, from any thread.
 pub fn monte_carlo(
@@ -163,34 +172,27 @@ pub fn monte_carlo(
             "{runs} runs is out of range: accepted 1..={MAX_RUNS}"
         )));
     }
-    if scenario
-        .robots
-        .iter()
-        .any(|r| r.kind != RobotKind::Differential)
-    {
-        return Err(RunError::MonteCarlo(
-            "the Monte Carlo perturbs differential wheels only; this scenario has a car-like robot"
-                .into(),
-        ));
-    }
-    scenario.validate()?;
+    // Validated (and so tuned) once: every run keeps the nominal design and only swaps the
+    // plants it simulates.
+    let nominal = scenario.validate()?;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let per_run = (0..runs)
         .into_par_iter()
         .map(|i| {
             let mut rng = run_rng(seed, i);
-            let mut scn = scenario.clone();
-            for r in &mut scn.robots {
-                if let (Some(rw), Some(lw)) = (r.right_wheel, r.left_wheel) {
-                    r.right_wheel_actual = Some(uncertainty.draw(&rw, &mut rng)?);
-                    r.left_wheel_actual = Some(uncertainty.draw(&lw, &mut rng)?);
-                }
-            }
-            let valid = scn.validate()?;
-            let run = match valid.run() {
+            let mut perturb = |w: &mut WheelSetup| -> Result<(), RunError> {
+                w.actual = uncertainty.draw(&w.design, &mut rng)?;
+                Ok(())
+            };
+            let run = match nominal.run() {
                 ValidRun::Pair(c) => {
-                    let s = tandem_robot::simulate(c, &mut Discard, |_| {})?;
+                    let mut cfg = c.config().clone();
+                    for r in &mut cfg.robots {
+                        perturb(&mut r.right)?;
+                        perturb(&mut r.left)?;
+                    }
+                    let s = tandem_robot::simulate(&cfg.validate()?, &mut Discard, |_| {})?;
                     McRun {
                         run: i,
                         max_position_error_m: s
@@ -206,7 +208,11 @@ pub fn monte_carlo(
                     }
                 }
                 ValidRun::Fleet(f) => {
-                    let s = tandem_robot::cascade::fleet::simulate_fleet(f, &mut Discard, |_| {})?;
+                    let mut cfg = f.config().clone();
+                    for w in actuators(&mut cfg) {
+                        perturb(w)?;
+                    }
+                    let s = simulate_fleet(&cfg.validate()?, &mut Discard, |_| {})?;
                     let worst = |parity: usize| {
                         s.coordinate_max_after_settling
                             .iter()
@@ -402,5 +408,73 @@ mod tests {
         assert!(Uncertainty::new(0.0, 0.0, 0.0).is_err());
         assert!(Uncertainty::new(1.0, 0.0, 0.0).is_err());
         assert!(Uncertainty::new(-0.1, 0.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn a_vanishing_box_reproduces_the_nominal_run() {
+        // An independent route to run 0: the nominal scenario simulated on its own.
+        let scn = short();
+        let u = Uncertainty::new(1e-12, 1e-12, 1e-12).unwrap();
+        let mc = monte_carlo(&scn, 1, 3, u, |_| {}).unwrap();
+        let ValidRun::Pair(c) = scn.validate().unwrap().run().clone() else {
+            panic!("the default scenario is a pair")
+        };
+        let s = tandem_robot::simulate(&c, &mut Discard, |_| {}).unwrap();
+        let r = mc.per_run[0];
+        let want = s
+            .errors
+            .xc
+            .max_abs_after_settling
+            .max(s.errors.yc.max_abs_after_settling);
+        // A 1e-12 relative change of the plants moves the errors by far less than 1e-6.
+        assert!((r.max_position_error_m / want - 1.0).abs() < 1e-6);
+        assert!((r.min_distance_m / s.min_distance_m - 1.0).abs() < 1e-9);
+        assert_eq!(r.passed, s.passed);
+    }
+
+    #[test]
+    fn car_like_actuators_are_perturbed_too() {
+        let text = include_str!("../../../scenarios/mixed3.toml");
+        let valid = Scenario::parse_with_overrides(text, &[])
+            .unwrap()
+            .validate()
+            .unwrap();
+        let ValidRun::Fleet(f) = valid.run() else {
+            panic!("mixed3 is a fleet")
+        };
+        let mut cfg = f.config().clone();
+        let kinds: Vec<&str> = cfg.robots.iter().map(VehicleSetup::kind).collect();
+        assert!(kinds.contains(&"ackermann"), "{kinds:?}");
+        let n = actuators(&mut cfg).count();
+        assert_eq!(n, 2 * cfg.robots.len());
+        let u = Uncertainty::new(0.1, 0.2, 0.2).unwrap();
+        let mut rng = run_rng(4, 0);
+        for w in actuators(&mut cfg) {
+            w.actual = u.draw(&w.design, &mut rng).unwrap();
+        }
+        for r in &cfg.robots {
+            let ws = match r {
+                VehicleSetup::Differential(d) => [d.right, d.left],
+                VehicleSetup::Ackermann(a) => [a.drive, a.steering],
+            };
+            for w in ws {
+                assert_ne!(w.actual, w.design);
+                assert!((w.actual.t() / w.design.t() - 1.0).abs() <= 0.2);
+            }
+        }
+        // And the whole study runs on the mixed fleet.
+        let scn = Scenario::parse_with_overrides(
+            text,
+            &[
+                "simulation.duration=30".into(),
+                "evaluation.settling_time=20".into(),
+            ],
+        )
+        .unwrap();
+        let mc = monte_carlo(&scn, 3, 11, u, |_| {}).unwrap();
+        assert!(mc
+            .per_run
+            .iter()
+            .all(|r| r.max_position_error_m.is_finite()));
     }
 }

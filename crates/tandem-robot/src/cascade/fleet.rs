@@ -777,10 +777,15 @@ pub fn simulate_fleet(
     let mut rows = vec![FleetRobotSample::default(); n];
     let every = (steps / 100).max(1);
 
+    let (mut control_tick, mut sample_tick, mut progress_tick) = (
+        super::Every::new(nc),
+        super::Every::new(ns),
+        super::Every::new(every),
+    );
     for step_n in 0..=steps {
         let t = step_n as f64 * cfg.step;
-        let control = step_n.is_multiple_of(nc);
-        let sample = step_n.is_multiple_of(ns);
+        let control = control_tick.hit();
+        let sample = sample_tick.hit();
         if control || sample {
             let (c, v) = stepper.at(step_n as u64);
             want.update(&cfg.law, &cfg.trajectory, c, v, t);
@@ -899,7 +904,7 @@ pub fn simulate_fleet(
         for veh in &mut vehicles {
             veh.advance(cfg.inner_loop, cfg.step);
         }
-        if step_n.is_multiple_of(every) {
+        if progress_tick.hit() {
             progress(t);
         }
     }

@@ -36,7 +36,9 @@ use tandem_plant::noise::SplitMix64;
 use tandem_plant::{DelayedFopdt, Fopdt};
 
 use crate::error::RobotError;
-use crate::formation::{control_law, geometry, tracking_error, FormationGains, FormationState};
+use crate::formation::{
+    control_law, geometry, tracking_error, BearingError, FormationGains, FormationState,
+};
 use crate::kinematics::{CachedPose, DiffDrive};
 use crate::trajectory::{PathStepper, PlanarPath, Scalar};
 
@@ -365,6 +367,35 @@ impl Robot {
     }
 }
 
+/// `n % period == 0` for `n = 0, 1, 2, …` without a division in the step loop: call
+/// [`Every::hit`] once per step.
+pub(crate) struct Every {
+    period: usize,
+    left: usize,
+}
+
+impl Every {
+    /// A counter that hits at the first call, then every `period` calls (`period >= 1`).
+    pub(crate) fn new(period: usize) -> Self {
+        Self {
+            period: period.max(1),
+            left: 0,
+        }
+    }
+
+    /// Whether this step is a multiple of the period.
+    #[inline(always)]
+    pub(crate) fn hit(&mut self) -> bool {
+        if self.left == 0 {
+            self.left = self.period - 1;
+            true
+        } else {
+            self.left -= 1;
+            false
+        }
+    }
+}
+
 #[inline(always)]
 fn desired(cfg: &CascadeConfig, path: &mut PathStepper, n: usize) -> (FormationState, [f64; 4]) {
     let t = n as f64 * cfg.step;
@@ -419,18 +450,22 @@ pub fn simulate(
     let mut path = PathStepper::new(&cfg.trajectory, cfg.step);
     let mut m = summary::Measurements::default();
     let every = (steps / 100).max(1);
-    // (desired, actual, error) at the latest control update, reused by a row recorded then.
+    // (desired, points, error) at the latest control update, reused by a row recorded then.
     let zero = FormationState {
         xc: 0.0,
         yc: 0.0,
         distance: 0.0,
         bearing: 0.0,
     };
-    let mut last = (zero, zero, [0.0; 4]);
+    let mut last = (zero, [0.0; 4], [0.0; 4]);
+    let mut bearing_error = BearingError::default();
 
+    let (mut control_tick, mut sample_tick, mut progress_tick) =
+        (Every::new(nc), Every::new(ns), Every::new(every));
     for n in 0..=steps {
         let t = n as f64 * cfg.step;
-        if n % nc == 0 {
+        let control = control_tick.hit();
+        if control {
             let (x1, y1) = robots[0].point();
             let (x2, y2) = robots[1].point();
             let q = [x1, y1, x2, y2];
@@ -440,10 +475,19 @@ pub fn simulate(
                     what: "a robot's position",
                 });
             }
-            let p = geometry(&q);
+            // The error of eq. (7) without `geometry`'s atan2: the bearing error comes from
+            // the desired direction's cached sine and cosine (`BearingError`); the full
+            // actual state (with its bearing) is formed only for a recorded row.
+            let (dx, dy) = (x2 - x1, y2 - y1);
+            let distance = (dx * dx + dy * dy).sqrt();
             let (pd, pd_dot) = desired(cfg, &mut path, n);
-            let e = tracking_error(&pd, &p);
-            if !e.iter().chain(&pd_dot).all(|v| v.is_finite()) {
+            let e = [
+                pd.xc - 0.5 * (x1 + x2),
+                pd.yc - 0.5 * (y1 + y2),
+                pd.distance - distance,
+                bearing_error.of(pd.bearing, dx, dy),
+            ];
+            if !(e.iter().all(|v| v.is_finite()) && pd_dot.iter().all(|v| v.is_finite())) {
                 return Err(RobotError::Diverged {
                     time: t,
                     what: "the desired formation or its error",
@@ -462,8 +506,8 @@ pub fn simulate(
                 m.min_body2 = body2;
                 m.min_body_t = t;
             }
-            m.min_point = m.min_point.min(p.distance);
-            if p.distance < SINGULAR_DISTANCE && m.singular.is_none() {
+            m.min_point = m.min_point.min(distance);
+            if distance < SINGULAR_DISTANCE && m.singular.is_none() {
                 m.singular = Some(t);
             }
             if n < steps {
@@ -479,11 +523,12 @@ pub fn simulate(
                 m.n_sat += usize::from(sat);
                 m.n_scaled += usize::from(scaled);
             }
-            last = (pd, p, e);
+            last = (pd, q, e);
         }
-        if n % ns == 0 {
-            let (pd, p, e) = if n % nc == 0 {
-                last
+        if sample_tick.hit() {
+            let (pd, p, e) = if control {
+                let (pd, q, e) = last;
+                (pd, geometry(&q), e)
             } else {
                 let (pd, _) = desired(cfg, &mut path, n);
                 let (x1, y1) = robots[0].point();
@@ -512,7 +557,7 @@ pub fn simulate(
         for r in &mut robots {
             r.advance(cfg.inner_loop, cfg.step);
         }
-        if n % every == 0 {
+        if progress_tick.hit() {
             progress(t);
         }
     }
