@@ -50,7 +50,7 @@ const MAX_FROM_BYTES: u64 = 16 << 20;
 
 /// The JSON document of `--from`, read with a size cap (FIFOs and devices cannot exhaust
 /// memory).
-fn read_from_json(path: &std::path::Path) -> Result<serde_json::Value> {
+pub fn read_from_json(path: &std::path::Path) -> Result<serde_json::Value> {
     use std::io::Read;
     let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut text = String::new();
@@ -87,7 +87,7 @@ impl PlantArgs {
 }
 
 /// The `plant` object `{k, h, T}` of a JSON file written by `tandem identify --json`.
-fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
+pub fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
     let v = read_from_json(path)?;
     let get = |key: &str| {
         v["plant"][key]

@@ -90,6 +90,25 @@ fn bad_monte_carlo_input_is_one_line_and_writes_nothing() {
             vec!["--monte-carlo", "999999999", "--uncertainty", "k=5%"],
             "out of range",
         ),
+        (
+            vec!["--monte-carlo", "5", "--uncertainty", "cov"],
+            "needs --from",
+        ),
+        (
+            vec!["--monte-carlo", "5", "--uncertainty", "ci95"],
+            "needs --from",
+        ),
+        (
+            vec![
+                "--monte-carlo",
+                "5",
+                "--uncertainty",
+                "cov",
+                "--from",
+                "/nonexistent/ident.json",
+            ],
+            "ident.json",
+        ),
     ] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("run");
@@ -102,4 +121,58 @@ fn bad_monte_carlo_input_is_one_line_and_writes_nothing() {
         assert!(e.contains(want) && e.lines().count() == 1, "{args:?}: {e}");
         assert!(!out.exists(), "{args:?}");
     }
+}
+
+/// `--uncertainty cov --from ident.json`: the plants are drawn from the identification's own
+/// covariance; the relative standard deviations in monte_carlo.json are checked against the
+/// identification's std_errors / plant, read from its JSON independently.
+#[test]
+fn monte_carlo_draws_from_an_identification() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("right.csv");
+    tandem()
+        .args(["synth", "--plant", "seed-right", "--noise", "0.02", "--out"])
+        .arg(&csv)
+        .assert()
+        .success();
+    let a = tandem()
+        .args(["identify", "--json"])
+        .arg(&csv)
+        .assert()
+        .success();
+    let ident: Value = serde_json::from_slice(&a.get_output().stdout).unwrap();
+    let json = dir.path().join("ident.json");
+    std::fs::write(&json, serde_json::to_string(&ident).unwrap()).unwrap();
+    let run = |spec: &str, out: &str| -> Value {
+        let out = dir.path().join(out);
+        tandem()
+            .args(["simulate", "--out", out.to_str().unwrap()])
+            .args([
+                "--set",
+                "simulation.duration=20",
+                "--set",
+                "evaluation.settling_time=10",
+            ])
+            .args(["--monte-carlo", "4", "--uncertainty", spec, "--from"])
+            .arg(&json)
+            .assert()
+            .success();
+        serde_json::from_str(&std::fs::read_to_string(out.join("monte_carlo.json")).unwrap())
+            .unwrap()
+    };
+    let g = run("cov", "cov");
+    assert_eq!(g["distribution"]["kind"], "gaussian");
+    for key in ["k", "h", "T"] {
+        let rel =
+            ident["std_errors"][key].as_f64().unwrap() / ident["plant"][key].as_f64().unwrap();
+        let got = g["uncertainty"][key].as_f64().unwrap();
+        assert!((got / rel - 1.0).abs() < 1e-9, "{key}: {got} vs {rel}");
+    }
+    assert_eq!(g["per_run"].as_array().unwrap().len(), 4);
+    let b = run("ci95", "ci95");
+    assert_eq!(b["distribution"]["kind"], "uniform_box");
+    let h = ident["plant"]["h"].as_f64().unwrap();
+    let ci = &ident["ci95"]["h"];
+    let want = (h - ci[0].as_f64().unwrap()).max(ci[1].as_f64().unwrap() - h) / h;
+    assert!((b["uncertainty"]["h"].as_f64().unwrap() / want - 1.0).abs() < 1e-9);
 }

@@ -235,6 +235,18 @@ pub struct PerParameter<V> {
     pub y0: V,
 }
 
+/// The asymptotic covariance `s² (JᵀJ)⁻¹` of the estimates at the optimum, `s² = SSE/(n − 4)`
+/// (Seber & Wild, *Nonlinear Regression*, §2.1): what a Monte Carlo over the identified plant
+/// draws from (`tandem simulate --monte-carlo N --uncertainty cov --from ident.json`).
+/// Units are the products of the parameters' units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Covariance {
+    /// The order of the rows and columns: `["k", "h", "T", "y0"]`.
+    pub order: [&'static str; 4],
+    /// The symmetric matrix.
+    pub matrix: [[f64; 4]; 4],
+}
+
 /// Residual statistics `e = y − ŷ` \[output unit\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ResidualStats {
@@ -347,6 +359,9 @@ pub struct Identification {
     pub std_errors: Option<PerParameter<f64>>,
     /// 95 % intervals `[lo, hi]`, clipped to `h >= 0`, `T >= 0` (see `ci95_clipped`).
     pub ci95: Option<PerParameter<[f64; 2]>>,
+    /// The covariance of `(k, h, T, y0)` behind `std_errors` (`None` where `JᵀJ` is
+    /// singular). The interval of `h` may come from its profile instead (`ci95_h_method`).
+    pub covariance: Option<Covariance>,
     /// Parameters whose interval was clipped at a physical limit or search bound (`h`, `T`).
     pub ci95_clipped: Vec<&'static str>,
     /// How the `h` interval was computed: `profile likelihood` (records up to
@@ -1153,6 +1168,20 @@ pub fn identify(
         full.normal(&best.p, h_b.0, &mut bufs).0
     };
     let s2 = sse / (n as f64 - 4.0);
+    let covariance = jtj.try_inverse().and_then(|c| {
+        let matrix: [[f64; 4]; 4] = std::array::from_fn(|i| {
+            // Symmetrised: the inverse of a symmetric matrix is symmetric up to rounding.
+            std::array::from_fn(|j| 0.5 * (c[(i, j)] + c[(j, i)]) * s2)
+        });
+        matrix
+            .iter()
+            .flatten()
+            .all(|x| x.is_finite())
+            .then_some(Covariance {
+                order: ["k", "h", "T", "y0"],
+                matrix,
+            })
+    });
     let se = jtj.try_inverse().and_then(|c| {
         let v: Vec<f64> = (0..4).map(|i| (c[(i, i)] * s2).max(0.0).sqrt()).collect();
         v.iter().all(|x| x.is_finite()).then(|| PerParameter {
@@ -1304,6 +1333,7 @@ pub fn identify(
         sse,
         std_errors: se,
         ci95: ci,
+        covariance,
         ci95_clipped: clipped,
         ci95_h_method,
         uncertainty_method: if h_profile.is_some() {

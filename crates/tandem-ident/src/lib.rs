@@ -26,4 +26,4 @@ pub mod synth;
 
 pub use data::{Columns, Dataset};
 pub use error::IdentError;
-pub use identify::{identify, Bounds, IdentOptions, Identification};
+pub use identify::{identify, Bounds, Covariance, IdentOptions, Identification};

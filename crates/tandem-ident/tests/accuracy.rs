@@ -152,6 +152,7 @@ fn monte_carlo_30_seeds_bias_spread_and_coverage() {
     let mut est: Vec<[f64; 3]> = Vec::new();
     let mut se: Vec<[f64; 3]> = Vec::new();
     let mut covered = [0usize; 3];
+    let mut reported_corr: Vec<[f64; 3]> = Vec::new();
     for seed in 1000..1030 {
         let (t, u) = step(1501, 1e-3, 0.15, 3.0, 1.0);
         let id = fit(&record(&truth, t, u, 1.2, 0.01 * truth.k(), seed));
@@ -166,6 +167,31 @@ fn monte_carlo_30_seeds_bias_spread_and_coverage() {
         }
         est.push(p);
         se.push([s.k, s.h, s.t]);
+        let c = id.covariance.unwrap();
+        assert_eq!(c.order, ["k", "h", "T", "y0"]);
+        for (i, sd) in [s.k, s.h, s.t, s.y0].iter().enumerate() {
+            assert_relative_eq!(c.matrix[i][i].sqrt(), *sd, max_relative = 1e-12);
+        }
+        let r = |i: usize, j: usize| c.matrix[i][j] / (c.matrix[i][i] * c.matrix[j][j]).sqrt();
+        reported_corr.push([r(0, 1), r(0, 2), r(1, 2)]);
+    }
+    // The covariance's correlations against the spread of the estimates themselves: with 30
+    // seeds a sample correlation has a standard error of at most 1/sqrt(29) = 0.19, so they
+    // must agree within 0.45 (2.4 standard errors).
+    for (c, (i, j)) in [(0, 1), (0, 2), (1, 2)].into_iter().enumerate() {
+        let n = est.len() as f64;
+        let mean = |k: usize| est.iter().map(|p| p[k]).sum::<f64>() / n;
+        let (mi, mj) = (mean(i), mean(j));
+        let cov: f64 = est.iter().map(|p| (p[i] - mi) * (p[j] - mj)).sum::<f64>();
+        let vi: f64 = est.iter().map(|p| (p[i] - mi).powi(2)).sum::<f64>();
+        let vj: f64 = est.iter().map(|p| (p[j] - mj).powi(2)).sum::<f64>();
+        let empirical = cov / (vi * vj).sqrt();
+        let reported = reported_corr.iter().map(|r| r[c]).sum::<f64>() / n;
+        eprintln!("corr({i},{j}): empirical {empirical:+.3}, reported {reported:+.3}");
+        assert!(
+            (empirical - reported).abs() <= 0.45,
+            "corr({i},{j}): empirical {empirical} vs reported {reported}"
+        );
     }
     let n = est.len() as f64;
     let tv = [truth.k(), truth.h(), truth.t()];

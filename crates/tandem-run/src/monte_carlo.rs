@@ -64,6 +64,156 @@ impl Uncertainty {
     }
 }
 
+/// The relative deviations `ε` of `(k, h, T)` as a Gaussian `N(0, Σ)`, from an
+/// identification's covariance `C` at its estimate `p̂`: `Σᵢⱼ = Cᵢⱼ / (p̂ᵢ p̂ⱼ)`. A run's plant
+/// is `p (1 + ε)` for each actuator's design plant `p`, drawn as `ε = L z` with `Σ = L Lᵀ`
+/// (Cholesky) and `z` standard normal; a draw that leaves the physical set (gain sign kept,
+/// `h >= 0`, `T > 0`, i.e. every `1 + εᵢ > 0`) is drawn again (a truncated Gaussian), and the
+/// report counts those redraws.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RelativeGaussian {
+    /// `Σ`, rows and columns in the order k, h, T.
+    pub relative_covariance: [[f64; 3]; 3],
+    /// `sqrt(Σᵢᵢ)`: the relative standard deviations.
+    pub relative_std: Uncertainty,
+    #[serde(skip)]
+    chol: [[f64; 3]; 3],
+}
+
+/// Most draws for one plant before a study is refused (the truncation rejects almost all).
+const MAX_REDRAWS: usize = 1000;
+
+impl RelativeGaussian {
+    /// From the covariance `cov` of `(k, h, T, y0)` (rows and columns in that order, as
+    /// `tandem identify --json` writes it) at the estimate `estimate`. Needs `h > 0` (a
+    /// relative spread of a zero delay is undefined), a positive definite `k, h, T` block and
+    /// relative standard deviations below 1.
+    pub fn from_identification(estimate: &Fopdt, cov: &[[f64; 4]; 4]) -> Result<Self, RunError> {
+        let p = [estimate.k(), estimate.h(), estimate.t()];
+        if p.contains(&0.0) {
+            return Err(RunError::MonteCarlo(format!(
+                "the identified plant has k = {}, h = {}, T = {}: a relative spread needs every                  parameter non-zero (use a box, --uncertainty k=..%,h=..%,T=..%)",
+                p[0], p[1], p[2]
+            )));
+        }
+        let rel: [[f64; 3]; 3] =
+            std::array::from_fn(|i| std::array::from_fn(|j| cov[i][j] / (p[i] * p[j])));
+        if !rel.iter().flatten().all(|v| v.is_finite()) {
+            return Err(RunError::MonteCarlo(
+                "the identification's covariance is not finite".into(),
+            ));
+        }
+        let m = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (rel[i][j] + rel[j][i]));
+        let Some(c) = m.cholesky() else {
+            return Err(RunError::MonteCarlo(
+                "the identification's covariance of k, h, T is not positive definite".into(),
+            ));
+        };
+        let l = c.l();
+        let sd = [m[(0, 0)].sqrt(), m[(1, 1)].sqrt(), m[(2, 2)].sqrt()];
+        for (name, v) in [("k", sd[0]), ("h", sd[1]), ("T", sd[2])] {
+            if v >= 1.0 {
+                return Err(RunError::MonteCarlo(format!(
+                    "the identification's relative standard deviation of {name} is {:.1} %:                      accepted < 100 % (the plant is not identified well enough to draw from)",
+                    100.0 * v
+                )));
+            }
+        }
+        Ok(Self {
+            relative_covariance: std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)])),
+            relative_std: Uncertainty::new(sd[0], sd[1], sd[2])?,
+            chol: std::array::from_fn(|i| std::array::from_fn(|j| l[(i, j)])),
+        })
+    }
+
+    /// One plant around `p`, and the number of rejected draws before it.
+    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<(Fopdt, usize), RunError> {
+        let l = &self.chol;
+        for rejected in 0..MAX_REDRAWS {
+            let z = [rng.normal(), rng.normal(), rng.normal()];
+            let e = [
+                l[0][0] * z[0],
+                l[1][0] * z[0] + l[1][1] * z[1],
+                l[2][0] * z[0] + l[2][1] * z[1] + l[2][2] * z[2],
+            ];
+            if e.iter().all(|x| 1.0 + x > 0.0) {
+                if let Ok(q) = Fopdt::new(
+                    p.k() * (1.0 + e[0]),
+                    p.h() * (1.0 + e[1]),
+                    p.t() * (1.0 + e[2]),
+                ) {
+                    return Ok((q, rejected));
+                }
+            }
+        }
+        Err(RunError::MonteCarlo(format!(
+            "{MAX_REDRAWS} draws in a row left the physical plants (h >= 0, T > 0): the \
+             identification's spread is too wide"
+        )))
+    }
+}
+
+/// How each run draws the actual plants.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Spread {
+    /// Uniformly in the box `p (1 ± δ)`.
+    UniformBox(Uncertainty),
+    /// From an identification's covariance ([`RelativeGaussian`]).
+    Gaussian(RelativeGaussian),
+}
+
+impl From<Uncertainty> for Spread {
+    fn from(u: Uncertainty) -> Self {
+        Self::UniformBox(u)
+    }
+}
+
+impl From<RelativeGaussian> for Spread {
+    fn from(g: RelativeGaussian) -> Self {
+        Self::Gaussian(g)
+    }
+}
+
+impl Spread {
+    /// Relative half-widths of the box, or the relative standard deviations.
+    #[must_use]
+    pub fn widths(&self) -> Uncertainty {
+        match self {
+            Self::UniformBox(u) => *u,
+            Self::Gaussian(g) => g.relative_std,
+        }
+    }
+
+    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<(Fopdt, usize), RunError> {
+        match self {
+            Self::UniformBox(u) => Ok((u.draw(p, rng)?, 0)),
+            Self::Gaussian(g) => g.draw(p, rng),
+        }
+    }
+
+    /// The spread in words ("drawn uniformly from k +-10.0 %, ...").
+    #[must_use]
+    pub fn describe(&self) -> String {
+        let u = self.widths();
+        match self {
+            Self::UniformBox(_) => format!(
+                "drawn uniformly from k +-{:.1} %, h +-{:.1} %, T +-{:.1} %",
+                100.0 * u.k,
+                100.0 * u.h,
+                100.0 * u.t
+            ),
+            Self::Gaussian(_) => format!(
+                "drawn from the identification's covariance (relative standard deviations k \
+                 {:.2} %, h {:.2} %, T {:.2} %, truncated to physical plants)",
+                100.0 * u.k,
+                100.0 * u.h,
+                100.0 * u.t
+            ),
+        }
+    }
+}
+
 /// One run of the study.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct McRun {
@@ -117,8 +267,13 @@ pub struct MonteCarloReport {
     pub runs: usize,
     /// The study's seed.
     pub seed: u64,
-    /// The box.
+    /// The relative half-widths of the box, or the relative standard deviations of a
+    /// Gaussian spread.
     pub uncertainty: Uncertainty,
+    /// How the plants were drawn (`kind`: `uniform_box` or `gaussian`, with its parameters).
+    pub distribution: Spread,
+    /// Gaussian draws rejected for leaving the physical plants (0 for a box).
+    pub redrawn: usize,
     /// Fraction of runs whose verdict passed.
     pub pass_rate: f64,
     /// Fraction of runs with a collision.
@@ -164,9 +319,11 @@ pub fn monte_carlo(
     scenario: &Scenario,
     runs: usize,
     seed: u64,
-    uncertainty: Uncertainty,
+    spread: impl Into<Spread>,
     progress: impl Fn(usize) + Sync,
 ) -> Result<MonteCarloReport, RunError> {
+    let spread: Spread = spread.into();
+    let redrawn = AtomicUsize::new(0);
     if runs == 0 || runs > MAX_RUNS {
         return Err(RunError::MonteCarlo(format!(
             "{runs} runs is out of range: accepted 1..={MAX_RUNS}"
@@ -182,7 +339,9 @@ pub fn monte_carlo(
         .map(|i| {
             let mut rng = run_rng(seed, i);
             let mut perturb = |w: &mut WheelSetup| -> Result<(), RunError> {
-                w.actual = uncertainty.draw(&w.design, &mut rng)?;
+                let (q, rejected) = spread.draw(&w.design, &mut rng)?;
+                w.actual = q;
+                redrawn.fetch_add(rejected, Ordering::Relaxed);
                 Ok(())
             };
             let run = match nominal.run() {
@@ -247,7 +406,9 @@ pub fn monte_carlo(
     Ok(MonteCarloReport {
         runs,
         seed,
-        uncertainty,
+        uncertainty: spread.widths(),
+        distribution: spread,
+        redrawn: redrawn.into_inner(),
         pass_rate: frac(&|r| r.passed),
         collision_rate: frac(&|r| r.collision),
         max_position_error_m: col(|r| r.max_position_error_m),
@@ -267,12 +428,12 @@ pub fn monte_carlo(
 pub fn html_section(html: &mut tandem_report::HtmlReport, r: &MonteCarloReport, histogram: &str) {
     html.heading(2, "Monte Carlo over the wheel plants");
     html.paragraph(&format!(
-        "{} runs (seed {}), each wheel's simulated plant drawn uniformly from k +-{:.1} %, h          +-{:.1} %, T +-{:.1} % around its design plant, the PIs designed on the design plants.          Pass rate {:.1} %, collisions in {:.1} % of the runs, closest approach {:.4} m.          {:.2} s of compute.",
+        "{} runs (seed {}), each actuator's simulated plant {} around its design plant, the PIs \
+         designed on the design plants. Pass rate {:.1} %, collisions in {:.1} % of the runs, \
+         closest approach {:.4} m. {:.2} s of compute.",
         r.runs,
         r.seed,
-        100.0 * r.uncertainty.k,
-        100.0 * r.uncertainty.h,
-        100.0 * r.uncertainty.t,
+        r.distribution.describe(),
         100.0 * r.pass_rate,
         100.0 * r.collision_rate,
         r.closest_m,
@@ -328,13 +489,25 @@ pub fn histogram_svg(r: &MonteCarloReport) -> Result<String, ReportError> {
         pts.push((x1, c as f64));
     }
     pts.push((lo + bins as f64 * width, 0.0));
+    let u = r.uncertainty;
+    let spread = match r.distribution {
+        Spread::UniformBox(_) => format!(
+            "k +-{:.0} %, h +-{:.0} %, T +-{:.0} %",
+            100.0 * u.k,
+            100.0 * u.h,
+            100.0 * u.t
+        ),
+        Spread::Gaussian(_) => format!(
+            "identified covariance, 1 sd k {:.1} %, h {:.1} %, T {:.1} %",
+            100.0 * u.k,
+            100.0 * u.h,
+            100.0 * u.t
+        ),
+    };
     let mut p = LinePlot::new(
         format!(
-            "Max position error after settling over {} runs (k +-{:.0} %, h +-{:.0} %, T +-{:.0} %)",
-            r.runs,
-            100.0 * r.uncertainty.k,
-            100.0 * r.uncertainty.h,
-            100.0 * r.uncertainty.t
+            "Max position error after settling over {} runs ({spread})",
+            r.runs
         ),
         "max position error after settling [m]",
         "runs",
@@ -476,5 +649,122 @@ mod tests {
             .per_run
             .iter()
             .all(|r| r.max_position_error_m.is_finite()));
+    }
+
+    /// A covariance of `(k, h, T, y0)` with relative standard deviations `sd` and
+    /// correlations `r` of (k,h), (k,T), (h,T), at plant `p`.
+    fn covariance(p: &Fopdt, sd: [f64; 3], r: [f64; 3]) -> [[f64; 4]; 4] {
+        let v = [p.k(), p.h(), p.t()];
+        let corr = [[1.0, r[0], r[1]], [r[0], 1.0, r[2]], [r[1], r[2], 1.0]];
+        let mut c = [[0.0; 4]; 4];
+        for i in 0..3 {
+            for j in 0..3 {
+                c[i][j] = corr[i][j] * sd[i] * v[i] * sd[j] * v[j];
+            }
+        }
+        c[3][3] = 1e-6;
+        c
+    }
+
+    #[test]
+    fn gaussian_draws_have_the_identified_covariance() {
+        let p = Fopdt::seed_right();
+        let (sd, r) = ([0.02, 0.05, 0.04], [-0.3, 0.5, -0.6]);
+        let g = RelativeGaussian::from_identification(&p, &covariance(&p, sd, r)).unwrap();
+        // The design plant of a draw need not be the identified one: the spread is relative.
+        let design = Fopdt::seed_left();
+        let mut rng = run_rng(9, 0);
+        let n = 20_000;
+        let e: Vec<[f64; 3]> = (0..n)
+            .map(|_| {
+                let (q, _) = g.draw(&design, &mut rng).unwrap();
+                [
+                    q.k() / design.k() - 1.0,
+                    q.h() / design.h() - 1.0,
+                    q.t() / design.t() - 1.0,
+                ]
+            })
+            .collect();
+        let nf = n as f64;
+        let mean = |i: usize| e.iter().map(|x| x[i]).sum::<f64>() / nf;
+        let m = [mean(0), mean(1), mean(2)];
+        let cov = |i: usize, j: usize| {
+            e.iter().map(|x| (x[i] - m[i]) * (x[j] - m[j])).sum::<f64>() / (nf - 1.0)
+        };
+        // Standard errors with 20 000 draws: a mean 0.7 % of its sd, a variance 1 %, a
+        // correlation 0.007; asserted at about 5 standard errors.
+        for i in 0..3 {
+            assert!(m[i].abs() < 0.035 * sd[i], "mean {i}: {}", m[i]);
+            assert!((cov(i, i).sqrt() / sd[i] - 1.0).abs() < 0.03, "sd {i}");
+        }
+        for (c, (i, j)) in [(0, 1), (0, 2), (1, 2)].into_iter().enumerate() {
+            let rho = cov(i, j) / (cov(i, i) * cov(j, j)).sqrt();
+            assert!(
+                (rho - r[c]).abs() < 0.035,
+                "corr({i},{j}) = {rho}, want {}",
+                r[c]
+            );
+        }
+    }
+
+    #[test]
+    fn wide_gaussians_are_truncated_to_physical_plants() {
+        let p = Fopdt::seed_right();
+        let g =
+            RelativeGaussian::from_identification(&p, &covariance(&p, [0.1, 0.6, 0.1], [0.0; 3]))
+                .unwrap();
+        let mut rng = run_rng(2, 0);
+        let mut rejected = 0;
+        for _ in 0..2000 {
+            let (q, r) = g.draw(&p, &mut rng).unwrap();
+            assert!(q.h() >= 0.0 && q.t() > 0.0 && q.k() > 0.0);
+            rejected += r;
+        }
+        // P(1 + ε_h <= 0) = P(z <= -1/0.6) = 4.8 %: about 100 of 2000 draws are redrawn.
+        assert!((50..200).contains(&rejected), "{rejected}");
+    }
+
+    #[test]
+    fn unusable_covariances_are_refused_with_a_reason() {
+        let p = Fopdt::seed_right();
+        let mut c = covariance(&p, [0.02, 0.05, 0.04], [0.0; 3]);
+        c[0][1] = 10.0 * (c[0][0] * c[1][1]).sqrt(); // |correlation| > 1
+        c[1][0] = c[0][1];
+        let e = RelativeGaussian::from_identification(&p, &c).unwrap_err();
+        assert!(e.to_string().contains("positive definite"), "{e}");
+        let e =
+            RelativeGaussian::from_identification(&p, &covariance(&p, [0.02, 1.5, 0.04], [0.0; 3]))
+                .unwrap_err();
+        assert!(e.to_string().contains("of h"), "{e}");
+        let no_delay = Fopdt::new(1.0, 0.0, 0.05).unwrap();
+        let e = RelativeGaussian::from_identification(
+            &no_delay,
+            &covariance(&p, [0.02, 0.05, 0.04], [0.0; 3]),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("non-zero"), "{e}");
+    }
+
+    #[test]
+    fn gaussian_studies_do_not_depend_on_the_thread_count() {
+        let p = Fopdt::seed_right();
+        let g = RelativeGaussian::from_identification(
+            &p,
+            &covariance(&p, [0.05, 0.1, 0.1], [0.2, 0.0, -0.4]),
+        )
+        .unwrap();
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| monte_carlo(&short(), 8, 7, g, |_| {}).unwrap())
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.per_run, two.per_run);
+        assert_eq!(one.redrawn, two.redrawn);
+        let json = serde_json::to_value(&one).unwrap();
+        assert_eq!(json["distribution"]["kind"], "gaussian");
+        assert!((json["uncertainty"]["h"].as_f64().unwrap() - 0.1).abs() < 1e-12);
     }
 }

@@ -3,10 +3,10 @@
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use tandem_run::fleet::FleetReport;
-use tandem_run::monte_carlo::{MonteCarloReport, Uncertainty};
+use tandem_run::monte_carlo::{MonteCarloReport, RelativeGaussian, Spread, Uncertainty};
 use tandem_run::{design_rows, inner_loop_words, OutputDir, Report, RunReport};
 use tandem_scenario::{Scenario, ValidScenario, DEFAULT_TOML};
 
@@ -32,9 +32,14 @@ pub struct Args {
     /// and write monte_carlo.json and monte_carlo.svg.
     #[arg(long = "monte-carlo", value_name = "N")]
     monte_carlo: Option<usize>,
-    /// Plant uncertainty box for --monte-carlo, e.g. k=10%,h=20%,T=20%.
-    #[arg(long, requires = "monte_carlo")]
+    /// How --monte-carlo draws the plants: a box, e.g. k=10%,h=20%,T=20% (uniform, relative to
+    /// each actuator's design plant); or, with --from ident.json, `cov` (a Gaussian with the
+    /// identification's relative covariance) or `ci95` (the box of its 95 % intervals).
+    #[arg(long, requires = "monte_carlo", allow_hyphen_values = true)]
     uncertainty: Option<String>,
+    /// An identification (`tandem identify --json` output) for --uncertainty cov or ci95.
+    #[arg(long, value_name = "IDENT_JSON", requires = "monte_carlo")]
+    from: Option<PathBuf>,
     /// Seed of the Monte Carlo draws.
     #[arg(long, default_value_t = 1, requires = "monte_carlo")]
     seed: u64,
@@ -181,12 +186,10 @@ pub fn monte_carlo_text(m: &MonteCarloReport) -> String {
         ]
     };
     let mut out = format!(
-        "\nmonte carlo: {} runs, seed {}, k +-{:.1} %, h +-{:.1} %, T +-{:.1} %; pass rate {:.1} %, collisions {:.1} %, closest approach {:.4} m; {:.2} s\n",
+        "\nmonte carlo: {} runs, seed {}, plants {}; pass rate {:.1} %, collisions {:.1} %, closest approach {:.4} m; {:.2} s\n",
         m.runs,
         m.seed,
-        100.0 * m.uncertainty.k,
-        100.0 * m.uncertainty.h,
-        100.0 * m.uncertainty.t,
+        m.distribution.describe(),
         100.0 * m.pass_rate,
         100.0 * m.collision_rate,
         m.closest_m,
@@ -284,14 +287,87 @@ pub fn fleet_text(r: &FleetReport) -> String {
     out
 }
 
+/// The draw of `--uncertainty SPEC [--from FILE]`.
+fn spread(spec: &str, from: Option<&Path>) -> Result<Spread> {
+    let ident = |what: &str| -> Result<(&Path, serde_json::Value)> {
+        let p = from.with_context(|| {
+            format!("--uncertainty {what} needs --from ident.json (from tandem identify --json)")
+        })?;
+        Ok((p, crate::plant_args::read_from_json(p)?))
+    };
+    match spec {
+        "cov" => {
+            let (p, v) = ident("cov")?;
+            let (_, plant) = crate::plant_args::plant_from_json(p)?;
+            let order: Vec<&str> = v["covariance"]["order"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
+                .unwrap_or_default();
+            if order != ["k", "h", "T", "y0"] {
+                bail!(
+                    "--from {}: no covariance (covariance.order = [k, h, T, y0]); re-run \
+                     tandem identify --json, or use a box",
+                    p.display()
+                );
+            }
+            let mut cov = [[0.0; 4]; 4];
+            for (i, row) in cov.iter_mut().enumerate() {
+                for (j, c) in row.iter_mut().enumerate() {
+                    *c = v["covariance"]["matrix"][i][j].as_f64().with_context(|| {
+                        format!(
+                            "--from {}: no number at covariance.matrix[{i}][{j}]",
+                            p.display()
+                        )
+                    })?;
+                }
+            }
+            Ok(RelativeGaussian::from_identification(&plant, &cov)
+                .with_context(|| format!("--uncertainty cov --from {}", p.display()))?
+                .into())
+        }
+        "ci95" => {
+            let (p, v) = ident("ci95")?;
+            let (_, plant) = crate::plant_args::plant_from_json(p)?;
+            let mut d = [0.0; 3];
+            for (i, (key, value)) in [("k", plant.k()), ("h", plant.h()), ("T", plant.t())]
+                .into_iter()
+                .enumerate()
+            {
+                let lo = v["ci95"][key][0].as_f64();
+                let hi = v["ci95"][key][1].as_f64();
+                let (Some(lo), Some(hi)) = (lo, hi) else {
+                    bail!("--from {}: no 95 % interval ci95.{key}", p.display());
+                };
+                if value == 0.0 {
+                    bail!(
+                        "--uncertainty ci95: the identified {key} is 0, so its interval has no \
+                         relative width; use a box"
+                    );
+                }
+                // The box is symmetric about each design plant: the wider side of the interval.
+                d[i] = ((value - lo).abs().max((hi - value).abs()) / value.abs()).max(0.0);
+            }
+            Ok(Uncertainty::new(d[0], d[1], d[2])
+                .with_context(|| format!("--uncertainty ci95 --from {}", p.display()))?
+                .into())
+        }
+        _ => {
+            if from.is_some() {
+                bail!("--from is used only with --uncertainty cov or ci95");
+            }
+            let [k, h, t] = crate::plant_args::parse_uncertainty(spec)?;
+            Ok(Uncertainty::new(k, h, t).context("--uncertainty")?.into())
+        }
+    }
+}
+
 /// The Monte Carlo study of `simulate --monte-carlo`, before anything is written.
 fn monte_carlo(a: &Args, n: usize) -> Result<MonteCarloReport> {
-    let spec = a
-        .uncertainty
-        .as_deref()
-        .context("--monte-carlo needs --uncertainty, e.g. --uncertainty k=10%,h=20%,T=20%")?;
-    let [k, h, t] = crate::plant_args::parse_uncertainty(spec)?;
-    let u = Uncertainty::new(k, h, t).context("--uncertainty")?;
+    let spec = a.uncertainty.as_deref().context(
+        "--monte-carlo needs --uncertainty, e.g. --uncertainty k=10%,h=20%,T=20% (or cov or ci95 \
+         with --from ident.json)",
+    )?;
+    let spread = spread(spec.trim(), a.from.as_deref())?;
     let text = match &a.scenario {
         Some(p) => tandem_run::read_scenario(p).with_context(|| p.display().to_string())?,
         None => DEFAULT_TOML.to_string(),
@@ -305,7 +381,7 @@ fn monte_carlo(a: &Args, n: usize) -> Result<MonteCarloReport> {
         );
         b
     });
-    let r = tandem_run::monte_carlo::monte_carlo(&scn, n, a.seed, u, |done| {
+    let r = tandem_run::monte_carlo::monte_carlo(&scn, n, a.seed, spread, |done| {
         if let Some(b) = &bar {
             b.set_position(done as u64);
         }
