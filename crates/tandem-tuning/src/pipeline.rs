@@ -5,10 +5,13 @@
 use std::io::Write;
 
 use serde::Serialize;
+use tandem_plant::{DisturbanceMetrics, Fopdt, StepMetrics};
 
-use crate::analysis::{analyse, Analysis, AnalysisOptions, PlantContext};
-use crate::robust::{worst_case, PlantBox};
-use crate::{Method, TuningError};
+use crate::analysis::{analyse, Analysis, AnalysisOptions, DesignReport, Numerics, PlantContext};
+use crate::region::{largest_feasible_sigma, stability_region_with, RegionOptions};
+use crate::robust::{worst_case, PlantBox, RobustReport};
+use crate::rules::{pi_sigma, tune};
+use crate::{Method, StabilityRegion, TuningError};
 
 /// A method that could not be applied to this plant, and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -173,6 +176,296 @@ pub fn responses_csv<W: Write>(
         w.write_record(&rec).map_err(csv_err)?;
     }
     w.flush().map_err(|e| TuningError::Io(e.to_string()))
+}
+
+/// The plant as the JSON reports name it: `{name, k, h, T}` (k in (rad/s)/V, h and T in s).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlantInfo {
+    /// Display name: a built-in plant's name, `custom`, or where it came from.
+    pub name: String,
+    /// Static gain k \[(rad/s)/V\].
+    pub k: f64,
+    /// Dead time h \[s\].
+    pub h: f64,
+    /// Time constant T \[s\].
+    #[serde(rename = "T")]
+    pub t: f64,
+}
+
+impl PlantInfo {
+    /// The named plant.
+    #[must_use]
+    pub fn new(name: &str, plant: &Fopdt) -> Self {
+        Self {
+            name: name.to_string(),
+            k: plant.k(),
+            h: plant.h(),
+            t: plant.t(),
+        }
+    }
+}
+
+/// How the responses of a [`TuneReport`] were simulated.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimulationInfo {
+    /// Simulated horizon \[s\].
+    pub duration_s: f64,
+    /// Period of the recorded responses \[s\].
+    pub dt_s: f64,
+    /// Settling band, a fraction of the step.
+    pub settling_band: f64,
+    /// `"continuous"` or `"digital"` (sampled PI, zero-order hold).
+    pub controller: &'static str,
+    /// Control period of the digital PI \[s\].
+    pub control_period_s: Option<f64>,
+}
+
+/// Two independent routes to the PI-sigma optimum σ*.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SigmaChecks {
+    /// σ* from the triple-root formula \[1/s\].
+    pub sigma_star_formula: Option<f64>,
+    /// σ* as the largest decay level with a non-empty D-partition region \[1/s\] (computed
+    /// only when a design is PI-sigma).
+    pub sigma_star_d_partition: Option<f64>,
+}
+
+/// What `tandem tune --json` prints and `POST /api/tune` returns; field names are a JSON
+/// contract.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuneReport {
+    /// The plant.
+    pub plant: PlantInfo,
+    /// One report per applicable method, in the order given.
+    pub designs: Vec<DesignReport>,
+    /// Methods that could not be applied, with their reason.
+    pub skipped: Vec<Skipped>,
+    /// How the responses were simulated.
+    pub simulation: SimulationInfo,
+    /// σ* by two routes.
+    pub checks: SigmaChecks,
+}
+
+/// Relative tolerance of the D-partition route to σ* in [`TuneReport::new`].
+pub const D_PARTITION_REL_TOL: f64 = 1e-7;
+
+impl TuneReport {
+    /// The report of analysed designs `m` of the plant of `ctx` (named `name`), simulated with
+    /// `opts`. The D-partition check of σ* is computed when a design is PI-sigma.
+    pub fn new(
+        name: &str,
+        ctx: &PlantContext,
+        m: &MethodsAnalysis,
+        opts: &AnalysisOptions,
+    ) -> Result<Self, TuningError> {
+        let plant = &ctx.plant;
+        let d_partition = if m.analyses.iter().any(|x| x.report.sigma.is_some()) {
+            largest_feasible_sigma(plant, D_PARTITION_REL_TOL)?
+        } else {
+            None
+        };
+        let (duration_s, dt_s) = opts.effective(plant);
+        Ok(Self {
+            plant: PlantInfo::new(name, plant),
+            designs: m.analyses.iter().map(|x| x.report.clone()).collect(),
+            skipped: m.skipped.clone(),
+            simulation: SimulationInfo {
+                duration_s,
+                dt_s,
+                settling_band: opts.settling_band,
+                controller: if opts.control_period.is_some() {
+                    "digital"
+                } else {
+                    "continuous"
+                },
+                control_period_s: opts.control_period,
+            },
+            checks: SigmaChecks {
+                sigma_star_formula: ctx.sigma_star,
+                sigma_star_d_partition: d_partition,
+            },
+        })
+    }
+}
+
+/// The metrics of one design in a [`StepReport`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepRow {
+    /// Method name.
+    pub method: &'static str,
+    /// Proportional gain \[V/(rad/s)\].
+    pub kp: f64,
+    /// Integral gain \[V/rad\].
+    pub ki: f64,
+    /// Unit reference step metrics; `None` for an unstable loop.
+    pub step: Option<StepMetrics>,
+    /// Unit load-disturbance metrics; `None` for an unstable loop.
+    pub disturbance: Option<DisturbanceMetrics>,
+    /// How the metrics were computed.
+    pub numerics: Option<Numerics>,
+    /// Worst case over a plant uncertainty box, when one was given.
+    pub robust: Option<RobustReport>,
+}
+
+/// What `tandem step --json` prints (and the metrics part of `POST /api/step`); field names
+/// are a JSON contract.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepReport {
+    /// The plant.
+    pub plant: PlantInfo,
+    /// One row per applicable method.
+    pub responses: Vec<StepRow>,
+    /// Methods that could not be applied, with their reason.
+    pub skipped: Vec<Skipped>,
+}
+
+impl StepReport {
+    /// The metrics of analysed designs `m` of `plant` (named `name`).
+    #[must_use]
+    pub fn new(name: &str, plant: &Fopdt, m: &MethodsAnalysis) -> Self {
+        Self {
+            plant: PlantInfo::new(name, plant),
+            responses: m
+                .analyses
+                .iter()
+                .map(|x| StepRow {
+                    method: x.report.method,
+                    kp: x.report.kp,
+                    ki: x.report.ki,
+                    step: x.report.step,
+                    disturbance: x.report.disturbance,
+                    numerics: x.report.numerics,
+                    robust: x.report.robust.clone(),
+                })
+                .collect(),
+            skipped: m.skipped.clone(),
+        }
+    }
+}
+
+/// Fewest and most points on each boundary arc of a [`RegionReport`] (the most bounds the
+/// memory: each level then holds at most 1.6 MB of polygon).
+pub const REGION_POINTS: std::ops::RangeInclusive<usize> = 8..=100_000;
+
+/// One decay level of a [`RegionReport`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RegionLevel {
+    /// Decay level σ \[1/s\].
+    pub sigma: f64,
+    /// The σ-stable region, `None` where no PI achieves σ.
+    pub region: Option<StabilityRegion>,
+}
+
+/// A design marked in a [`RegionReport`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RegionDesign {
+    /// Method name.
+    pub method: &'static str,
+    /// Proportional gain \[V/(rad/s)\].
+    pub kp: f64,
+    /// Integral gain \[V/rad\].
+    pub ki: f64,
+    /// The levels σ \[1/s\] whose (non-empty) region contains the design.
+    pub inside_levels: Vec<f64>,
+}
+
+/// What `tandem region --json` prints and `POST /api/region` returns; field names are a JSON
+/// contract.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RegionReport {
+    /// The plant.
+    pub plant: PlantInfo,
+    /// The PI-sigma optimum σ* \[1/s\], when it exists.
+    pub sigma_star: Option<f64>,
+    /// The regions, one per level asked.
+    pub levels: Vec<RegionLevel>,
+    /// The designs marked.
+    pub designs: Vec<RegionDesign>,
+}
+
+/// The default decay levels of a region plot: 0, 25, 50, 75 and 95 % of σ* \[1/s\] (only 0
+/// when there is no PI-sigma design).
+#[must_use]
+pub fn default_region_levels(plant: &Fopdt) -> Vec<f64> {
+    match pi_sigma(plant) {
+        Ok(d) => [0.0, 0.25, 0.5, 0.75, 0.95]
+            .iter()
+            .map(|f| f * d.sigma_star)
+            .collect(),
+        Err(_) => vec![0.0],
+    }
+}
+
+impl RegionReport {
+    /// The regions of `plant` (named `name`) for decay `levels` \[1/s\] with `points` on each
+    /// boundary arc (in [`REGION_POINTS`]), and the designs of `methods` marked. A method that
+    /// fails is skipped, unless `strict` (then its error is returned).
+    pub fn new(
+        name: &str,
+        plant: &Fopdt,
+        levels: &[f64],
+        points: usize,
+        methods: &[Method],
+        strict: bool,
+    ) -> Result<Self, TuningError> {
+        if !REGION_POINTS.contains(&points) {
+            return Err(TuningError::BadParameter {
+                name: "points",
+                value: points as f64,
+                accepted: "8 to 100000 points per arc (memory bound)",
+            });
+        }
+        let opts = RegionOptions {
+            arc_points: points,
+            ..RegionOptions::default()
+        };
+        let levels = levels
+            .iter()
+            .map(|&sigma| {
+                Ok(RegionLevel {
+                    sigma,
+                    region: stability_region_with(plant, sigma, &opts)?,
+                })
+            })
+            .collect::<Result<Vec<_>, TuningError>>()?;
+        let mut designs = Vec::new();
+        for m in methods {
+            match tune(plant, m) {
+                Ok(d) => {
+                    let (kp, ki) = (d.gains.kp(), d.gains.ki());
+                    designs.push(RegionDesign {
+                        method: d.method,
+                        kp,
+                        ki,
+                        inside_levels: levels
+                            .iter()
+                            .filter_map(|l| l.region.as_ref())
+                            .filter(|r| r.contains(kp, ki))
+                            .map(|r| r.sigma)
+                            .collect(),
+                    });
+                }
+                Err(e) if strict => {
+                    return Err(TuningError::Method {
+                        method: m.name(),
+                        source: Box::new(e),
+                    })
+                }
+                Err(_) => {}
+            }
+        }
+        Ok(Self {
+            plant: PlantInfo::new(name, plant),
+            sigma_star: pi_sigma(plant).ok().map(|d| d.sigma_star),
+            levels,
+            designs,
+        })
+    }
+
+    /// The non-empty regions, in level order.
+    pub fn regions(&self) -> impl Iterator<Item = &StabilityRegion> {
+        self.levels.iter().filter_map(|l| l.region.as_ref())
+    }
 }
 
 #[cfg(test)]

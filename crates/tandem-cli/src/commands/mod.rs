@@ -29,6 +29,14 @@ pub fn analyse_methods(
     Ok((m.analyses, m.skipped))
 }
 
+/// A JSON report as the CLI prints it (and `tandem serve` answers): pretty-printed, keys
+/// sorted at every level.
+pub fn json_text<T: serde::Serialize>(report: &T) -> Result<String> {
+    Ok(serde_json::to_string_pretty(&serde_json::to_value(
+        report,
+    )?)?)
+}
+
 /// Write `bytes` to `path` atomically: into a temporary file in the same directory, then
 /// renamed over the target, so a reader sees the old file or the new one, never a part.
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {

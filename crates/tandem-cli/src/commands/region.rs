@@ -3,12 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
-use serde_json::json;
 use tandem_plant::Fopdt;
 use tandem_report::line_plot_svg;
+use tandem_tuning::pipeline::{default_region_levels, RegionReport, REGION_POINTS};
 use tandem_tuning::region::{stability_region_with, RegionOptions};
-use tandem_tuning::rules::pi_sigma;
-use tandem_tuning::{tune, StabilityRegion};
+use tandem_tuning::StabilityRegion;
 
 use super::write_file;
 use crate::figures::region_plot;
@@ -41,7 +40,7 @@ pub struct Args {
 }
 
 /// Largest `--points` (each level then holds at most 1.6 MB of polygon).
-pub const MAX_POINTS: usize = 100_000;
+pub const MAX_POINTS: usize = *REGION_POINTS.end();
 
 /// Parse `--sigma`, or the default levels relative to σ*.
 pub fn levels(spec: Option<&str>, plant: &Fopdt) -> Result<Vec<f64>> {
@@ -59,13 +58,7 @@ pub fn levels(spec: Option<&str>, plant: &Fopdt) -> Result<Vec<f64>> {
                 Ok(v)
             })
             .collect(),
-        None => Ok(match pi_sigma(plant) {
-            Ok(d) => [0.0, 0.25, 0.5, 0.75, 0.95]
-                .iter()
-                .map(|f| f * d.sigma_star)
-                .collect(),
-            Err(_) => vec![0.0],
-        }),
+        None => Ok(default_region_levels(plant)),
     }
 }
 
@@ -87,32 +80,34 @@ pub fn regions(
 
 pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
-    if !(8..=MAX_POINTS).contains(&a.points) {
+    if !REGION_POINTS.contains(&a.points) {
         bail!(
             "--points must be in 8..={MAX_POINTS} (memory bound), got {}",
             a.points
         );
     }
     let lv = levels(a.sigma.as_deref(), &plant)?;
-    let regs = regions(&plant, &lv, a.points)?;
-    let mut marks: Vec<(&str, f64, f64)> = Vec::new();
-    if a.methods != "none" {
-        let single = a
-            .methods
-            .split(',')
-            .filter(|x| !x.trim().is_empty())
-            .count()
-            == 1
-            && a.methods.trim() != "all";
-        for m in a.rules.methods_for(&a.methods, 0.02, None)? {
-            match tune(&plant, &m) {
-                Ok(d) => marks.push((d.method, d.gains.kp(), d.gains.ki())),
-                Err(e) if single => return Err(e).context(format!("method '{}'", m.name())),
-                Err(_) => {}
-            }
-        }
-    }
-    let found: Vec<StabilityRegion> = regs.iter().filter_map(|(_, r)| r.clone()).collect();
+    let methods = if a.methods == "none" {
+        Vec::new()
+    } else {
+        a.rules.methods_for(&a.methods, 0.02, None)?
+    };
+    // One method named: its failure is the error; in a list, failures are left out.
+    let single = a
+        .methods
+        .split(',')
+        .filter(|x| !x.trim().is_empty())
+        .count()
+        == 1
+        && a.methods.trim() != "all";
+    let report = RegionReport::new(&name, &plant, &lv, a.points, &methods, single)
+        .map_err(super::explain)?;
+    let marks: Vec<(&str, f64, f64)> = report
+        .designs
+        .iter()
+        .map(|d| (d.method, d.kp, d.ki))
+        .collect();
+    let found: Vec<StabilityRegion> = report.regions().cloned().collect();
     if let Some(path) = &a.svg {
         if found.is_empty() {
             let list: Vec<String> = lv.iter().map(|v| crate::table::sig(*v)).collect();
@@ -128,28 +123,16 @@ pub fn run(a: &Args) -> Result<()> {
         ))?;
         write_file(path, &svg)?;
     }
-    let star = pi_sigma(&plant).ok().map(|d| d.sigma_star);
     if a.json {
-        let levels: Vec<_> = regs
-            .iter()
-            .map(|(s, r)| json!({"sigma": s, "region": r}))
-            .collect();
-        let designs: Vec<_> = marks
-            .iter()
-            .map(|(m, kp, ki)| {
-                let inside: Vec<f64> = found
-                    .iter()
-                    .filter(|r| r.contains(*kp, *ki))
-                    .map(|r| r.sigma)
-                    .collect();
-                json!({"method": m, "kp": kp, "ki": ki, "inside_levels": inside})
-            })
-            .collect();
-        let v = json!({"plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
-                       "sigma_star": star, "levels": levels, "designs": designs});
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        println!("{}", super::json_text(&report)?);
         return Ok(());
     }
+    let star = report.sigma_star;
+    let regs: Vec<(f64, Option<StabilityRegion>)> = report
+        .levels
+        .iter()
+        .map(|l| (l.sigma, l.region.clone()))
+        .collect();
     let rows: Vec<Vec<String>> = regs
         .iter()
         .map(|(s, r)| match r {

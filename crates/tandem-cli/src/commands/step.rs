@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use serde_json::json;
 use tandem_report::line_plot_svg;
 use tandem_tuning::analysis::PlantContext;
 
@@ -55,48 +54,39 @@ pub fn run(a: &Args) -> Result<()> {
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
-    let (analyses, skipped) = (m.analyses, m.skipped);
+    let (analyses, skipped) = (&m.analyses, &m.skipped);
     // Everything is computed before anything is written.
     let mut files: Vec<(&PathBuf, String)> = Vec::new();
     if let Some(path) = &a.svg {
         let svg = line_plot_svg(&step_plot(
             &format!("Unit reference step, {name}"),
-            &analyses,
+            analyses,
         ))?;
         files.push((path, svg));
     }
     if let Some(path) = &a.disturbance_svg {
         let svg = line_plot_svg(&disturbance_plot(
             &format!("Unit load disturbance, {name}"),
-            &analyses,
+            analyses,
         ))?;
         files.push((path, svg));
     }
     if let Some(path) = &a.csv {
-        files.push((path, responses_csv(&analyses, a.csv_period)?));
+        files.push((path, responses_csv(analyses, a.csv_period)?));
     }
     for (path, text) in &files {
         write_file(path, text)?;
     }
     if a.json {
-        let rows: Vec<_> = analyses
-            .iter()
-            .map(|x| {
-                json!({"method": x.report.method, "kp": x.report.kp, "ki": x.report.ki,
-                           "step": x.report.step, "disturbance": x.report.disturbance,
-                           "numerics": x.report.numerics, "robust": x.report.robust})
-            })
-            .collect();
-        let v = json!({"plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
-                       "responses": rows, "skipped": skipped});
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        let report = tandem_tuning::pipeline::StepReport::new(&name, &plant, &m);
+        println!("{}", super::json_text(&report)?);
     } else {
-        print!("{}", super::tune::design_table(&analyses));
+        print!("{}", super::tune::design_table(analyses));
         if analyses.iter().any(|x| x.report.robust.is_some()) {
             println!();
-            print!("{}", super::tune::robust_table(&analyses));
+            print!("{}", super::tune::robust_table(analyses));
         }
-        for s in &skipped {
+        for s in skipped {
             println!("{}: skipped: {}", s.method, s.reason);
         }
         for (label, p) in [

@@ -1,9 +1,7 @@
 //! `tandem tune`: designs by every method, each analysed exactly.
 
 use anyhow::Result;
-use serde_json::json;
 use tandem_tuning::analysis::{Analysis, PlantContext};
-use tandem_tuning::region::largest_feasible_sigma;
 
 use super::Skipped;
 use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
@@ -36,30 +34,13 @@ pub fn run(a: &Args) -> Result<()> {
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
-    let (analyses, skipped) = (m.analyses, m.skipped);
-    let d_partition = if analyses.iter().any(|x| x.report.sigma.is_some()) {
-        largest_feasible_sigma(&plant, 1e-7)?
-    } else {
-        None
-    };
+    let report = tandem_tuning::pipeline::TuneReport::new(&name, &ctx, &m, &opts)?;
     if a.json {
-        let designs: Vec<_> = analyses.iter().map(|x| &x.report).collect();
-        let (duration, dt) = effective_sim(&plant, &opts);
-        let v = json!({
-            "plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
-            "designs": designs,
-            "skipped": skipped,
-            "simulation": {"duration_s": duration, "dt_s": dt, "settling_band": opts.settling_band,
-                           "controller": if opts.control_period.is_some() { "digital" } else { "continuous" },
-                           "control_period_s": opts.control_period},
-            "checks": {
-                "sigma_star_formula": ctx.sigma_star,
-                "sigma_star_d_partition": d_partition,
-            },
-        });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        println!("{}", super::json_text(&report)?);
         return Ok(());
     }
+    let (analyses, skipped) = (m.analyses, m.skipped);
+    let d_partition = report.checks.sigma_star_d_partition;
     println!(
         "plant {name}: G(s) = {} e^(-{} s) / ({} s + 1)   [k (rad/s)/V, h s, T s]\n",
         crate::table::sig(plant.k()),
@@ -73,14 +54,6 @@ pub fn run(a: &Args) -> Result<()> {
     }
     print_notes(&analyses, &skipped, ctx.sigma_star, d_partition);
     Ok(())
-}
-
-/// (duration, dt) actually used.
-pub fn effective_sim(
-    plant: &tandem_plant::Fopdt,
-    o: &tandem_tuning::AnalysisOptions,
-) -> (f64, f64) {
-    o.effective(plant)
 }
 
 /// Worst case over the uncertainty box, one row per design.
