@@ -41,6 +41,8 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Print the built-in default scenario (TOML) to start your own from.
     Scenario(commands::simulate::ScenarioArgs),
+    /// Interactive tuner in the browser, and its JSON API (loopback only by default).
+    Serve(commands::serve::Args),
     /// The whole paper on its seed plants (PI designs, identification, formation): HTML report, SVG, JSON, CSV.
     Demo(commands::demo::Args),
 }
@@ -110,6 +112,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => commands::simulate::run(&a),
         Command::Scenario(a) => commands::simulate::run_scenario(&a),
         Command::Demo(a) => commands::demo::run(&a),
+        Command::Serve(a) => commands::serve::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

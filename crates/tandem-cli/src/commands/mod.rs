@@ -5,6 +5,7 @@ pub mod demo;
 pub mod identify;
 pub mod region;
 pub mod roots;
+pub mod serve;
 pub mod simulate;
 pub mod step;
 pub mod synth;
