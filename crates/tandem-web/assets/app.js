@@ -188,10 +188,11 @@ function planeRanges() {
   const r = state.region;
   const l0 = r && r.levels.find((l) => l.region);
   const xs = [], ys = [];
-  if (l0) for (const p of l0.region.polygon) { xs.push(p[0]); ys.push(p[1]); }
+  const whole = $('plane-view').value !== 'designs';
+  if (l0 && whole) for (const p of l0.region.polygon) { xs.push(p[0]); ys.push(p[1]); }
   for (const d of (r ? r.designs : [])) { xs.push(d.kp); ys.push(d.ki); }
   xs.push(state.kp); ys.push(state.ki);
-  return { xr: extent([xs], 0.08), yr: extent([ys], 0.08) };
+  return { xr: extent([xs], whole ? 0.08 : 0.3), yr: extent([ys], whole ? 0.08 : 0.3) };
 }
 
 function drawPlane(keepRanges) {
@@ -250,6 +251,7 @@ function svgPoint(evt) {
 
 function initPlane() {
   const svg = $('plot-plane');
+  $('plane-view').addEventListener('change', () => drawPlane(false));
   let dragging = false;
   svg.addEventListener('pointerdown', (e) => {
     if (!plane) return;
