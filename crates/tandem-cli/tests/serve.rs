@@ -340,7 +340,7 @@ fn identify_and_simulate_answer_what_the_cli_prints() {
 #[test]
 fn bad_requests_get_one_line_errors() {
     let s = Server::start();
-    let cases: [(&str, &str, &str, u16, &str); 12] = [
+    let cases: [(&str, &str, &str, u16, &str); 13] = [
         ("POST", "/api/tune", "", 400, "empty body"),
         ("POST", "/api/tune", "{", 400, "invalid JSON"),
         ("POST", "/api/tune", "[1]", 400, "JSON object"),
@@ -392,6 +392,13 @@ fn bad_requests_get_one_line_errors() {
             r#"{"plant": {"name": "seed-right"}, "points": 3}"#,
             400,
             "points",
+        ),
+        (
+            "POST",
+            "/api/region",
+            r#"{"plant": {"name": "seed-right"}, "points": 100000, "sigma": [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]}"#,
+            400,
+            "boundary points per answer",
         ),
         (
             "POST",

@@ -35,6 +35,9 @@ pub const MAX_LEVELS: usize = 32;
 /// Most methods in one request.
 pub const MAX_METHODS: usize = 16;
 
+/// Most boundary points in one `/api/region` answer (levels × `points`): about 40 MB of JSON.
+pub const MAX_REGION_VERTICES: usize = 1_000_000;
+
 /// A report as the CLI prints it with `--json` and the API answers: pretty-printed with the
 /// keys sorted at every level, and a final newline (the CLI's `println!`).
 pub fn json_text<T: Serialize>(report: &T) -> Result<String, serde_json::Error> {
@@ -400,6 +403,14 @@ pub fn region(body: &[u8]) -> Result<String, ApiError> {
         None => default_region_levels(&plant),
     };
     let points = req.points.unwrap_or(240);
+    if levels.len().saturating_mul(points) > MAX_REGION_VERTICES {
+        return Err(bad(format!(
+            "points x levels = {} x {} is above the bound of {MAX_REGION_VERTICES} boundary \
+             points per answer: ask for fewer points or levels",
+            points,
+            levels.len()
+        )));
+    }
     let names: Vec<String> = req
         .methods
         .iter()
