@@ -7,6 +7,7 @@
 //! Screenshots go to `target/screenshots/` (or `$TANDEM_SCREENSHOTS`).
 //!
 //! Chromium missing fails the test, loudly; `TANDEM_SKIP_BROWSER=1` skips it with a notice.
+//! `TANDEM_CHROMIUM` names another Chromium binary.
 
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
@@ -358,11 +359,11 @@ fn step_path(page: &mut Cdp) -> String {
 
 #[test]
 fn the_page_tunes_by_clicking_with_the_api_numbers() {
+    if std::env::var("TANDEM_SKIP_BROWSER").as_deref() == Ok("1") {
+        eprintln!("NOTICE: browser test skipped (TANDEM_SKIP_BROWSER=1)");
+        return;
+    }
     let Some(exe) = chromium() else {
-        if std::env::var("TANDEM_SKIP_BROWSER").as_deref() == Ok("1") {
-            eprintln!("NOTICE: browser test skipped (TANDEM_SKIP_BROWSER=1, no Chromium)");
-            return;
-        }
         panic!(
             "Chromium not found at /usr/bin/chromium (or $TANDEM_CHROMIUM): install it with \
              `apt-get install -y chromium`, or set TANDEM_SKIP_BROWSER=1 to skip this test"
