@@ -19,7 +19,7 @@ use serde_json::{json, Value};
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
-const FLAGS: [&str; 9] = [
+const FLAGS: [&str; 10] = [
     "--headless",
     "--no-sandbox",
     "--disable-gpu",
@@ -29,6 +29,8 @@ const FLAGS: [&str; 9] = [
     "--disable-component-update",
     "--disable-sync",
     "--remote-debugging-port=0",
+    // A container's small /dev/shm must not crash the renderer.
+    "--disable-dev-shm-usage",
 ];
 
 fn chromium() -> Option<PathBuf> {
