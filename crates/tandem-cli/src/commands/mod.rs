@@ -5,6 +5,7 @@ pub mod demo;
 pub mod identify;
 pub mod region;
 pub mod roots;
+pub mod serve;
 pub mod simulate;
 pub mod step;
 pub mod synth;
@@ -27,6 +28,14 @@ pub fn analyse_methods(
 ) -> Result<(Vec<Analysis>, Vec<Skipped>)> {
     let m = tandem_tuning::pipeline::analyse_methods(ctx, methods, opts, None).map_err(explain)?;
     Ok((m.analyses, m.skipped))
+}
+
+/// A JSON report as the CLI prints it (and `tandem serve` answers): pretty-printed, keys
+/// sorted at every level.
+pub fn json_text<T: serde::Serialize>(report: &T) -> Result<String> {
+    Ok(serde_json::to_string_pretty(&serde_json::to_value(
+        report,
+    )?)?)
 }
 
 /// Write `bytes` to `path` atomically: into a temporary file in the same directory, then
