@@ -197,9 +197,13 @@ struct State<'a> {
 
 impl State<'_> {
     fn mcap_err(&self, e: &mcap::McapError) -> BagError {
+        let why = match e {
+            mcap::McapError::UnexpectedEof => "it ends inside a record: truncated, as a recording that was not closed is; `mcap recover` repairs such files".into(),
+            e => e.to_string(),
+        };
         BagError::Mcap {
             path: self.path.clone(),
-            why: e.to_string(),
+            why,
             messages: self.messages,
         }
     }
@@ -546,6 +550,23 @@ fn finish(st: State<'_>, input: &SeriesSpec, output: &SeriesSpec) -> Result<BagS
                     .map(|(t, ty)| format!("{t} ({ty})"))
                     .collect(),
             });
+        }
+    }
+    for (spec, smp) in st.specs.iter().zip(&st.samples) {
+        if smp.tv.is_empty() {
+            return Err(BagError::TooFew(if smp.missing > 0 {
+                format!(
+                    "{}: none of the {} messages on {} has {} (their sequences are shorter)",
+                    st.path, smp.missing, spec.topic, spec.field
+                )
+            } else if smp.non_finite > 0 {
+                format!(
+                    "{}: {} on {} is NaN or infinite in every message",
+                    st.path, spec.field, spec.topic
+                )
+            } else {
+                format!("{}: no messages on {}", st.path, spec.topic)
+            }));
         }
     }
     let mut warnings = Vec::new();

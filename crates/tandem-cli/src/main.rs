@@ -33,7 +33,7 @@ enum Command {
     Step(commands::step::Args),
     /// Rightmost closed-loop roots for given gains (exact in the delay).
     Roots(commands::roots::Args),
-    /// Identify k, h, T of a FOPDT wheel plant from a measured CSV (PSO + refinement).
+    /// Identify k, h, T of a FOPDT wheel plant from a measured CSV or ROS 2 bag (PSO + refinement).
     Identify(commands::identify::Args),
     /// Write synthetic input/output data of a known plant as CSV.
     Synth(commands::synth::Args),

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
+use tandem_bag::{Limits, SeriesSpec, TimeSource};
 use tandem_ident::identify::Units;
 use tandem_ident::pso::PsoOptions;
 use tandem_ident::{identify, Bounds, Columns, Dataset, IdentError, IdentOptions, Identification};
@@ -20,8 +21,17 @@ use crate::table::render;
 /// Arguments of `tandem identify`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// CSV file with a header row.
+    /// CSV file with a header row, or a ROS 2 bag (MCAP, told by its magic bytes or a .mcap name).
     file: PathBuf,
+    /// Bag: the input series, /topic:field, e.g. /motor_cmd:data.
+    #[arg(long, value_name = "/TOPIC:FIELD")]
+    input: Option<String>,
+    /// Bag: the output series, /topic:field, e.g. /joint_states:velocity[1] or /odom:twist.twist.linear.x.
+    #[arg(long, value_name = "/TOPIC:FIELD")]
+    output: Option<String>,
+    /// Bag: sample times from the MCAP log time, or from header.stamp (log time for types without a header) [default: log].
+    #[arg(long, value_enum)]
+    time_source: Option<TimeSourceArg>,
     /// Name of the time column.
     #[arg(long, default_value = "time")]
     time_col: String,
@@ -68,6 +78,71 @@ pub struct Args {
     rules: RuleArgs,
     #[command(flatten)]
     sim: SimArgs,
+}
+
+/// Where a bag's sample times come from.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum TimeSourceArg {
+    /// When the recorder received each message.
+    Log,
+    /// The message's header.stamp.
+    Header,
+}
+
+/// What the bag reader reported, for the JSON output.
+#[derive(serde::Serialize)]
+struct BagReport {
+    input: String,
+    output: String,
+    time_source: &'static str,
+    input_type: String,
+    output_type: String,
+    input_samples: usize,
+    output_samples: usize,
+    dropped_before_input: usize,
+    warnings: Vec<String>,
+}
+
+/// Load the data: a ROS 2 bag (MCAP) with `--input`/`--output`, or a CSV file.
+fn load(a: &Args, cols: &Columns) -> Result<(Dataset, Option<BagReport>)> {
+    let name = a.file.display().to_string();
+    if !tandem_bag::is_mcap(&a.file)? {
+        if a.input.is_some() || a.output.is_some() || a.time_source.is_some() {
+            bail!("--input/--output/--time-source select series in a ROS 2 bag (MCAP) and {name} is not one (for a CSV file: --time-col, --input-col, --output-col)");
+        }
+        return Ok((Dataset::from_csv(&a.file, cols)?, None));
+    }
+    let (Some(input), Some(output)) = (&a.input, &a.output) else {
+        bail!("{name} is a ROS 2 bag: give --input /topic:field and --output /topic:field, e.g. --input /motor_cmd:data --output /joint_states:velocity[1]");
+    };
+    let input = SeriesSpec::parse(input).context("--input")?;
+    let output = SeriesSpec::parse(output).context("--output")?;
+    let time = match a.time_source.unwrap_or(TimeSourceArg::Log) {
+        TimeSourceArg::Log => TimeSource::Log,
+        TimeSourceArg::Header => TimeSource::Header,
+    };
+    let s = tandem_bag::read_series(&a.file, &input, &output, time, &Limits::default())?;
+    let data = Dataset::new(
+        s.time,
+        s.input,
+        s.output,
+        &format!("{name} ({input} -> {output})"),
+    )?;
+    let report = BagReport {
+        input: input.to_string(),
+        output: output.to_string(),
+        time_source: match time {
+            TimeSource::Header => "header",
+            _ => "log",
+        },
+        input_type: s.input_type,
+        output_type: s.output_type,
+        input_samples: s.input_samples,
+        output_samples: s.output_samples,
+        dropped_before_input: s.dropped_before_input,
+        warnings: s.warnings,
+    };
+    Ok((data, Some(report)))
 }
 
 /// A unit label: 1 to 32 printable characters.
@@ -120,7 +195,12 @@ pub fn run(a: &Args) -> Result<()> {
     // Options first (cheap), then the data.
     tandem_ident::identify::check_swarm(&opts.pso, 10).map_err(flagged)?;
     cols.check().map_err(flagged)?;
-    let data = Dataset::from_csv(&a.file, &cols)?;
+    let (data, bag) = load(a, &cols)?;
+    if let Some(b) = &bag {
+        for w in &b.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = ProgressBar::new(a.iterations as u64);
         b.set_style(
@@ -160,6 +240,9 @@ pub fn run(a: &Args) -> Result<()> {
     };
     if a.json {
         let mut v = serde_json::to_value(&id)?;
+        if let Some(b) = &bag {
+            v["bag"] = serde_json::to_value(b)?;
+        }
         if let Some((an, skipped)) = &designs {
             let reports: Vec<_> = an.iter().map(|x| &x.report).collect();
             v["designs"] = json!(reports);
@@ -168,7 +251,7 @@ pub fn run(a: &Args) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    print_identification(&a.file.display().to_string(), &id);
+    print_identification(data.source(), &id);
     if let Some((an, skipped)) = designs {
         println!();
         print!("{}", super::tune::design_table(&an));
