@@ -133,9 +133,42 @@ pub struct BagSeries {
     pub warnings: Vec<String>,
 }
 
+/// The MCAP file of `path`: the path itself, or for a rosbag2 directory (`metadata.yaml`
+/// beside `NAME_0.mcap`), the one `.mcap` file in it.
+pub fn bag_file(path: &Path) -> Result<std::path::PathBuf, BagError> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let io = |source| BagError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let mut found = Vec::new();
+    for e in std::fs::read_dir(path).map_err(io)? {
+        let p = e.map_err(io)?.path();
+        if p.is_file()
+            && p.extension()
+                .is_some_and(|x| x.eq_ignore_ascii_case("mcap"))
+        {
+            found.push(p);
+        }
+    }
+    match found.len() {
+        1 => Ok(found.remove(0)),
+        n => Err(BagError::TooFew(format!(
+            "{}: a directory with {n} .mcap files (a rosbag2 directory has one; give the file)",
+            path.display()
+        ))),
+    }
+}
+
 /// Whether `path` is an MCAP file: it starts with the MCAP magic, or (for a file too short
-/// or damaged to tell) its name ends in `.mcap`.
+/// or damaged to tell) its name ends in `.mcap`. A directory is taken for a rosbag2 bag
+/// (see [`bag_file`]).
 pub fn is_mcap(path: &Path) -> Result<bool, BagError> {
+    if path.is_dir() {
+        return Ok(true);
+    }
     let ext = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
@@ -460,8 +493,8 @@ fn check_len(
     }
 }
 
-/// Read `input` and `output` from the MCAP bag at `path` and hold the input onto the
-/// output's sample times.
+/// Read `input` and `output` from the MCAP bag at `path` (a file, or a rosbag2 directory
+/// holding one) and hold the input onto the output's sample times.
 ///
 /// Both series are sorted by time (MCAP does not require file order to be time order).
 /// Output samples before the first input sample are dropped, as are output samples at the
@@ -477,6 +510,7 @@ pub fn read_series(
     time: TimeSource,
     limits: &Limits,
 ) -> Result<BagSeries, BagError> {
+    let path = &bag_file(path)?;
     let p = path.display().to_string();
     let io = |source| BagError::Io {
         path: p.clone(),

@@ -19,7 +19,7 @@ pub mod cdr;
 pub mod schema;
 
 pub use bag::{
-    is_mcap, read_series, BagSeries, Limits, SeriesSpec, TimeSource, MAX_BAG_BYTES,
+    bag_file, is_mcap, read_series, BagSeries, Limits, SeriesSpec, TimeSource, MAX_BAG_BYTES,
     MAX_CHUNK_BYTES, MAX_MESSAGES,
 };
 pub use cdr::CdrError;

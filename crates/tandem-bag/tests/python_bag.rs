@@ -179,6 +179,28 @@ fn unknown_topics_and_fields_get_one_line_listing_the_bag() {
             format!("/joint_states: no numeric field '{field}' in sensor_msgs/msg/JointState ({why}); numeric fields: header.stamp.sec, header.stamp.nanosec, position[i], velocity[i], effort[i]")
         );
     }
+    // A rosbag2 directory: metadata.yaml beside the one .mcap file.
+    let rb = dir.path().join("rosbag2_run");
+    std::fs::create_dir(&rb).unwrap();
+    std::fs::write(
+        rb.join("metadata.yaml"),
+        "rosbag2_bagfile_information: {}\n",
+    )
+    .unwrap();
+    std::fs::copy(&bag, rb.join("rosbag2_run_0.mcap")).unwrap();
+    assert!(tandem_bag::is_mcap(&rb).unwrap());
+    assert_eq!(
+        read(&rb, "/joint_states:velocity[1]", TimeSource::Log).unwrap(),
+        read(&bag, "/joint_states:velocity[1]", TimeSource::Log).unwrap()
+    );
+    std::fs::copy(&bag, rb.join("rosbag2_run_1.mcap")).unwrap();
+    let e = read(&rb, "/joint_states:velocity[1]", TimeSource::Log).unwrap_err();
+    assert!(
+        e.to_string().ends_with(
+            "a directory with 2 .mcap files (a rosbag2 directory has one; give the file)"
+        ),
+        "{e}"
+    );
     let e = read(&bag, "/odom:twist.twist.linear.w", TimeSource::Log).unwrap_err();
     assert!(
         e.to_string()
