@@ -242,16 +242,13 @@ impl NodeIdentity {
     }
 }
 
-/// A publisher's GID: the first 16 bytes of the SHA-256 of its liveliness token. (rmw_zenoh
-/// uses XXH3-128 of the same text; the GID only has to be unique per publisher, and a
-/// subscriber takes it as given.)
+/// A publisher's GID, as rmw_zenoh_cpp makes it (`Entity::Entity` in
+/// `rmw_zenoh_cpp/src/detail/liveliness_utils.cpp`): the XXH3-128 hash (seed 0) of the
+/// entity's liveliness key expression, its low 64 bits then its high 64 bits, each in the
+/// host's (little-endian) byte order.
 #[must_use]
 pub fn gid_of(token: &str) -> [u8; GID_SIZE] {
-    use sha2::{Digest, Sha256};
-    let d = Sha256::digest(token.as_bytes());
-    let mut g = [0u8; GID_SIZE];
-    g.copy_from_slice(&d[..GID_SIZE]);
-    g
+    twox_hash::XxHash3_128::oneshot(token.as_bytes()).to_le_bytes()
 }
 
 /// The attachment of one sample.

@@ -261,3 +261,34 @@ fn attachment_golden_bytes() {
     assert!(Distro::parse("humble").is_err());
     assert_eq!(Distro::parse("Jazzy").unwrap(), Distro::Jazzy);
 }
+
+#[test]
+fn gid_is_xxh3_128_of_the_liveliness_key_low_half_first() {
+    // Golden values from Python `xxhash` 3 (xxh3_128_intdigest, the reference C code),
+    // for the empty input, a node token (61 bytes), a publisher token (186 bytes, the
+    // 129..=240 path of XXH3) and 300 bytes (the long-input path).
+    let z = "aabbccddeeff00112233445566778899";
+    let pub_token = format!(
+        "@ros2_lv/0/{z}/0/10/MP/%/%/sim_r1/%r1%odom/nav_msgs::msg::dds_::Odometry_/{ODOM_HASH}/::,7:,:,:,,"
+    );
+    let x300 = "x".repeat(300);
+    for (text, hash) in [
+        ("", 0x99aa06d3014798d86001c324468d497f_u128),
+        (
+            &format!("@ros2_lv/0/{z}/0/0/NN/%/%/sim_r1") as &str,
+            0x2377c9189fca0a982fc7ea59f96f4eb2,
+        ),
+        (&pub_token, 0xb3396c4febcc83d42e1f15cbd784c5e3),
+        (&x300, 0x125237ea2ad7bc7aa5d1b4607dc83554),
+    ] {
+        let g = gid_of(text);
+        assert_eq!(
+            g[..8],
+            ((hash as u64).to_le_bytes()),
+            "{} bytes",
+            text.len()
+        );
+        assert_eq!(g[8..], (((hash >> 64) as u64).to_le_bytes()));
+    }
+    assert_eq!(pub_token.len(), 186);
+}
