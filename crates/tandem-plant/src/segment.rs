@@ -162,15 +162,19 @@ impl Segment {
     fn sign_pieces(&self, out: &mut Vec<(f64, f64)>) {
         out.clear();
         let (b, n) = self.breaks();
-        let mut cuts = vec![0.0];
+        // At most 3 monotone pieces, so at most 3 sign changes: 5 cuts, on the stack (this
+        // runs once per integration step).
+        let mut cuts = [0.0f64; 5];
+        let mut m = 1;
         for w in b[..n].windows(2) {
             let (fa, fb) = (self.at(w[0]), self.at(w[1]));
             if (fa < 0.0 && fb > 0.0) || (fa > 0.0 && fb < 0.0) {
-                cuts.push(self.solve(w[0], w[1], 0.0));
+                cuts[m] = self.solve(w[0], w[1], 0.0);
+                m += 1;
             }
         }
-        cuts.push(1.0);
-        for w in cuts.windows(2) {
+        cuts[m] = 1.0;
+        for w in cuts[..=m].windows(2) {
             if w[1] > w[0] {
                 out.push((w[0], w[1]));
             }
