@@ -437,6 +437,25 @@ pub fn fleet_figures(cfg: &FleetConfig, rows: &[FleetRow]) -> Result<Vec<Figure>
     Ok(figs)
 }
 
+/// One table row per robot: name, kind, RMS, max and max-after-settling of `|P − P_d|` \[m\],
+/// and the percentage of control periods with a limit active (followed by `pct_suffix`).
+#[must_use]
+pub fn robot_rows(s: &FleetSummary, pct_suffix: &str) -> Vec<Vec<String>> {
+    s.robots
+        .iter()
+        .map(|b| {
+            vec![
+                b.name.clone(),
+                b.kind.to_string(),
+                format!("{:.3e}", b.rms),
+                format!("{:.3e}", b.max_abs),
+                format!("{:.3e}", b.max_abs_after_settling),
+                format!("{:.2}{pct_suffix}", 100.0 * b.saturation_fraction),
+            ]
+        })
+        .collect()
+}
+
 /// `report.html` of a fleet run.
 #[must_use]
 pub fn fleet_report_html(r: &FleetReport, figures: &[Figure]) -> String {
@@ -470,20 +489,7 @@ pub fn fleet_report_html_with(
         )),
         r.compute_time_s
     ));
-    let rows: Vec<Vec<String>> = s
-        .robots
-        .iter()
-        .map(|b| {
-            vec![
-                b.name.clone(),
-                b.kind.to_string(),
-                format!("{:.3e}", b.rms),
-                format!("{:.3e}", b.max_abs),
-                format!("{:.3e}", b.max_abs_after_settling),
-                format!("{:.2} %", 100.0 * b.saturation_fraction),
-            ]
-        })
-        .collect();
+    let rows = robot_rows(s, " %");
     let after = format!("max after {} s [m]", s.settling_time_s);
     html.table(
         &[

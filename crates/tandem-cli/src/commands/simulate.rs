@@ -162,7 +162,14 @@ pub fn summary_text(r: &RunReport) -> String {
         100.0 * s.saturation_fraction,
         100.0 * s.reference_scaled_fraction
     );
-    for ch in &s.checks {
+    out += &verdict_text(&s.checks, s.verdict);
+    out
+}
+
+/// Each check with its value and limit, then the verdict (both kinds of run).
+fn verdict_text(checks: &[tandem_robot::cascade::Check], verdict: &str) -> String {
+    let mut out = String::new();
+    for ch in checks {
         out += &format!(
             "  [{}] {}: {:.4e} (limit {:.4e})\n",
             if ch.pass { "pass" } else { "FAIL" },
@@ -171,8 +178,7 @@ pub fn summary_text(r: &RunReport) -> String {
             ch.limit
         );
     }
-    out += &format!("verdict: {}\n", s.verdict.to_uppercase());
-    out
+    out + &format!("verdict: {}\n", verdict.to_uppercase())
 }
 
 /// The readable summary of a Monte Carlo study.
@@ -228,20 +234,7 @@ pub fn fleet_text(r: &FleetReport) -> String {
         r.compute_time_s,
         r.sink_time_s
     );
-    let rows: Vec<Vec<String>> = s
-        .robots
-        .iter()
-        .map(|b| {
-            vec![
-                b.name.clone(),
-                b.kind.to_string(),
-                format!("{:.3e}", b.rms),
-                format!("{:.3e}", b.max_abs),
-                format!("{:.3e}", b.max_abs_after_settling),
-                format!("{:.2}", 100.0 * b.saturation_fraction),
-            ]
-        })
-        .collect();
+    let rows = tandem_run::fleet::robot_rows(s, "");
     let after = format!("max after {} s", s.settling_time_s);
     out += &render(
         &[
@@ -274,16 +267,7 @@ pub fn fleet_text(r: &FleetReport) -> String {
         100.0 * s.saturation_fraction,
         100.0 * s.reference_scaled_fraction
     );
-    for ch in &s.checks {
-        out += &format!(
-            "  [{}] {}: {:.4e} (limit {:.4e})\n",
-            if ch.pass { "pass" } else { "FAIL" },
-            ch.name,
-            ch.value,
-            ch.limit
-        );
-    }
-    out += &format!("verdict: {}\n", s.verdict.to_uppercase());
+    out += &verdict_text(&s.checks, s.verdict);
     out
 }
 
