@@ -2,7 +2,7 @@
 //! your own sink, and read the typed summary.
 use std::error::Error;
 
-use tandem_robot::cascade::{Sample, SampleSink};
+use tandem_robot::engine::{Sample, SampleSink};
 use tandem_robot::{PlanarPath, RobotError, Scalar};
 use tandem_scenario::Scenario;
 
@@ -11,9 +11,9 @@ use tandem_scenario::Scenario;
 struct WorstDistance(f64);
 
 impl SampleSink for WorstDistance {
-    fn record(&mut self, s: &Sample) -> Result<(), RobotError> {
-        if s.t >= 10.0 {
-            self.0 = self.0.max(s.error[2].abs());
+    fn record(&mut self, s: &Sample<'_>) -> Result<(), RobotError> {
+        if let (true, Some(p)) = (s.t >= 10.0, s.pair) {
+            self.0 = self.0.max(p.error[2].abs());
         }
         Ok(())
     }
@@ -41,16 +41,17 @@ fn main() -> Result<(), Box<dyn Error>> {
 
     let mut worst = WorstDistance::default();
     let report = tandem_run::run(&valid, "formation_in_code", &mut worst, |_| {})?;
+    let errors = &report.summary.pair().ok_or("a pair")?.errors;
     println!(
         "verdict {}, min body distance {:.3} m, max |e_D| after 10 s {:.2e} m (own sink {:.2e} m)",
-        report.summary.verdict,
+        report.verdict(),
         report.summary.min_distance_m,
-        report.summary.errors.distance.max_abs_after_settling,
+        errors.distance.max_abs_after_settling,
         worst.0
     );
     assert!(!report.summary.collision);
     // The sink saw the recorded rows; the summary every control update: the sink's maximum
     // cannot exceed the summary's.
-    assert!(worst.0 <= report.summary.errors.distance.max_abs_after_settling);
+    assert!(worst.0 <= errors.distance.max_abs_after_settling);
     Ok(())
 }

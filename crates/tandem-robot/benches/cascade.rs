@@ -5,8 +5,7 @@
 //! record a row every 10 ms and keep the same error and distance statistics.
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
-use tandem_robot::cascade::WheelSetup;
-use tandem_robot::{simulate, CascadeConfig};
+use tandem_robot::{simulate, FormationConfig, WheelSetup};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -28,7 +27,7 @@ struct PlainWheel {
     max: f64,
 }
 
-fn plain_loop(cfg: &CascadeConfig) -> (f64, f64, usize) {
+fn plain_loop(cfg: &FormationConfig) -> (f64, f64, usize) {
     let dt = cfg.step;
     let mk = |s: &WheelSetup| {
         let p = s.actual;
@@ -54,16 +53,17 @@ fn plain_loop(cfg: &CascadeConfig) -> (f64, f64, usize) {
     let mut wh: Vec<PlainWheel> = cfg
         .robots
         .iter()
-        .flat_map(|r| [mk(&r.right), mk(&r.left)])
+        .flat_map(|r| r.actuators().map(mk))
         .collect();
     let (a, l, rr) = (0.1, 0.1, 0.035);
     // x, y, phi, sin phi, cos phi
     let mut pose = [[0.0f64; 5]; 2];
     for (k, r) in cfg.robots.iter().enumerate() {
-        let (s, c) = r.heading.sin_cos();
-        pose[k] = [r.point[0] - a * c, r.point[1] - a * s, r.heading, s, c];
+        let (point, heading) = r.start();
+        let (s, c) = heading.sin_cos();
+        pose[k] = [point[0] - a * c, point[1] - a * s, heading, s, c];
     }
-    let kg = cfg.gains.diagonal();
+    let kg = cfg.law.gains();
     let n = (cfg.duration / dt).round() as usize;
     let mut rows: Vec<[f64; 8]> = Vec::with_capacity(n / 10 + 1);
     let (mut sum2, mut min_d2) = (0.0, f64::INFINITY);

@@ -1,20 +1,20 @@
-//! The issue-10 benchmark: N differential robots (the paper's build, PI-sigma wheels) in a
-//! ring formation on a circle, 200 s at a 1 ms step, the safety filter on; N = 2, 5, 10, 20.
+//! The fleet benchmark (issues 10 and 16): N differential robots (the paper's build, PI-sigma
+//! wheels) holding a ring formation on a circle, 200 s at a 1 ms step, the safety filter on,
+//! for N = 2 to 200; and the 20-robot lattice shuffle (every robot starts on another's
+//! slot). `bench/fleet.sh` times the same scenes as whole commands.
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
-use tandem_robot::cascade::fleet::{simulate_fleet, FleetConfig, FleetLaw, VehicleSetup};
-use tandem_robot::cascade::Discard;
+use tandem_robot::engine::Discard;
 use tandem_robot::safety::SafetyFilter;
 use tandem_robot::shape::{Orientation, ShapeGains, ShapeTarget};
-use tandem_robot::PlanarPath;
+use tandem_robot::{FormationConfig, InnerLoop, Law, PlanarPath, Thresholds};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
 /// N robots on a ring of radius 0.2 N m (0.63 m apart or more), starting 5 cm off their
 /// places, following a 20 m circle.
-fn ring(n: usize) -> FleetConfig {
-    let base = common::paper_config();
+fn ring(n: usize) -> FormationConfig {
     let rho = 0.2 * n as f64;
     let offsets: Vec<[f64; 2]> = (0..n)
         .map(|i| {
@@ -26,26 +26,27 @@ fn ring(n: usize) -> FleetConfig {
         .iter()
         .enumerate()
         .map(|(i, o)| {
-            let mut r = base.robots[0].clone();
-            r.name = format!("r{i}");
-            r.point = [20.0 + o[1] + 0.05, -o[0]];
-            r.heading = std::f64::consts::FRAC_PI_2;
-            VehicleSetup::Differential(r)
+            common::diff(
+                &format!("r{i}"),
+                20.0 + o[1] + 0.05,
+                -o[0],
+                std::f64::consts::FRAC_PI_2,
+            )
         })
         .collect();
-    FleetConfig {
+    FormationConfig {
         duration: 200.0,
         step: 1e-3,
         control_period: 1e-3,
         sample_period: 1e-2,
-        inner_loop: base.inner_loop,
+        inner_loop: InnerLoop::Pi,
         trajectory: PlanarPath::Circle {
             center: [0.0, 0.0],
             radius: 20.0,
             omega: 0.005,
             phase: 0.0,
         },
-        law: FleetLaw::Shape {
+        law: Law::Slots {
             target: ShapeTarget::new(offsets, Orientation::Path).expect("offsets"),
             gains: ShapeGains::new(&[0.5], n).expect("gains"),
         },
@@ -53,19 +54,19 @@ fn ring(n: usize) -> FleetConfig {
         safety: Some(SafetyFilter::new(0.05, 2.0).expect("filter")),
         settling_time: 20.0,
         seed: 1,
-        thresholds: Default::default(),
+        thresholds: Thresholds::default(),
     }
 }
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("fleet_200s_1ms_safety");
     g.sample_size(10);
-    for n in [2usize, 5, 10, 20] {
+    for n in [2usize, 5, 10, 20, 50, 100, 200] {
         let valid = ring(n).validate().expect("valid");
-        let s = simulate_fleet(&valid, &mut Discard, |_| {}).expect("runs");
+        let s = tandem_robot::simulate(&valid, &mut Discard, |_| {}).expect("runs");
         assert!(!s.collision, "ring of {n} collides");
         g.bench_with_input(BenchmarkId::from_parameter(n), &valid, |b, v| {
-            b.iter(|| simulate_fleet(black_box(v), &mut Discard, |_| {}).expect("runs"))
+            b.iter(|| tandem_robot::simulate(black_box(v), &mut Discard, |_| {}).expect("runs"))
         });
     }
     g.finish();

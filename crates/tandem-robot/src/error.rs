@@ -3,7 +3,7 @@ use thiserror::Error;
 /// Bad input to a robot, formation, trajectory or cascade model, or a run that could not
 /// finish.
 ///
-/// `name` fields are paths into the library's own types ([`crate::CascadeConfig`] field
+/// `name` fields are paths into the library's own types ([`crate::FormationConfig`] field
 /// names such as `step`, `gains[2]`, `robots[0].point`); a front end that reads another
 /// format maps them to its own keys with [`RobotError::rename`].
 #[derive(Debug, Clone, PartialEq, Error)]

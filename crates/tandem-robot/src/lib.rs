@@ -1,12 +1,21 @@
-//! Robots and formations for tandem (paper sections 2 and 4):
+//! Robots and formations for tandem (paper sections 2 and 4), and the one formation engine
+//! that every front end drives:
 //!
 //! * [`kinematics`] — differential drive controlled at an off-axle point, eq. (1), its
 //!   inverse and the wheel-speed map;
 //! * [`formation`] — the two-robot geometry `p = (x_C, y_C, D, Φ_C)`, eq. (6), its Jacobian
 //!   and the tracking law `q̇_ref = J⁺ (ṗ_d + K e)`, eq. (7);
+//! * [`shape`] and [`law`] — the N-robot laws: eq. (7) on coordinates, and each point to its
+//!   own slot;
 //! * [`trajectory`] — desired paths and time functions with analytic derivatives;
-//! * [`cascade`] — the full simulation of Fig. 4 down to each wheel's digital PI and FOPDT
-//!   plant (exact delay).
+//! * [`kinds`] — the robot kinds (differential, Ackermann, tricycle) and what the controller
+//!   knows of each;
+//! * [`controller`] — the [`FormationController`]: measured poses and time in, each robot's
+//!   command out, with the law and the optional [`safety`] filter;
+//! * [`actuator`] — the actuator models ([`actuator::DiffDrive`], [`actuator::Ackermann`],
+//!   [`actuator::Tricycle`]): digital PIs on FOPDT plants, exact in the delay;
+//! * [`engine`] — the simulation of a whole formation down to every actuator, and its
+//!   [`Summary`] and verdict.
 //!
 //! Units: SI and radians (m, s, rad, rad/s, V).
 //!
@@ -28,19 +37,27 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod cascade;
+pub mod actuator;
+pub mod controller;
+pub mod engine;
 mod error;
 pub mod formation;
+pub mod kinds;
 pub mod kinematics;
+pub mod law;
+pub mod neighbours;
 pub mod safety;
 pub mod shape;
 pub mod strict;
 pub mod trajectory;
 
-pub use cascade::{
-    simulate, CascadeConfig, InnerLoop, RobotSetup, SampleSink, Summary, ValidCascade, WheelSetup,
+pub use controller::{Command, FormationController};
+pub use engine::{
+    simulate, FormationConfig, InnerLoop, SampleSink, Summary, Thresholds, ValidFormation,
 };
 pub use error::{RobotError, MAX_COORDINATE};
 pub use formation::{FormationGains, FormationState};
+pub use kinds::{DifferentialSetup, RobotSetup, SteeredSetup, WheelSetup};
 pub use kinematics::DiffDrive;
+pub use law::Law;
 pub use trajectory::{PlanarPath, PlanarSpline, Scalar, Spline};

@@ -194,6 +194,27 @@ impl ShapeGains {
         Ok(Self(full))
     }
 
+    /// Gains of the slot law for `n` robots: one number, one per robot, or one per
+    /// coordinate `(x_i, y_i)` (`2n`), each finite and > 0.
+    pub fn for_slots(k: &[f64], n: usize) -> Result<Self, RobotError> {
+        let full: Vec<f64> = match k.len() {
+            1 => vec![k[0]; 2 * n],
+            l if l == n => k.iter().flat_map(|&x| [x, x]).collect(),
+            l if l == 2 * n => k.to_vec(),
+            l => {
+                return Err(RobotError::Invalid {
+                    name: "gains".into(),
+                    reason: format!(
+                        "one gain for every robot, one per robot ({n}), or one per coordinate \
+                         ({}: x_i, y_i of each robot), got {l}",
+                        2 * n
+                    ),
+                })
+            }
+        };
+        Self::new(&full, n)
+    }
+
     /// The diagonal.
     #[must_use]
     pub fn diagonal(&self) -> &[f64] {
@@ -297,6 +318,30 @@ impl ShapeTarget {
                 }
             }
         }
+    }
+
+    /// Each robot's slot `P_i,d = c + R(θ) o_i` and its velocity
+    /// `Ṗ_i,d = v + θ̇ R(θ + π/2) o_i`, at trajectory position `c`, velocity `v` and heading `h`.
+    pub fn slots(
+        &self,
+        c: [f64; 2],
+        v: [f64; 2],
+        h: Heading,
+        points: &mut [[f64; 2]],
+        velocities: &mut [[f64; 2]],
+    ) {
+        let (s, co) = h.theta.sin_cos();
+        for ((o, p), pv) in self.offsets.iter().zip(points).zip(velocities) {
+            let r = [co * o[0] - s * o[1], s * o[0] + co * o[1]];
+            *p = [c[0] + r[0], c[1] + r[1]];
+            *pv = [v[0] - h.rate * r[1], v[1] + h.rate * r[0]];
+        }
+    }
+
+    /// The orientation.
+    #[must_use]
+    pub fn orientation(&self) -> Orientation {
+        self.orientation
     }
 
     /// The desired coordinates `p_d`, their rates `ṗ_d` and each robot's desired point, at

@@ -1,162 +1,81 @@
-//! Fleets: the pair law through the fleet engine equals the two-robot cascade; the shape law
-//! with ideal actuators follows the closed form e(0) e^{-Kt}; the safety filter prevents a
-//! collision that happens without it; a car-like robot tracks.
+//! Fleets on the one engine: the N-robot laws against their closed forms, the slot law's
+//! independence of the robots' order, the safety filter's guarantees with ideal and PI
+//! actuators, and the steered kinds.
 mod common;
 
-use approx::assert_abs_diff_eq;
-use common::paper_config;
-use tandem_pi::AntiWindup;
-use tandem_plant::Fopdt;
-use tandem_robot::cascade::fleet::{
-    simulate_fleet, AckermannSetup, FleetConfig, FleetLaw, FleetSample, FleetSink, FleetSummary,
-    VehicleSetup,
-};
-use tandem_robot::cascade::{Discard, RobotSetup, WheelSetup};
+use common::{car, diff, run, summary, tricycle};
+use tandem_robot::engine::OwnedSample;
 use tandem_robot::safety::SafetyFilter;
 use tandem_robot::shape::{self, Orientation, ShapeGains, ShapeTarget};
-use tandem_robot::{InnerLoop, PlanarPath, RobotError};
-use tandem_tuning::rules::{tune, Method};
+use tandem_robot::{FormationConfig, InnerLoop, Law, PlanarPath, Thresholds};
 
-/// Keeps every row (positions and desired points).
-#[derive(Default)]
-struct Keep(Vec<(f64, Vec<[f64; 4]>)>);
-
-impl FleetSink for Keep {
-    fn record(&mut self, s: &FleetSample<'_>) -> Result<(), RobotError> {
-        self.0.push((
-            s.t,
-            s.robots.iter().map(|r| [r.x, r.y, r.x_d, r.y_d]).collect(),
-        ));
-        Ok(())
-    }
-}
-
-fn run(cfg: FleetConfig) -> (FleetSummary, Keep) {
-    let valid = cfg.validate().unwrap();
-    let mut keep = Keep::default();
-    let s = simulate_fleet(&valid, &mut keep, |_| {}).unwrap();
-    (s, keep)
-}
-
-/// A differential robot of the paper's build at point (x, y), heading `phi`.
-fn diff(name: &str, x: f64, y: f64, phi: f64) -> VehicleSetup {
-    let mut r: RobotSetup = paper_config().robots[0].clone();
-    r.name = name.into();
-    r.point = [x, y];
-    r.heading = phi;
-    VehicleSetup::Differential(r)
-}
-
-fn from_pair(cfg: &tandem_robot::CascadeConfig) -> FleetConfig {
-    FleetConfig {
-        duration: cfg.duration,
-        step: cfg.step,
-        control_period: cfg.control_period,
-        sample_period: cfg.sample_period,
-        inner_loop: cfg.inner_loop,
-        trajectory: cfg.trajectory.clone(),
-        law: FleetLaw::Pair {
-            distance: cfg.distance.clone(),
-            bearing: cfg.bearing.clone(),
-            gains: cfg.gains,
-        },
-        robots: cfg
-            .robots
-            .iter()
-            .cloned()
-            .map(VehicleSetup::Differential)
-            .collect(),
+fn fleet(law: Law, robots: Vec<tandem_robot::RobotSetup>, path: PlanarPath) -> FormationConfig {
+    FormationConfig {
+        duration: 12.0,
+        step: 1e-3,
+        control_period: 1e-3,
+        sample_period: 0.01,
+        inner_loop: InnerLoop::Ideal,
+        trajectory: path,
+        law,
+        robots,
         safety: None,
-        settling_time: cfg.settling_time,
-        seed: cfg.seed,
-        thresholds: cfg.thresholds,
+        settling_time: 5.0,
+        seed: 1,
+        thresholds: Thresholds::default(),
     }
 }
 
-#[test]
-fn the_pair_law_in_the_fleet_engine_equals_the_cascade() {
-    let mut cfg = paper_config();
-    cfg.duration = 40.0;
-    let legacy = common::run(cfg.clone()).unwrap();
-    let (fleet, rows) = run(from_pair(&cfg));
-    assert_eq!(rows.0.len(), legacy.samples.len());
-    for (a, (t, b)) in legacy.samples.iter().zip(&rows.0) {
-        assert_eq!(a.t, *t);
-        for (ra, rb) in a.robots.iter().zip(b) {
-            assert_abs_diff_eq!(ra.x, rb[0], epsilon = 1e-12);
-            assert_abs_diff_eq!(ra.y, rb[1], epsilon = 1e-12);
-        }
-    }
-    assert_abs_diff_eq!(
-        fleet.min_distance_m,
-        legacy.summary.min_distance_m,
-        epsilon = 1e-12
-    );
-    assert_abs_diff_eq!(
-        fleet.errors.xc.max_abs_after_settling,
-        legacy.summary.errors.xc.max_abs_after_settling,
-        epsilon = 1e-12
-    );
+fn wedge() -> ShapeTarget {
+    ShapeTarget::new(
+        vec![
+            [0.0, 0.0],
+            [-0.6, 0.6],
+            [-0.6, -0.6],
+            [-1.2, 1.2],
+            [-1.2, -1.2],
+        ],
+        Orientation::Path,
+    )
+    .unwrap()
 }
 
-fn wedge_offsets() -> Vec<[f64; 2]> {
-    vec![
-        [0.0, 0.0],
-        [-0.6, 0.6],
-        [-0.6, -0.6],
-        [-1.2, 1.2],
-        [-1.2, -1.2],
-    ]
-}
-
-#[test]
-fn shape_errors_with_ideal_actuators_follow_the_closed_form() {
-    let offsets = wedge_offsets();
-    let target = ShapeTarget::new(offsets.clone(), Orientation::Path).unwrap();
-    let k: Vec<f64> = (0..10).map(|j| 0.5 + 0.1 * j as f64).collect();
-    let path = PlanarPath::Line {
-        start: [0.0, 0.0],
-        velocity: [0.2, 0.1],
-    };
-    // Start each robot off its place.
-    let starts: Vec<[f64; 2]> = [
+fn wedge_robots() -> Vec<tandem_robot::RobotSetup> {
+    [
         [0.3, 0.2],
         [-0.8, 0.5],
         [-0.2, -0.9],
         [-1.0, 1.8],
         [-1.9, -0.4],
     ]
-    .to_vec();
-    let cfg = FleetConfig {
-        duration: 12.0,
-        step: 1e-3,
-        control_period: 1e-3,
-        sample_period: 0.01,
-        inner_loop: InnerLoop::Ideal,
-        trajectory: path.clone(),
-        law: FleetLaw::Shape {
-            target: target.clone(),
-            gains: ShapeGains::new(&k, 5).unwrap(),
-        },
-        robots: starts
-            .iter()
-            .enumerate()
-            .map(|(i, s)| diff(&format!("r{i}"), s[0], s[1], 0.4))
-            .collect(),
-        safety: None,
-        settling_time: 5.0,
-        seed: 1,
-        thresholds: Default::default(),
+    .iter()
+    .enumerate()
+    .map(|(i, s)| diff(&format!("r{i}"), s[0], s[1], 0.4))
+    .collect()
+}
+
+const LINE: PlanarPath = PlanarPath::Line {
+    start: [0.0, 0.0],
+    velocity: [0.2, 0.1],
+};
+
+#[test]
+fn coordinates_errors_with_ideal_actuators_follow_the_closed_form() {
+    let target = wedge();
+    let k: Vec<f64> = (0..10).map(|j| 0.5 + 0.1 * j as f64).collect();
+    let law = Law::Coordinates {
+        target: target.clone(),
+        gains: ShapeGains::new(&k, 5).unwrap(),
     };
-    let (summary, rows) = run(cfg);
-    assert!(!summary.collision);
+    let out = run(fleet(law, wedge_robots(), LINE)).unwrap();
+    assert!(!out.summary.collision);
     // The error from the recorded points, against the desired coordinates built here.
     let theta = 0.1f64.atan2(0.2);
-    let coords = |t: f64, pts: &[[f64; 4]]| {
-        let q: Vec<[f64; 2]> = pts.iter().map(|r| [r[0], r[1]]).collect();
+    let coords = |s: &OwnedSample| {
+        let q: Vec<[f64; 2]> = s.robots.iter().map(|r| [r.x, r.y]).collect();
         let mut p = vec![0.0; 10];
         shape::coordinates(&q, &mut p);
-        let (c, v) = path.eval(t);
+        let (c, v) = LINE.eval(s.t);
         let (mut pd, mut pdd, mut dp) = (vec![0.0; 10], vec![0.0; 10], vec![[0.0; 2]; 5]);
         let h = target.heading(v, [0.0, 0.0], theta);
         target.desired(c, v, h, &mut pd, &mut pdd, &mut dp);
@@ -164,14 +83,14 @@ fn shape_errors_with_ideal_actuators_follow_the_closed_form() {
         shape::error(&pd, &p, &mut e);
         e
     };
-    let e0 = coords(0.0, &rows.0[0].1);
+    let e0 = coords(&out.samples[0]);
     let scale = e0.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     assert!(scale > 0.1, "{e0:?}");
     let mut worst = 0.0f64;
-    for (t, pts) in &rows.0 {
-        let e = coords(*t, pts);
+    for s in &out.samples {
+        let e = coords(s);
         for j in 0..10 {
-            worst = worst.max((e[j] - e0[j] * (-k[j] * t).exp()).abs());
+            worst = worst.max((e[j] - e0[j] * (-k[j] * s.t).exp()).abs());
         }
     }
     // The sampled law at Tc = 1 ms follows the continuous closed form to first order in
@@ -182,127 +101,197 @@ fn shape_errors_with_ideal_actuators_follow_the_closed_form() {
     );
 }
 
-/// Robots 2 and 3 swap their places around robot 1: on the circle about robot 1 they meet
-/// head-on without the filter, and pass each other with it, all reaching their goals.
+/// The slot law: with ideal actuators each robot's error `P_i,d − P_i` decays as
+/// `e_i(0) e^{−k t}` along a straight line (closed form, from the recorded rows).
 #[test]
-fn safety_filter_prevents_a_collision_and_goals_are_reached() {
-    use std::f64::consts::FRAC_PI_2;
+fn slot_errors_with_ideal_actuators_decay_along_straight_lines() {
+    let k: Vec<f64> = (0..10).map(|j| 0.4 + 0.05 * j as f64).collect();
+    let law = Law::Slots {
+        target: wedge(),
+        gains: ShapeGains::new(&k, 5).unwrap(),
+    };
+    let out = run(fleet(law, wedge_robots(), LINE)).unwrap();
+    let e = |s: &OwnedSample, i: usize| {
+        let r = &s.robots[i];
+        [r.x_d - r.x, r.y_d - r.y]
+    };
+    let mut worst = 0.0f64;
+    for s in &out.samples {
+        for i in 0..5 {
+            let (e0, et) = (e(&out.samples[0], i), e(s, i));
+            for c in 0..2 {
+                let exact = e0[c] * (-k[2 * i + c] * s.t).exp();
+                worst = worst.max((et[c] - exact).abs());
+            }
+        }
+    }
+    assert!(worst < 3e-3, "worst deviation {worst:.3e} m");
+    // Equal x and y gains: the error keeps its direction (a straight line to the slot).
+    let eq = Law::Slots {
+        target: wedge(),
+        gains: ShapeGains::new(&[0.6], 5).unwrap(),
+    };
+    let mut cfg = fleet(eq, wedge_robots(), LINE);
+    cfg.settling_time = 10.0;
+    let out = run(cfg).unwrap();
+    for i in 0..5 {
+        let e0 = e(&out.samples[0], i);
+        for s in out.samples.iter().filter(|s| s.t < 6.0) {
+            let et = e(s, i);
+            let cross = e0[0] * et[1] - e0[1] * et[0];
+            let norm = e0[0].hypot(e0[1]) * et[0].hypot(et[1]);
+            assert!(cross.abs() <= 2e-3 * norm.max(1e-9), "robot {i} at {}", s.t);
+        }
+    }
+    assert!(out.summary.passed, "{:?}", out.summary.checks);
+}
+
+/// Listing the same robots in another order gives the same motion with the slot law (each
+/// robot's path is its own), while the coordinates law's transients change.
+#[test]
+fn slot_law_is_independent_of_the_order_and_coordinates_are_not() {
+    let order = [3usize, 0, 4, 2, 1];
+    let permuted = |t: &ShapeTarget| {
+        ShapeTarget::new(
+            order.iter().map(|&i| t.offsets()[i]).collect(),
+            t.orientation(),
+        )
+        .unwrap()
+    };
+    let robots = wedge_robots();
+    let robots_p: Vec<_> = order.iter().map(|&i| robots[i].clone()).collect();
+    for (slots, same) in [(true, true), (false, false)] {
+        let law = |t: ShapeTarget| {
+            let gains = ShapeGains::new(&[0.5], 5).unwrap();
+            if slots {
+                Law::Slots { target: t, gains }
+            } else {
+                Law::Coordinates { target: t, gains }
+            }
+        };
+        let mut a_cfg = fleet(law(wedge()), robots.clone(), LINE);
+        let mut b_cfg = fleet(law(permuted(&wedge())), robots_p.clone(), LINE);
+        a_cfg.inner_loop = InnerLoop::Pi;
+        b_cfg.inner_loop = InnerLoop::Pi;
+        let (a, b) = (run(a_cfg).unwrap(), run(b_cfg).unwrap());
+        let mut dev = 0.0f64;
+        for (sa, sb) in a.samples.iter().zip(&b.samples) {
+            for (k, &i) in order.iter().enumerate() {
+                let (ra, rb) = (&sa.robots[i], &sb.robots[k]);
+                dev = dev.max((ra.x - rb.x).abs()).max((ra.y - rb.y).abs());
+            }
+        }
+        if same {
+            assert_eq!(dev, 0.0, "slots: paths differ by {dev} m");
+        } else {
+            assert!(dev > 1e-3, "coordinates: paths differ by only {dev} m");
+        }
+    }
+}
+
+/// Robots 2 and 3 swap their places: they meet head-on without the filter, and pass each
+/// other with it (the right-hand rule), all reaching their slots; with ideal actuators the
+/// barrier on the points holds exactly, so the bodies keep the margin.
+#[test]
+fn safety_filter_prevents_a_collision_and_slots_are_reached() {
+    use std::f64::consts::PI;
     let target = ShapeTarget::new(
-        vec![[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]],
+        vec![[0.0, 0.0], [-1.5, 0.0], [1.5, 0.0]],
         Orientation::Fixed(0.0),
     )
     .unwrap();
-    let base = |safety: Option<SafetyFilter>| FleetConfig {
-        duration: 60.0,
-        step: 1e-3,
-        control_period: 1e-3,
-        sample_period: 0.01,
-        inner_loop: InnerLoop::Pi,
-        trajectory: PlanarPath::Line {
-            start: [0.0, 0.0],
-            velocity: [0.0, 0.0],
-        },
-        law: FleetLaw::Shape {
-            target: target.clone(),
-            gains: ShapeGains::new(&[0.4], 3).unwrap(),
-        },
-        robots: vec![
-            diff("r1", 0.0, 0.0, 0.0),
-            diff("r2", 1.0, 0.0, FRAC_PI_2),
-            diff("r3", 0.0, 1.0, 0.0),
-        ],
+    let base = |safety: Option<SafetyFilter>, mode: InnerLoop| FormationConfig {
+        duration: 40.0,
+        inner_loop: mode,
         safety,
-        settling_time: 50.0,
-        seed: 1,
-        thresholds: Default::default(),
+        settling_time: 30.0,
+        ..fleet(
+            Law::Slots {
+                target: target.clone(),
+                gains: ShapeGains::new(&[0.5], 3).unwrap(),
+            },
+            vec![
+                diff("r1", 0.0, 2.0, 0.0),
+                diff("r2", 1.5, 0.0, PI),
+                diff("r3", -1.5, 0.0, 0.0),
+            ],
+            PlanarPath::Line {
+                start: [0.0, 0.0],
+                velocity: [0.0, 0.0],
+            },
+        )
     };
-    let (off, _) = run(base(None));
+    let off = summary(base(None, InnerLoop::Pi));
     assert!(off.collision, "clearance {}", off.min_clearance_m);
-    // With ideal actuators the barrier holds exactly: the clearance never drops below the
-    // margin. With the PI wheel loops (84 ms dead time) the robots lag their references, so
-    // gamma must stay well below 1 / (h + T) for the margin to absorb the lag.
+    assert!(!off.passed);
     let filter = SafetyFilter::new(0.05, 2.0).unwrap();
-    let mut ideal = base(Some(filter));
-    ideal.inner_loop = InnerLoop::Ideal;
-    let (id, _) = run(ideal);
-    assert!(id.min_clearance_m >= 0.05 - 1e-6, "{}", id.min_clearance_m);
-    let (on, rows) = run(base(Some(filter)));
+    let id = summary(base(Some(filter), InnerLoop::Ideal));
+    assert!(id.min_clearance_m >= 0.05 - 1e-3, "{}", id.min_clearance_m);
+    let on = summary(base(Some(filter), InnerLoop::Pi));
     assert!(!on.collision, "min clearance {}", on.min_clearance_m);
-    assert!(
-        on.min_clearance_m > 0.02,
-        "min clearance {}",
-        on.min_clearance_m
-    );
     assert!(on.safety_active_fraction > 0.0);
-    for r in &rows.0.last().unwrap().1 {
-        assert!((r[0] - r[2]).hypot(r[1] - r[3]) < 0.05, "{r:?}");
+    let qp = on.safety.as_ref().unwrap().qp;
+    assert_eq!(qp.infeasible + qp.unconverged, 0, "{qp:?}");
+    for r in &on.robots {
+        assert!(r.final_error_m < 0.05 && !r.stalled, "{r:?}");
     }
-}
-
-fn car(name: &str, x: f64, y: f64) -> VehicleSetup {
-    let drive = Fopdt::new(2.0, 0.02, 0.1).unwrap();
-    let steer = Fopdt::new(0.5, 0.01, 0.05).unwrap();
-    let setup = |p: Fopdt| WheelSetup {
-        design: p,
-        actual: p,
-        gains: tune(&p, &Method::Sigma).unwrap().gains,
-        anti_windup: AntiWindup::ConditionalIntegration,
-    };
-    VehicleSetup::Ackermann(AckermannSetup {
-        name: name.into(),
-        point: [x, y],
-        heading: 0.0,
-        wheelbase: 0.3,
-        point_offset: 0.4,
-        max_steering_angle: 0.6,
-        max_steering_rate: 2.0,
-        wheel_radius: 0.05,
-        voltage_limit: 12.0,
-        radius: 0.25,
-        drive: setup(drive),
-        steering: setup(steer),
-        speed_noise: 0.0,
-    })
+    assert!(on.passed, "{:?}", on.checks);
+    // The plain QP deadlocks: the two robots stop short of each other and the stall check
+    // reports it.
+    let plain = summary(base(
+        Some(filter.without_deadlock_breaking()),
+        InnerLoop::Pi,
+    ));
+    assert!(!plain.collision);
+    assert!(!plain.stall.stalled.is_empty(), "{:?}", plain.robots);
+    assert!(!plain.passed);
 }
 
 #[test]
-fn a_car_tracks_in_a_mixed_formation() {
+fn steered_robots_track_in_a_mixed_formation() {
     let target = ShapeTarget::new(
-        vec![[0.0, 0.0], [-0.8, 0.8], [-0.8, -0.8]],
+        vec![[0.0, 0.0], [-0.8, 0.8], [-0.8, -0.8], [-1.6, 0.0]],
         Orientation::Path,
     )
     .unwrap();
-    let cfg = FleetConfig {
-        duration: 100.0,
-        step: 1e-3,
-        control_period: 1e-3,
-        sample_period: 0.01,
-        inner_loop: InnerLoop::Pi,
-        trajectory: PlanarPath::Sine {
-            start: [0.0, 0.0],
-            speed: 0.1,
-            amplitude: 0.5,
-            omega: 0.1,
-        },
-        law: FleetLaw::Shape {
-            target,
-            gains: ShapeGains::new(&[0.5], 3).unwrap(),
-        },
-        robots: vec![
-            car("car", 0.1, 0.1),
-            diff("d1", -0.8, 0.7, 0.0),
-            diff("d2", -0.7, -0.8, 0.0),
-        ],
-        safety: None,
-        settling_time: 40.0,
-        seed: 1,
-        thresholds: Default::default(),
-    };
-    let (s, _) = run(cfg);
-    assert!(!s.collision);
-    for r in &s.robots {
-        assert!(r.max_abs_after_settling < 0.05, "{r:?}");
+    for law in ["slots", "coordinates"] {
+        let gains = ShapeGains::new(&[0.5], 4).unwrap();
+        let law = if law == "slots" {
+            Law::Slots {
+                target: target.clone(),
+                gains,
+            }
+        } else {
+            Law::Coordinates {
+                target: target.clone(),
+                gains,
+            }
+        };
+        let cfg = FormationConfig {
+            duration: 100.0,
+            inner_loop: InnerLoop::Pi,
+            settling_time: 40.0,
+            ..fleet(
+                law,
+                vec![
+                    car("car", 0.1, 0.1, 0.0),
+                    diff("d1", -0.8, 0.7, 0.0),
+                    diff("d2", -0.7, -0.8, 0.0),
+                    tricycle("trike", -1.7, 0.05, 0.0),
+                ],
+                PlanarPath::Sine {
+                    start: [0.0, 0.0],
+                    speed: 0.1,
+                    amplitude: 0.5,
+                    omega: 0.1,
+                },
+            )
+        };
+        let s = summary(cfg);
+        assert!(!s.collision);
+        for r in &s.robots {
+            assert!(r.max_abs_after_settling < 0.05, "{r:?}");
+        }
+        assert!(s.passed, "{:?}", s.checks);
     }
-    // And with nothing recorded the summary is the same.
-    let _ = Discard;
 }

@@ -1,6 +1,9 @@
-//! The formation law of eq. (7) as a node: each robot's odometry in, each robot's
-//! `cmd_vel` out at the scenario's control period, and the same `timeseries.csv`,
-//! `summary.json` and `report.html` as `tandem simulate`, from the measured poses.
+//! The formation controller as a node: each robot's odometry in, each robot's `cmd_vel` out
+//! at the scenario's control period, and the same `timeseries.csv`, `summary.json` and
+//! `report.html` as `tandem simulate`, from the measured poses. Any scenario `simulate` runs
+//! runs here (any number of robots, any kinds, either law, the safety filter): the node
+//! feeds the measured poses to the library's [`FormationController`] and sends its
+//! commands; nothing of the law or the robots' models is kept here.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -10,10 +13,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use tandem_robot::cascade::{RobotSample, Sample, SampleSink, SummaryBuilder, Tee};
-use tandem_robot::formation::{control_law, geometry, tracking_error};
+use tandem_robot::engine::{live_rows, Evaluator, RobotSample, Sample, SampleSink, Tee};
 use tandem_robot::kinematics::{CachedPose, Pose};
-use tandem_robot::{CascadeConfig, FormationState};
+use tandem_robot::{Command, FormationController, RobotError};
 use tandem_run::{CsvSink, Decimated, OutputDir, RunReport, PLOT_ROWS};
 use tandem_scenario::ValidScenario;
 
@@ -22,51 +24,139 @@ use crate::wire::cdr::CdrError;
 use crate::wire::msg::{Odometry, Twist, Vector3};
 use crate::RosError;
 
-/// One evaluation of the law.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LawOutput {
-    /// The controlled points `q = (x1, y1, x2, y2)` \[m\].
-    pub points: [f64; 4],
-    /// Desired formation at `t`.
-    pub desired: FormationState,
-    /// Measured formation.
-    pub actual: FormationState,
-    /// Tracking error `p_d − p` (bearing wrapped).
-    pub error: [f64; 4],
-    /// Body-rate commands `(v, ω)` of each robot \[m/s, rad/s\].
-    pub commands: [(f64, f64); 2],
+/// A formation run on measured robots, one control update at a time: the controller, the
+/// evaluator and the recorded rows, independent of how the poses arrive and the commands
+/// leave (Zenoh in [`run_formation`], an in-process loop in tests).
+pub struct LiveFormation<'a> {
+    valid: &'a ValidScenario,
+    ctl: FormationController<'a>,
+    eval: Evaluator,
+    poses: Vec<CachedPose>,
+    rows: Vec<RobotSample>,
+    flags: Vec<(bool, bool)>,
+    per_sample: usize,
+    recorded: usize,
 }
 
-/// Eq. (7) at time `t` \[s\] for the robots' axle-midpoint poses: the points P from each
-/// robot's `point_offset`, the formation and its error, `q̇_ref = J⁺(ṗ_d + K e)`, and each
-/// point velocity turned into body rates by [`tandem_robot::DiffDrive::inverse`].
-#[must_use]
-pub fn evaluate_law(cfg: &CascadeConfig, t: f64, poses: &[Pose; 2]) -> LawOutput {
-    let p1 = cfg.robots[0].drive.point_of(&poses[0]);
-    let p2 = cfg.robots[1].drive.point_of(&poses[1]);
-    let q = [p1.0, p1.1, p2.0, p2.1];
-    let actual = geometry(&q);
-    let (c, cd) = cfg.trajectory.eval(t);
-    let (d, dd) = cfg.distance.eval(t);
-    let (b, bd) = cfg.bearing.eval(t);
-    let desired = FormationState {
-        xc: c[0],
-        yc: c[1],
-        distance: d,
-        bearing: b,
-    };
-    let error = tracking_error(&desired, &actual);
-    let qd = control_law(&q, &error, &[cd[0], cd[1], dd, bd], &cfg.gains);
-    let commands = [
-        cfg.robots[0].drive.inverse(poses[0].phi, qd[0], qd[1]),
-        cfg.robots[1].drive.inverse(poses[1].phi, qd[2], qd[3]),
-    ];
-    LawOutput {
-        points: q,
-        desired,
-        actual,
-        error,
-        commands,
+impl<'a> LiveFormation<'a> {
+    /// At rest, for a checked scenario.
+    #[must_use]
+    pub fn new(valid: &'a ValidScenario) -> Self {
+        let cfg = valid.config();
+        let n = cfg.robots.len();
+        Self {
+            valid,
+            ctl: FormationController::new(valid.formation()),
+            eval: Evaluator::new(valid.formation()),
+            poses: Vec::with_capacity(n),
+            rows: vec![RobotSample::default(); n],
+            flags: vec![(false, false); n],
+            per_sample: ((cfg.sample_period / cfg.control_period).round() as usize).max(1),
+            recorded: 0,
+        }
+    }
+
+    /// One control update at run time `t` \[s\]: each robot's pose (of its kinematic centre)
+    /// and measured twist `(v, ω)`, in scenario order. Records the update (and a row every
+    /// sample period into `sink`) and returns each robot's command; a non-finite pose is an
+    /// error.
+    pub fn update(
+        &mut self,
+        t: f64,
+        poses: &[Pose],
+        twists: &[(f64, f64)],
+        sink: &mut (impl SampleSink + ?Sized),
+    ) -> Result<&[Command], RobotError> {
+        self.poses.clear();
+        self.poses.extend(poses.iter().map(|p| CachedPose::new(*p)));
+        self.ctl.update(t, &self.poses)?;
+        self.eval.record(t, &self.ctl, &self.poses);
+        // The robots' own limits are not measured here: no flags.
+        self.flags.resize(poses.len(), (false, false));
+        self.eval.commanded(&self.ctl, &self.flags);
+        if (self.eval.updates() - 1).is_multiple_of(self.per_sample) {
+            self.row(t, twists, sink)?;
+        }
+        Ok(self.ctl.commands())
+    }
+
+    /// The last instant of a run at `t` \[s\]: the robots' final state is measured (errors,
+    /// distances, a row if it falls on the sample period) and no command is sent, as the
+    /// simulator ends its runs.
+    pub fn finish_at(
+        &mut self,
+        t: f64,
+        poses: &[Pose],
+        twists: &[(f64, f64)],
+        sink: &mut (impl SampleSink + ?Sized),
+    ) -> Result<(), RobotError> {
+        self.poses.clear();
+        self.poses.extend(poses.iter().map(|p| CachedPose::new(*p)));
+        self.ctl.update(t, &self.poses)?;
+        self.eval.record(t, &self.ctl, &self.poses);
+        if self.eval.updates().is_multiple_of(self.per_sample) {
+            self.row(t, twists, sink)?;
+        }
+        Ok(())
+    }
+
+    fn row(
+        &mut self,
+        t: f64,
+        twists: &[(f64, f64)],
+        sink: &mut (impl SampleSink + ?Sized),
+    ) -> Result<(), RobotError> {
+        let (centroid, centroid_d) = live_rows(&self.ctl, &self.poses, twists, &mut self.rows);
+        let s = Sample {
+            t,
+            centroid,
+            centroid_d,
+            robots: &self.rows,
+            pair: self.ctl.pair_state(),
+        };
+        if s.is_finite() {
+            sink.record(&s)?;
+            self.recorded += 1;
+        }
+        Ok(())
+    }
+
+    /// Control updates so far.
+    #[must_use]
+    pub fn updates(&self) -> usize {
+        self.eval.updates()
+    }
+
+    /// Rows recorded so far.
+    #[must_use]
+    pub fn rows(&self) -> usize {
+        self.recorded
+    }
+
+    /// Period of the recorded rows \[s\].
+    #[must_use]
+    pub fn sample_period(&self) -> f64 {
+        self.valid.config().control_period * self.per_sample as f64
+    }
+
+    /// `summary.json` of the run so far, with the run's time `run_time` \[s\].
+    #[must_use]
+    pub fn report(&self, source: &str, run_time: f64) -> RunReport {
+        let cfg = self.valid.config();
+        RunReport {
+            summary: self.eval.finish(self.eval.updates()),
+            scenario: source.to_string(),
+            inner_loop: cfg.inner_loop,
+            duration_s: run_time,
+            step_s: cfg.step,
+            control_period_s: cfg.control_period,
+            sample_period_s: self.sample_period(),
+            rows: self.recorded,
+            formation_gains: cfg.law.gains(),
+            wheel_designs: self.valid.designs().to_vec(),
+            compute_time_s: run_time,
+            sink_time_s: 0.0,
+        }
     }
 }
 
@@ -239,14 +329,14 @@ pub fn check_options(opts: &FormationOptions) -> Result<(), RosError> {
 }
 
 struct Fleet {
-    names: [String; 2],
-    latest: [Arc<Mutex<Latest>>; 2],
-    cmd: [RosPublisher<Twist>; 2],
+    names: Vec<String>,
+    latest: Vec<Arc<Mutex<Latest>>>,
+    cmd: Vec<RosPublisher<Twist>>,
 }
 
 impl Fleet {
-    fn read(&self) -> Result<[(Option<Measured>, u64); 2], RosError> {
-        let mut out = [(None, 0); 2];
+    fn read(&self) -> Result<Vec<(Option<Measured>, u64)>, RosError> {
+        let mut out = Vec::with_capacity(self.latest.len());
         for (i, l) in self.latest.iter().enumerate() {
             let mut g = l
                 .lock()
@@ -257,14 +347,21 @@ impl Fleet {
                     source,
                 });
             }
-            out[i] = (g.odom, g.count);
+            out.push((g.odom, g.count));
         }
         Ok(out)
     }
 
-    fn publish(&self, cmds: [Twist; 2]) -> Result<(), RosError> {
+    fn publish(&self, cmds: &[Twist]) -> Result<(), RosError> {
         for (p, c) in self.cmd.iter().zip(cmds) {
-            p.publish(&c)?;
+            p.publish(c)?;
+        }
+        Ok(())
+    }
+
+    fn publish_zero(&self) -> Result<(), RosError> {
+        for p in &self.cmd {
+            p.publish(&zero())?;
         }
         Ok(())
     }
@@ -273,7 +370,7 @@ impl Fleet {
         // Three times: a lost sample must not leave a robot moving (each robot also stops by
         // itself after its command timeout).
         for _ in 0..3 {
-            self.publish([zero(), zero()])?;
+            self.publish_zero()?;
         }
         Ok(())
     }
@@ -288,42 +385,6 @@ fn predicted(m: &Measured, now: Instant) -> Pose {
     p.pose
 }
 
-fn sample(
-    cfg: &CascadeConfig,
-    t: f64,
-    out: &LawOutput,
-    poses: &[Pose; 2],
-    meas: &[Measured; 2],
-) -> Sample {
-    let robot = |i: usize| {
-        let d = &cfg.robots[i].drive;
-        let (v, w) = out.commands[i];
-        let (wr_ref, wl_ref) = d.wheel_speeds(v, w);
-        let (wr, wl) = d.wheel_speeds(meas[i].v, meas[i].w);
-        RobotSample {
-            x: out.points[2 * i],
-            y: out.points[2 * i + 1],
-            phi: poses[i].phi,
-            v: meas[i].v,
-            w: meas[i].w,
-            wr_ref,
-            wl_ref,
-            wr,
-            wl,
-            ur: 0.0,
-            ul: 0.0,
-            saturated: false,
-        }
-    };
-    Sample {
-        t,
-        actual: out.actual,
-        desired: out.desired,
-        error: out.error,
-        robots: [robot(0), robot(1)],
-    }
-}
-
 /// Run the formation on live robots until the duration ends or `stop` is set, then send zero
 /// commands and write the outputs into `opts.out` (atomically). `events` hears about stale
 /// and fresh odometry.
@@ -336,16 +397,16 @@ pub fn run_formation(
     mut events: impl FnMut(&FormationEvent),
 ) -> Result<LiveRun, RosError> {
     check_options(opts)?;
-    let cfg = valid.config().ok_or(RosError::NotAPair)?;
+    let cfg = valid.config();
     let duration = opts.duration.unwrap_or(cfg.duration);
     let out = OutputDir::begin(&opts.out).map_err(tandem_run::RunError::from)?;
     let z = session.open()?;
     let mut node = RosNode::new(z, session, "tandem_formation")?;
-    let names = [cfg.robots[0].name.clone(), cfg.robots[1].name.clone()];
-    let latest = [
-        Arc::new(Mutex::new(Latest::default())),
-        Arc::new(Mutex::new(Latest::default())),
-    ];
+    let names: Vec<String> = cfg.robots.iter().map(|r| r.name().to_string()).collect();
+    let latest: Vec<Arc<Mutex<Latest>>> = names
+        .iter()
+        .map(|_| Arc::new(Mutex::new(Latest::default())))
+        .collect();
     let mut subs = Vec::new();
     for (i, n) in names.iter().enumerate() {
         let l = Arc::clone(&latest[i]);
@@ -377,18 +438,17 @@ pub fn run_formation(
         );
     }
     let fleet = Fleet {
-        cmd: [
-            node.publisher::<Twist>(&format!("/{}/cmd_vel", names[0]))?,
-            node.publisher::<Twist>(&format!("/{}/cmd_vel", names[1]))?,
-        ],
+        cmd: names
+            .iter()
+            .map(|n| node.publisher::<Twist>(&format!("/{n}/cmd_vel")))
+            .collect::<Result<_, _>>()?,
         names,
         latest,
     };
     let period = cfg.control_period;
-    let per_sample = ((cfg.sample_period / period).round() as usize).max(1);
     let timeout = Duration::from_secs_f64(opts.odom_timeout);
 
-    // Wait for both robots (zero commands meanwhile), bounded in time.
+    // Wait for every robot (zero commands meanwhile), bounded in time.
     let wait_start = Instant::now();
     loop {
         if stop.load(Ordering::Relaxed) {
@@ -407,29 +467,30 @@ pub fn run_formation(
         }
         if now.duration_since(wait_start).as_secs_f64() > opts.start_timeout {
             fleet.stop_all()?;
-            let i = usize::from(r[0].0.is_some());
+            let i = r.iter().position(|(m, _)| m.is_none()).unwrap_or(0);
             return Err(RosError::NoOdometry {
                 robot: fleet.names[i].clone(),
                 topic: format!("/{}/odom", fleet.names[i]),
                 waited: opts.start_timeout,
             });
         }
-        fleet.publish([zero(), zero()])?;
+        fleet.publish_zero()?;
         std::thread::sleep(Duration::from_millis(20));
     }
     events(&FormationEvent::Started);
 
     let csv_path = out.path().join("timeseries.csv");
     let file = File::create(&csv_path).map_err(io("cannot write", &csv_path))?;
-    let mut csv = CsvSink::new(BufWriter::with_capacity(1 << 16, file));
+    let mut csv = CsvSink::new(BufWriter::with_capacity(1 << 16, file), cfg);
     let mut plot = Decimated::new(PLOT_ROWS);
-    let mut summary = SummaryBuilder::new();
+    let mut live = LiveFormation::new(valid);
     let mut lateness: Vec<f64> = Vec::new();
     let mut stale = false;
     let mut stale_periods = 0usize;
-    let mut rows = 0usize;
     let mut n: u64 = 0;
-    let mut counts = [0u64; 2];
+    let mut counts = vec![0u64; fleet.names.len()];
+    let (mut poses, mut twists) = (Vec::new(), Vec::new());
+    let mut cmds: Vec<Twist> = Vec::new();
     let t0 = Instant::now();
     let mut interrupted = false;
     let run_time;
@@ -452,62 +513,42 @@ pub fn run_formation(
             break;
         }
         let r = fleet.read()?;
-        counts = [r[0].1, r[1].1];
-        let mut old = None;
-        for (i, (m, _)) in r.iter().enumerate() {
-            let age = m.map_or(f64::INFINITY, |m| now.duration_since(m.at).as_secs_f64());
-            if age > opts.odom_timeout && old.is_none() {
-                old = Some((i, age));
-            }
+        for (c, (_, k)) in counts.iter_mut().zip(&r) {
+            *c = *k;
         }
-        match (old, r[0].0, r[1].0) {
-            (None, Some(m1), Some(m2)) => {
+        let old = r.iter().enumerate().find_map(|(i, (m, _))| {
+            let age = m.map_or(f64::INFINITY, |m| now.duration_since(m.at).as_secs_f64());
+            (age > opts.odom_timeout).then_some((i, age))
+        });
+        match old {
+            None => {
                 if stale {
                     stale = false;
                     events(&FormationEvent::Resumed { t });
                 }
-                let meas = [m1, m2];
-                let poses = [predicted(&m1, now), predicted(&m2, now)];
-                let law = evaluate_law(cfg, t, &poses);
-                let finite = law
-                    .commands
-                    .iter()
-                    .all(|(v, w)| v.is_finite() && w.is_finite());
-                let cmds = if finite {
-                    [
-                        twist(law.commands[0].0, law.commands[0].1),
-                        twist(law.commands[1].0, law.commands[1].1),
-                    ]
-                } else {
-                    [zero(), zero()]
-                };
-                fleet.publish(cmds)?;
-                let (bx, by) = (poses[0].x - poses[1].x, poses[0].y - poses[1].y);
-                summary.control_update(
-                    t,
-                    t >= cfg.settling_time,
-                    &law.error,
-                    (bx * bx + by * by).sqrt(),
-                    law.actual.distance,
-                    false,
-                    false,
-                );
-                if (summary.updates() - 1).is_multiple_of(per_sample) {
-                    let s = sample(cfg, t, &law, &poses, &meas);
-                    if s.is_finite() {
-                        Tee(&mut csv, &mut plot)
-                            .record(&s)
-                            .map_err(tandem_run::RunError::from)?;
-                        rows += 1;
-                    }
+                poses.clear();
+                twists.clear();
+                for m in r.iter().filter_map(|(m, _)| m.as_ref()) {
+                    poses.push(predicted(m, now));
+                    twists.push((m.v, m.w));
                 }
+                let commands = live
+                    .update(t, &poses, &twists, &mut Tee(&mut csv, &mut plot))
+                    .map_err(tandem_run::RunError::from)?;
+                cmds.clear();
+                let finite = commands.iter().all(|c| c.v.is_finite() && c.w.is_finite());
+                cmds.extend(
+                    commands
+                        .iter()
+                        .map(|c| if finite { twist(c.v, c.w) } else { zero() }),
+                );
+                fleet.publish(&cmds)?;
             }
-            _ => {
-                fleet.publish([zero(), zero()])?;
+            Some((i, age)) => {
+                fleet.publish_zero()?;
                 stale_periods += 1;
                 if !stale {
                     stale = true;
-                    let (i, age) = old.unwrap_or((0, f64::INFINITY));
                     events(&FormationEvent::Stale {
                         t,
                         robot: fleet.names[i].clone(),
@@ -526,30 +567,13 @@ pub fn run_formation(
     fleet.stop_all()?;
     drop(subs);
 
-    let mut run_cfg = cfg.clone();
-    run_cfg.duration = run_time;
-    let s = summary.finish(&run_cfg, summary.updates());
-    let report = RunReport {
-        summary: s,
-        scenario: source.to_string(),
-        inner_loop: cfg.inner_loop,
-        duration_s: run_time,
-        step_s: cfg.step,
-        control_period_s: period,
-        sample_period_s: period * per_sample as f64,
-        rows,
-        formation_gains: cfg.gains.diagonal(),
-        robots: fleet.names.to_vec(),
-        wheel_designs: valid.designs().to_vec(),
-        compute_time_s: run_time,
-        sink_time_s: 0.0,
-    };
-    let live = LiveReport {
+    let report = live.report(source, run_time);
+    let live_report = LiveReport {
         run_time_s: run_time,
-        control_updates: summary.updates(),
+        control_updates: live.updates(),
         stale_periods,
         commands_published: fleet.cmd.iter().map(RosPublisher::published).collect(),
-        odometry_received: counts.to_vec(),
+        odometry_received: counts,
         jitter: Jitter::from_lateness(&mut lateness),
         interrupted,
     };
@@ -565,9 +589,11 @@ pub fn run_formation(
     let json = |v: &dyn erased::Json| v.to_json();
     write("summary.json", &json(&report)?)?;
     files.push("summary.json".into());
-    write("live.json", &json(&live)?)?;
+    write("live.json", &json(&live_report)?)?;
     files.push("live.json".into());
     let samples = plot.into_samples();
+    let mut run_cfg = cfg.clone();
+    run_cfg.duration = run_time.max(cfg.step);
     let figures = if samples.len() >= 2 {
         tandem_run::figures::figures(&run_cfg, &samples).map_err(tandem_run::RunError::from)?
     } else {
@@ -582,7 +608,7 @@ pub fn run_formation(
     let dir = out.commit().map_err(tandem_run::RunError::from)?;
     Ok(LiveRun {
         report,
-        live,
+        live: live_report,
         dir,
         files,
     })
@@ -607,8 +633,7 @@ mod erased {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tandem_robot::cascade::Sample;
-    use tandem_robot::InnerLoop;
+    use crate::sim::SimRobot;
     use tandem_scenario::Scenario;
 
     fn scenario(overrides: &[&str]) -> ValidScenario {
@@ -619,72 +644,95 @@ mod tests {
             .unwrap()
     }
 
-    /// The law closed around kinematic robots (body rates = commands, exact arcs) must
-    /// reproduce `tandem_robot::simulate` with the ideal inner loop, which computes the same
-    /// law through its own code path (the cascade's references and wheel map).
-    #[test]
-    fn law_on_kinematic_robots_reproduces_the_ideal_cascade() {
-        let valid = scenario(&[
-            "simulation.duration=5",
-            "simulation.inner_loop=\"ideal\"",
-            "output.sample_period=0.001",
-            "evaluation.settling_time=1",
-        ]);
-        let cfg = valid.config().unwrap();
-        assert_eq!(cfg.inner_loop, InnerLoop::Ideal);
-        let mut rows: Vec<Sample> = Vec::new();
-        let sim = tandem_robot::simulate(valid.cascade().unwrap(), &mut rows, |_| {}).unwrap();
-        let mut poses = [0, 1].map(|i| {
-            let r = &cfg.robots[i];
-            CachedPose::new(r.drive.pose_from_point(r.point[0], r.point[1], r.heading))
-        });
-        let mut builder = SummaryBuilder::new();
-        let mut worst: f64 = 0.0;
-        for (n, row) in rows.iter().enumerate() {
-            let t = n as f64 * cfg.step;
-            let law = evaluate_law(cfg, t, &[poses[0].pose, poses[1].pose]);
-            for i in 0..2 {
-                worst = worst
-                    .max((law.points[2 * i] - row.robots[i].x).abs())
-                    .max((law.points[2 * i + 1] - row.robots[i].y).abs());
+    /// The node's update path closed around the library's simulated robots, stepped in
+    /// process with ideal timing (no network, odometry read at each control instant), gives
+    /// the same run as `tandem_robot::simulate`: the same paths and the same summary. The
+    /// only difference is each pose's heading sine and cosine, recomputed from the measured
+    /// heading instead of rotated step by step (about 1e-16).
+    fn live_equals_simulate(valid: &ValidScenario) {
+        let cfg = valid.config();
+        let mut rows: Vec<tandem_robot::engine::OwnedSample> = Vec::new();
+        let sim = tandem_robot::simulate(valid.formation(), &mut rows, |_| {}).unwrap();
+        let mut robots: Vec<SimRobot> = cfg
+            .robots
+            .iter()
+            .map(|r| SimRobot::from_scenario(valid, r.name(), None).unwrap())
+            .collect();
+        let mut live = LiveFormation::new(valid);
+        let mut kept: Vec<tandem_robot::engine::OwnedSample> = Vec::new();
+        let nc = valid.formation().steps_per_control();
+        let updates = valid.steps() / nc;
+        for k in 0..updates {
+            let t = (k * nc) as f64 * cfg.step;
+            let states: Vec<_> = robots.iter().map(SimRobot::state).collect();
+            let poses: Vec<Pose> = states.iter().map(|s| s.pose).collect();
+            let twists: Vec<(f64, f64)> =
+                states.iter().map(|s| (s.signals.v, s.signals.w)).collect();
+            let cmds = live.update(t, &poses, &twists, &mut kept).unwrap().to_vec();
+            for (r, c) in robots.iter_mut().zip(&cmds) {
+                r.command(c.v, c.w);
             }
-            // The simulator evaluates its statistics at every control instant, the last
-            // one included, and advances the robots after every one but the last.
-            let (bx, by) = (
-                poses[0].pose.x - poses[1].pose.x,
-                poses[0].pose.y - poses[1].pose.y,
-            );
-            builder.control_update(
-                t,
-                t >= cfg.settling_time,
-                &law.error,
-                (bx * bx + by * by).sqrt(),
-                law.actual.distance,
-                false,
-                false,
-            );
-            if n + 1 < rows.len() {
-                for (p, (v, w)) in poses.iter_mut().zip(law.commands) {
-                    p.advance(v, w, cfg.step);
+            for r in &mut robots {
+                for _ in 0..nc {
+                    r.step();
                 }
             }
         }
-        assert!(worst < 1e-9, "points differ by {worst} m");
-        // The summary assembled from outside matches the simulator's own statistics.
-        let live = builder.finish(cfg, sim.steps);
-        let pairs = [
-            (live.errors.xc.rms, sim.errors.xc.rms),
-            (live.errors.distance.max_abs, sim.errors.distance.max_abs),
-            (
-                live.errors.bearing.max_abs_after_settling,
-                sim.errors.bearing.max_abs_after_settling,
-            ),
-            (live.min_distance_m, sim.min_distance_m),
-        ];
-        for (a, b) in pairs {
-            assert!((a - b).abs() <= 1e-9 * b.abs().max(1e-3), "{a} vs {b}");
+        let t_end = (updates * nc) as f64 * cfg.step;
+        let states: Vec<_> = robots.iter().map(SimRobot::state).collect();
+        let poses: Vec<Pose> = states.iter().map(|s| s.pose).collect();
+        let twists: Vec<(f64, f64)> = states.iter().map(|s| (s.signals.v, s.signals.w)).collect();
+        live.finish_at(t_end, &poses, &twists, &mut kept).unwrap();
+        assert_eq!(live.updates(), sim.control_updates);
+        let per = ((cfg.sample_period / cfg.control_period).round() as usize).max(1);
+        let mut worst = 0.0f64;
+        for (j, s) in kept.iter().enumerate() {
+            let want = &rows[j * per * nc / valid.formation().steps_per_sample()];
+            assert!((s.t - want.t).abs() < 1e-9, "{} vs {}", s.t, want.t);
+            for (a, b) in s.robots.iter().zip(&want.robots) {
+                worst = worst.max((a.x - b.x).abs()).max((a.y - b.y).abs());
+            }
         }
-        assert_eq!(live.verdict, sim.verdict);
+        assert!(kept.len() > 100);
+        assert!(worst < 1e-9, "paths differ by {worst} m");
+        let report = live.report("test", cfg.duration);
+        let l = &report.summary;
+        for (a, b) in [
+            (l.min_distance_m, sim.min_distance_m),
+            (l.min_clearance_m, sim.min_clearance_m),
+            (l.worst_tracking_m(), sim.worst_tracking_m()),
+            (l.safety_active_fraction, sim.safety_active_fraction),
+        ] {
+            assert!((a - b).abs() <= 1e-6 * b.abs().max(1e-3), "{a} vs {b}");
+        }
+        assert_eq!(l.collision, sim.collision);
+        assert_eq!(l.law, sim.law);
+    }
+
+    #[test]
+    fn live_formation_reproduces_simulate_for_the_pair_and_for_fleets() {
+        live_equals_simulate(&scenario(&[
+            "simulation.duration=5",
+            "simulation.inner_loop=\"ideal\"",
+            "evaluation.settling_time=1",
+        ]));
+        live_equals_simulate(&scenario(&[
+            "simulation.duration=8",
+            "simulation.control_period=0.01",
+            "evaluation.settling_time=1",
+        ]));
+        // A mixed fleet (a car and two differential robots, the slot law) with the filter.
+        let text = include_str!("../../../scenarios/mixed3.toml")
+            .replace("duration = 200.0", "duration = 12.0")
+            .replace("settling_time = 40.0", "settling_time = 5.0")
+            .replace("max_position_error = 0.02", "")
+            + "\n[safety]\nenabled = true\n";
+        let v = tandem_scenario::Scenario::parse(&text)
+            .unwrap()
+            .validate()
+            .unwrap();
+        assert!(v.config().safety.is_some() && v.config().robots.len() == 3);
+        live_equals_simulate(&v);
     }
 
     #[test]

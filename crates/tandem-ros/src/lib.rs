@@ -6,10 +6,10 @@
 //!   and the liveliness tokens of rmw_zenoh;
 //! * [`session`] — the zenoh session (peer mode, multicast scouting off unless asked) and a
 //!   ROS 2 node on it;
-//! * [`sim`] — a simulated differential robot (inverse kinematics, wheel PIs, FOPDT wheels);
+//! * [`sim`] — a simulated robot of any kind: the library's actuator models, named;
 //! * [`robot_node`] — that robot as the `sim-robot` node, in real time;
-//! * [`formation_node`] — the formation law of eq. (7) as a node on measured odometry,
-//!   writing the same outputs as `tandem simulate`.
+//! * [`formation_node`] — the library's formation controller as a node on measured
+//!   odometry, for any scenario, writing the same outputs as `tandem simulate`.
 //!
 //! Units: SI and radians.
 #![warn(missing_docs)]
@@ -62,10 +62,6 @@ pub enum RosError {
     /// The robot model could not be built.
     #[error("robot model: {0}")]
     Model(String),
-    /// A scenario that is not a pair of differential robots (shapes, cars and the safety
-    /// filter run in `tandem simulate` only).
-    #[error("tandem-ros runs two differential robots under the pair law; this scenario is a fleet (a shape, a car-like robot or the safety filter)")]
-    NotAPair,
     /// Zenoh failed.
     #[error("zenoh: {0}")]
     Zenoh(String),

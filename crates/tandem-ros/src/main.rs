@@ -252,7 +252,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
             let stop = stop_flag();
             let run = run_formation(&session, &valid, &source, &opts, &stop, |e| {
                 match e {
-                FormationEvent::Started => eprintln!("formation: odometry of both robots received, running"),
+                FormationEvent::Started => eprintln!("formation: odometry of every robot received, running"),
                 FormationEvent::Stale { t, robot, age } => eprintln!(
                     "formation: t = {t:.2} s: odometry of {robot} is {age:.2} s old (timeout {odom_timeout} s): zero commands to all robots"
                 ),
@@ -262,7 +262,6 @@ fn run(cli: Cli) -> Result<(), RosError> {
             }
             })?;
             let s = &run.report.summary;
-            let e = &s.errors;
             println!(
                 "formation live run ({}): {:.1} s, {} control updates, {} stale periods; loop jitter p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
                 run.report.scenario,
@@ -273,12 +272,24 @@ fn run(cli: Cli) -> Result<(), RosError> {
                 run.live.jitter.p99_s * 1e3,
                 run.live.jitter.max_s * 1e3
             );
+            if let Some(p) = s.pair() {
+                let e = &p.errors;
+                println!(
+                    "max error after settling: x_C {:.3e} m, y_C {:.3e} m, D {:.3e} m, Phi_C {:.3e} rad",
+                    e.xc.max_abs_after_settling,
+                    e.yc.max_abs_after_settling,
+                    e.distance.max_abs_after_settling,
+                    e.bearing.max_abs_after_settling,
+                );
+            }
+            for r in &s.robots {
+                println!(
+                    "  {}: max |P - P_d| after settling {:.3e} m, at the end {:.3e} m",
+                    r.name, r.max_abs_after_settling, r.final_error_m
+                );
+            }
             println!(
-                "max error after settling: x_C {:.3e} m, y_C {:.3e} m, D {:.3e} m, Phi_C {:.3e} rad; min body distance {:.4} m{}",
-                e.xc.max_abs_after_settling,
-                e.yc.max_abs_after_settling,
-                e.distance.max_abs_after_settling,
-                e.bearing.max_abs_after_settling,
+                "min body distance {:.4} m{}",
                 s.min_distance_m,
                 if s.collision { " (COLLISION)" } else { "" }
             );
@@ -291,7 +302,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
                     c.limit
                 );
             }
-            println!("verdict: {}", s.verdict.to_uppercase());
+            println!("verdict: {}", s.verdict.name().to_uppercase());
             println!(
                 "wrote {} files to {}: {}",
                 run.files.len(),

@@ -7,13 +7,14 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use crate::session::{RosNode, SessionOptions};
-use crate::sim::{RobotState, SimRobot};
+use crate::sim::SimRobot;
 use crate::wire::cdr::CdrError;
 use crate::wire::msg::{
     Header, Odometry, Point, Pose, PoseWithCovariance, Quaternion, Time, Twist,
     TwistWithCovariance, Vector3,
 };
 use crate::RosError;
+use tandem_robot::actuator::RobotState;
 
 /// Variance reported for the simulated pose and twist components that the robot integrates
 /// (x, y, yaw; v, ω): the simulator's state is exact up to rounding, so the honest variance
@@ -105,14 +106,14 @@ pub fn odometry_of(name: &str, s: &RobotState, stamp: Time) -> Odometry {
         twist: TwistWithCovariance {
             twist: Twist {
                 linear: Vector3 {
-                    x: s.v,
+                    x: s.signals.v,
                     y: 0.0,
                     z: 0.0,
                 },
                 angular: Vector3 {
                     x: 0.0,
                     y: 0.0,
-                    z: s.w,
+                    z: s.signals.w,
                 },
             },
             covariance: diagonal_covariance([v, 0.0, 0.0, 0.0, 0.0, v]),

@@ -1,7 +1,8 @@
-//! `report.html` of a formation run, and the section the demo report reuses.
+//! `report.html` of a formation run (either kind of law), and the section the demo report
+//! reuses.
 
 use tandem_report::HtmlReport;
-use tandem_robot::Summary;
+use tandem_robot::engine::{Check, FormationErrors};
 
 use crate::figures::Figure;
 use crate::report::{inner_loop_words, RunReport};
@@ -43,6 +44,10 @@ pub fn html_section(
     prefix: &str,
 ) {
     let s = &report.summary;
+    let Some(pair) = s.pair() else {
+        fleet_section(html, report, figures, prefix);
+        return;
+    };
     html.table(
         &[
             "wheel",
@@ -54,16 +59,16 @@ pub fn html_section(
         ],
         &design_rows(report, true),
     );
-    let pick = |o: &Summary| {
+    let pick = |e: &FormationErrors| {
         [
-            ("x_C [m]", o.errors.xc),
-            ("y_C [m]", o.errors.yc),
-            ("D [m]", o.errors.distance),
-            ("Phi_C [rad]", o.errors.bearing),
+            ("x_C [m]", e.xc),
+            ("y_C [m]", e.yc),
+            ("D [m]", e.distance),
+            ("Phi_C [rad]", e.bearing),
         ]
     };
-    let ideal_rows = ideal.map(|i| pick(&i.summary));
-    let rows: Vec<Vec<String>> = pick(s)
+    let ideal_rows = ideal.and_then(|i| i.summary.pair().map(|p| pick(&p.errors)));
+    let rows: Vec<Vec<String>> = pick(&pair.errors)
         .iter()
         .enumerate()
         .map(|(k, (n, p))| {
@@ -97,9 +102,9 @@ pub fn html_section(
     html.paragraph(&format!(
         "Verdict: {}. Minimum distance between the robot bodies {:.3} m (collision below {:.3} m); \
          wheel voltages saturated in {:.2} % of the control periods, references scaled in {:.2} %.",
-        s.verdict.to_uppercase(),
+        s.verdict.name().to_uppercase(),
         s.min_distance_m,
-        s.collision_distance_m,
+        pair.collision_distance_m,
         100.0 * s.saturation_fraction,
         100.0 * s.reference_scaled_fraction
     ));
@@ -110,7 +115,7 @@ pub fn html_section(
 }
 
 /// The verdict's checks as a table.
-pub fn checks_table(html: &mut HtmlReport, checks: &[tandem_robot::cascade::Check]) {
+pub fn checks_table(html: &mut HtmlReport, checks: &[Check]) {
     let rows: Vec<Vec<String>> = checks
         .iter()
         .map(|c| {
@@ -137,10 +142,21 @@ pub fn report_html_with(
     figures: &[Figure],
     extra: impl FnOnce(&mut HtmlReport),
 ) -> String {
-    let mut html = HtmlReport::new("tandem simulate: two-robot formation");
+    let s = &report.summary;
+    let title = if s.pair().is_some() {
+        "tandem simulate: two-robot formation".to_string()
+    } else {
+        format!(
+            "tandem simulate: {} robots, {} law",
+            s.robots.len(),
+            s.law.name()
+        )
+    };
+    let mut html = HtmlReport::new(&title);
     html.paragraph(&format!(
         "Scenario: {}. {} s at a {} s step, control period {} s, inner loop {}, formation \
-         gains K = diag({}) 1/s; robots {}. Simulated in {:.3} s. Units: m, s, rad, rad/s, V.",
+         gains K = diag({}) 1/s, safety filter {}; robots {}. Simulated in {:.3} s. Units: m, s, \
+         rad, rad/s, V.",
         report.scenario,
         report.duration_s,
         report.step_s,
@@ -152,10 +168,100 @@ pub fn report_html_with(
             .map(|k| k.to_string())
             .collect::<Vec<_>>()
             .join(", "),
-        report.robots.join(" and "),
+        safety_words(s),
+        report.robot_names().join(", "),
         report.compute_time_s
     ));
     html_section(&mut html, report, figures, None, "");
     extra(&mut html);
     html.render()
+}
+
+/// The safety filter in words.
+#[must_use]
+pub fn safety_words(s: &tandem_robot::Summary) -> String {
+    s.safety.as_ref().map_or("off".to_string(), |f| {
+        format!(
+            "on (margin {} m, gamma {} 1/s, deadlock rule {})",
+            f.margin_m,
+            f.gamma,
+            match f.deadlock {
+                tandem_robot::safety::Deadlock::None => "none".to_string(),
+                tandem_robot::safety::Deadlock::RightHand { gain } =>
+                    format!("right-hand, gain {gain}"),
+            }
+        )
+    })
+}
+
+/// One table row per robot: name, kind, RMS, max and max-after-settling of `|P − P_d|` \[m\],
+/// the percentages of control periods with a limit active and with the filter holding it
+/// (each followed by `pct_suffix`), and whether it stalled.
+#[must_use]
+pub fn robot_rows(s: &tandem_robot::Summary, pct_suffix: &str) -> Vec<Vec<String>> {
+    s.robots
+        .iter()
+        .map(|b| {
+            vec![
+                b.name.clone(),
+                b.kind.name().to_string(),
+                format!("{:.3e}", b.rms),
+                format!("{:.3e}", b.max_abs),
+                format!("{:.3e}", b.max_abs_after_settling),
+                format!("{:.2}{pct_suffix}", 100.0 * b.limits_fraction),
+                format!("{:.2}{pct_suffix}", 100.0 * b.filter_fraction),
+                if b.stalled { "STALLED" } else { "no" }.to_string(),
+            ]
+        })
+        .collect()
+}
+
+/// The N-robot laws' section: designs, robots, verdict, the filter's record, figures.
+fn fleet_section(html: &mut HtmlReport, report: &RunReport, figures: &[Figure], prefix: &str) {
+    let s = &report.summary;
+    html.table(
+        &[
+            "actuator",
+            "design plant",
+            "tuning",
+            "Kp",
+            "Ki",
+            "sigma* [1/s]",
+        ],
+        &design_rows(report, true),
+    );
+    let rows = robot_rows(s, " %");
+    let after = format!("max after {} s [m]", s.settling_time_s);
+    html.table(
+        &[
+            "robot",
+            "kind",
+            "RMS |P - P_d| [m]",
+            "max [m]",
+            after.as_str(),
+            "limits active",
+            "held by the filter",
+            "stalled",
+        ],
+        &rows,
+    );
+    html.paragraph(&format!(
+        "Verdict: {}. Closest bodies {} and {}: {:.3} m between centres, clearance {:.3} m; \
+         safety filter {}, active in {:.2} % of the control periods{}.",
+        s.verdict.name().to_uppercase(),
+        s.closest_pair[0],
+        s.closest_pair[1],
+        s.min_distance_m,
+        s.min_clearance_m,
+        safety_words(s),
+        100.0 * s.safety_active_fraction,
+        s.safety.as_ref().map_or(String::new(), |f| format!(
+            " (QP: {} inactive, {} solved, {} unconverged, {} infeasible periods)",
+            f.qp.inactive, f.qp.solved, f.qp.unconverged, f.qp.infeasible
+        ))
+    ));
+    checks_table(html, &s.checks);
+    for f in figures {
+        html.figure(&f.svg, &f.caption, Some(&format!("{prefix}{}", f.file)));
+    }
 }

@@ -11,7 +11,7 @@
 //! **Memory.** Rows stream to their sinks and are never collected: a run needs a fixed
 //! amount of memory (a few MiB: the configuration, [`PLOT_ROWS`] decimated rows for the
 //! figures and the SVG texts) whatever its length; the output's size is the CSV's, about
-//! 300 bytes a row, at most [`tandem_robot::cascade::MAX_ROWS`] rows. Scenario files are
+//! 300 bytes a row, at most [`tandem_robot::engine::MAX_ROWS`] rows. Scenario files are
 //! read with a cap of [`tandem_scenario::MAX_SCENARIO_BYTES`].
 //!
 //! ```no_run
@@ -28,7 +28,6 @@
 #![warn(missing_docs)]
 
 pub mod figures;
-pub mod fleet;
 mod html;
 pub mod monte_carlo;
 pub mod outdir;
@@ -42,13 +41,16 @@ use std::path::Path;
 use thiserror::Error;
 
 pub use figures::Figure;
-pub use html::{design_rows, html_section, report_html, report_html_with};
+pub use html::{
+    checks_table, design_rows, html_section, report_html, report_html_with, robot_rows,
+    safety_words,
+};
 pub use outdir::{OutputDir, OutputError};
 pub use report::{inner_loop_words, run, RunReport};
-pub use sinks::{timeseries_header, CsvSink, Decimated};
+pub use sinks::{fleet_header, timeseries_header, CsvSink, Decimated};
 
-use tandem_robot::cascade::Tee;
-use tandem_scenario::{ValidRun, ValidScenario, MAX_SCENARIO_BYTES};
+use tandem_robot::engine::Tee;
+use tandem_scenario::{ValidScenario, MAX_SCENARIO_BYTES};
 
 /// Rows kept for the figures and previews (decimated evenly from the whole run).
 pub const PLOT_ROWS: usize = 4000;
@@ -85,52 +87,6 @@ pub enum RunError {
     /// A Monte Carlo study that cannot be made.
     #[error("monte carlo: {0}")]
     MonteCarlo(String),
-    /// [`run`] was given a fleet scenario.
-    #[error("this scenario is a fleet (a shape, a car-like robot or the safety filter): run it with fleet::run_fleet or write_run")]
-    NotAPair,
-}
-
-/// `summary.json` of either kind of run.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-#[serde(untagged)]
-pub enum Report {
-    /// Two differential robots under the pair law.
-    Pair(RunReport),
-    /// Any other fleet.
-    Fleet(fleet::FleetReport),
-}
-
-impl Report {
-    /// `report.html` of the run with `extra` sections appended.
-    #[must_use]
-    pub fn html(
-        &self,
-        figures: &[Figure],
-        extra: impl FnOnce(&mut tandem_report::HtmlReport),
-    ) -> String {
-        match self {
-            Self::Pair(r) => report_html_with(r, figures, extra),
-            Self::Fleet(r) => fleet::fleet_report_html_with(r, figures, extra),
-        }
-    }
-
-    /// `"pass"` or `"fail"`.
-    #[must_use]
-    pub fn verdict(&self) -> &'static str {
-        match self {
-            Self::Pair(r) => r.summary.verdict,
-            Self::Fleet(r) => r.summary.verdict,
-        }
-    }
-
-    /// The pair report, if this is one.
-    #[must_use]
-    pub fn pair(&self) -> Option<&RunReport> {
-        match self {
-            Self::Pair(r) => Some(r),
-            Self::Fleet(_) => None,
-        }
-    }
 }
 
 fn io<'a>(what: &'static str, path: &'a Path) -> impl FnOnce(std::io::Error) -> RunError + 'a {
@@ -166,7 +122,7 @@ pub fn read_scenario(path: &Path) -> Result<String, RunError> {
 #[derive(Debug, Clone)]
 pub struct WrittenRun {
     /// `summary.json`'s content.
-    pub report: Report,
+    pub report: RunReport,
     /// The figures (empty when not drawn), for reuse in other reports.
     pub figures: Vec<Figure>,
     /// Names of the files written, in order.
@@ -191,44 +147,18 @@ pub fn write_run(
         std::fs::write(&p, text).map_err(io("cannot write", &p))
     };
     let mut files = vec!["timeseries.csv".to_string(), "summary.json".to_string()];
-    let (report, figures, html) = match valid.run() {
-        ValidRun::Pair(cascade) => {
-            let mut csv = CsvSink::new(out);
-            let mut plot = Decimated::new(PLOT_ROWS);
-            let report = run(valid, source, &mut Tee(&mut csv, &mut plot), progress)?;
-            csv.finish()?
-                .flush()
-                .map_err(io("cannot write", &csv_path))?;
-            let figures = if draw {
-                figures::figures(cascade.config(), &plot.into_samples())?
-            } else {
-                Vec::new()
-            };
-            let html = report_html(&report, &figures);
-            (Report::Pair(report), figures, html)
-        }
-        ValidRun::Fleet(f) => {
-            let mut csv = fleet::FleetCsvSink::new(out, f.config());
-            let mut plot = fleet::FleetDecimated::new(PLOT_ROWS);
-            let report = fleet::run_fleet(
-                f,
-                valid.designs(),
-                source,
-                &mut fleet::FleetTee(&mut csv, &mut plot),
-                progress,
-            )?;
-            csv.finish()?
-                .flush()
-                .map_err(io("cannot write", &csv_path))?;
-            let figures = if draw {
-                fleet::fleet_figures(f.config(), &plot.into_rows())?
-            } else {
-                Vec::new()
-            };
-            let html = fleet::fleet_report_html(&report, &figures);
-            (Report::Fleet(report), figures, html)
-        }
+    let mut csv = CsvSink::new(out, valid.config());
+    let mut plot = Decimated::new(PLOT_ROWS);
+    let report = run(valid, source, &mut Tee(&mut csv, &mut plot), progress)?;
+    csv.finish()?
+        .flush()
+        .map_err(io("cannot write", &csv_path))?;
+    let figures = if draw {
+        figures::figures(valid.config(), &plot.into_samples())?
+    } else {
+        Vec::new()
     };
+    let html = report_html(&report, &figures);
     write("summary.json", &serde_json::to_string_pretty(&report)?)?;
     for f in &figures {
         write(&f.file, &f.svg)?;

@@ -16,9 +16,9 @@ use serde::Serialize;
 use tandem_plant::noise::SplitMix64;
 use tandem_plant::Fopdt;
 use tandem_report::{line_plot_svg, LinePlot, ReportError, Series};
-use tandem_robot::cascade::fleet::{simulate_fleet, FleetConfig, VehicleSetup};
-use tandem_robot::cascade::{Discard, WheelSetup};
-use tandem_scenario::{Scenario, ValidRun};
+use tandem_robot::engine::Discard;
+use tandem_robot::{FormationConfig, Summary, WheelSetup};
+use tandem_scenario::Scenario;
 
 use crate::RunError;
 
@@ -222,10 +222,13 @@ pub struct McRun {
     /// Max position error after settling \[m\]: of `x_C, y_C` for a pair, of every robot's
     /// `|P_i − P_i,d|` for a shape.
     pub max_position_error_m: f64,
-    /// Max |e_D| after settling \[m\] (pair; the largest `D_i` error for a shape).
-    pub max_distance_error_m: f64,
-    /// Max |e_Φ| after settling \[rad\].
-    pub max_bearing_error_rad: f64,
+    /// Max |e_D| after settling \[m\] (pair; the largest `D_i` error for the coordinates
+    /// law; `null` for the slot law, which has no distances).
+    pub max_distance_error_m: Option<f64>,
+    /// Max |e_Φ| after settling \[rad\] (`null` for the slot law).
+    pub max_bearing_error_rad: Option<f64>,
+    /// Max `|P_i − P_i,d|` of every robot after settling \[m\].
+    pub max_tracking_error_m: f64,
     /// Minimum distance between body centres \[m\].
     pub min_distance_m: f64,
     /// Bodies overlapped.
@@ -280,10 +283,12 @@ pub struct MonteCarloReport {
     pub collision_rate: f64,
     /// Percentiles of `max_position_error_m`.
     pub max_position_error_m: Percentiles,
-    /// Percentiles of `max_distance_error_m`.
-    pub max_distance_error_m: Percentiles,
-    /// Percentiles of `max_bearing_error_rad`.
-    pub max_bearing_error_rad: Percentiles,
+    /// Percentiles of `max_distance_error_m` (`null` for the slot law).
+    pub max_distance_error_m: Option<Percentiles>,
+    /// Percentiles of `max_bearing_error_rad` (`null` for the slot law).
+    pub max_bearing_error_rad: Option<Percentiles>,
+    /// Percentiles of `max_tracking_error_m`.
+    pub max_tracking_error_m: Percentiles,
     /// Percentiles of `min_distance_m` (p50, p95 of the distances, and the largest; the
     /// smallest is [`MonteCarloReport::closest_m`]).
     pub min_distance_m: Percentiles,
@@ -304,13 +309,48 @@ fn run_rng(seed: u64, i: usize) -> SplitMix64 {
     )
 }
 
-/// Every actuator of a fleet, in robot order: a differential robot's right then left wheel,
-/// a car's drive then steering servo.
-fn actuators(cfg: &mut FleetConfig) -> impl Iterator<Item = &mut WheelSetup> {
-    cfg.robots.iter_mut().flat_map(|r| match r {
-        VehicleSetup::Differential(d) => [&mut d.right, &mut d.left],
-        VehicleSetup::Ackermann(a) => [&mut a.drive, &mut a.steering],
-    })
+/// Every actuator of a formation, in robot order: a differential robot's right then left
+/// wheel, a steered robot's drive then steering servo.
+fn actuators(cfg: &mut FormationConfig) -> impl Iterator<Item = &mut WheelSetup> {
+    cfg.robots.iter_mut().flat_map(|r| r.actuators_mut())
+}
+
+/// The metrics of one run from its summary.
+fn metrics(run: usize, s: &Summary) -> McRun {
+    let (pos, dist, bear) = match (s.pair(), s.shape()) {
+        (Some(p), _) => (
+            p.errors
+                .xc
+                .max_abs_after_settling
+                .max(p.errors.yc.max_abs_after_settling),
+            Some(p.errors.distance.max_abs_after_settling),
+            Some(p.errors.bearing.max_abs_after_settling),
+        ),
+        (None, Some(sh)) => {
+            let worst = |parity: usize| {
+                let c = &sh.coordinate_max_after_settling;
+                (c.len() > 2).then(|| {
+                    c.iter()
+                        .enumerate()
+                        .filter(|(j, _)| *j >= 2 && j % 2 == parity)
+                        .map(|(_, v)| *v)
+                        .fold(0.0, f64::max)
+                })
+            };
+            (s.worst_tracking_m(), worst(0), worst(1))
+        }
+        (None, None) => (s.worst_tracking_m(), None, None),
+    };
+    McRun {
+        run,
+        max_position_error_m: pos,
+        max_distance_error_m: dist,
+        max_bearing_error_rad: bear,
+        max_tracking_error_m: s.worst_tracking_m(),
+        min_distance_m: s.min_distance_m,
+        collision: s.collision,
+        passed: s.passed,
+    }
 }
 
 /// Run `runs` perturbed copies of `scenario` (which must validate as it is). `progress(done)`
@@ -344,57 +384,19 @@ pub fn monte_carlo(
                 redrawn.fetch_add(rejected, Ordering::Relaxed);
                 Ok(())
             };
-            let run = match nominal.run() {
-                ValidRun::Pair(c) => {
-                    let mut cfg = c.config().clone();
-                    for r in &mut cfg.robots {
-                        perturb(&mut r.right)?;
-                        perturb(&mut r.left)?;
-                    }
-                    let s = tandem_robot::simulate(&cfg.validate()?, &mut Discard, |_| {})?;
-                    McRun {
-                        run: i,
-                        max_position_error_m: s
-                            .errors
-                            .xc
-                            .max_abs_after_settling
-                            .max(s.errors.yc.max_abs_after_settling),
-                        max_distance_error_m: s.errors.distance.max_abs_after_settling,
-                        max_bearing_error_rad: s.errors.bearing.max_abs_after_settling,
-                        min_distance_m: s.min_distance_m,
-                        collision: s.collision,
-                        passed: s.passed,
+            let mut failed = None;
+            let valid = nominal.formation().with_actual_plants(|cfg| {
+                for w in actuators(cfg) {
+                    if let Err(e) = perturb(w) {
+                        failed.get_or_insert(e);
                     }
                 }
-                ValidRun::Fleet(f) => {
-                    let mut cfg = f.config().clone();
-                    for w in actuators(&mut cfg) {
-                        perturb(w)?;
-                    }
-                    let s = simulate_fleet(&cfg.validate()?, &mut Discard, |_| {})?;
-                    let worst = |parity: usize| {
-                        s.coordinate_max_after_settling
-                            .iter()
-                            .enumerate()
-                            .filter(|(j, _)| *j >= 2 && j % 2 == parity)
-                            .map(|(_, v)| *v)
-                            .fold(0.0, f64::max)
-                    };
-                    McRun {
-                        run: i,
-                        max_position_error_m: s
-                            .robots
-                            .iter()
-                            .map(|r| r.max_abs_after_settling)
-                            .fold(0.0, f64::max),
-                        max_distance_error_m: worst(0),
-                        max_bearing_error_rad: worst(1),
-                        min_distance_m: s.min_distance_m,
-                        collision: s.collision,
-                        passed: s.passed,
-                    }
-                }
-            };
+            })?;
+            if let Some(e) = failed {
+                return Err(e);
+            }
+            let s = tandem_robot::simulate(&valid, &mut Discard, |_| {})?;
+            let run = metrics(i, &s);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             Ok(run)
         })
@@ -402,6 +404,13 @@ pub fn monte_carlo(
     let frac =
         |f: &dyn Fn(&McRun) -> bool| per_run.iter().filter(|r| f(r)).count() as f64 / runs as f64;
     let col = |f: fn(&McRun) -> f64| Percentiles::of(per_run.iter().map(f).collect());
+    let opt = |f: fn(&McRun) -> Option<f64>| {
+        per_run
+            .iter()
+            .map(f)
+            .collect::<Option<Vec<f64>>>()
+            .map(Percentiles::of)
+    };
     let min_distance = col(|r| r.min_distance_m);
     Ok(MonteCarloReport {
         runs,
@@ -412,8 +421,9 @@ pub fn monte_carlo(
         pass_rate: frac(&|r| r.passed),
         collision_rate: frac(&|r| r.collision),
         max_position_error_m: col(|r| r.max_position_error_m),
-        max_distance_error_m: col(|r| r.max_distance_error_m),
-        max_bearing_error_rad: col(|r| r.max_bearing_error_rad),
+        max_distance_error_m: opt(|r| r.max_distance_error_m),
+        max_bearing_error_rad: opt(|r| r.max_bearing_error_rad),
+        max_tracking_error_m: col(|r| r.max_tracking_error_m),
         min_distance_m: min_distance,
         closest_m: per_run
             .iter()
@@ -449,18 +459,35 @@ pub fn html_section(html: &mut tandem_report::HtmlReport, r: &MonteCarloReport, 
     };
     html.table(
         &["metric (after settling)", "p50", "p95", "max"],
-        &[
-            row("max position error [m]", &r.max_position_error_m),
-            row("max distance error [m]", &r.max_distance_error_m),
-            row("max bearing error [rad]", &r.max_bearing_error_rad),
-            row("min body distance [m]", &r.min_distance_m),
-        ],
+        &metric_rows(r)
+            .iter()
+            .map(|(name, p)| row(name, p))
+            .collect::<Vec<_>>(),
     );
     html.figure(
         histogram,
         "Distribution of the runs' max position error after settling.",
         Some("monte_carlo.svg"),
     );
+}
+
+/// The study's metrics with their percentiles, in report order (the distance and bearing
+/// rows only where the law has them).
+#[must_use]
+pub fn metric_rows(r: &MonteCarloReport) -> Vec<(&'static str, Percentiles)> {
+    let mut v = vec![("max position error [m]", r.max_position_error_m)];
+    if let Some(p) = r.max_distance_error_m {
+        v.push(("max distance error [m]", p));
+    }
+    if let Some(p) = r.max_bearing_error_rad {
+        v.push(("max bearing error [rad]", p));
+    }
+    v.push((
+        "max tracking error, every robot [m]",
+        r.max_tracking_error_m,
+    ));
+    v.push(("min body distance [m]", r.min_distance_m));
+    v
 }
 
 /// A histogram of the runs' max position error after settling, as an SVG step plot.
@@ -589,16 +616,11 @@ mod tests {
         let scn = short();
         let u = Uncertainty::new(1e-12, 1e-12, 1e-12).unwrap();
         let mc = monte_carlo(&scn, 1, 3, u, |_| {}).unwrap();
-        let ValidRun::Pair(c) = scn.validate().unwrap().run().clone() else {
-            panic!("the default scenario is a pair")
-        };
-        let s = tandem_robot::simulate(&c, &mut Discard, |_| {}).unwrap();
+        let v = scn.validate().unwrap();
+        let s = tandem_robot::simulate(v.formation(), &mut Discard, |_| {}).unwrap();
         let r = mc.per_run[0];
-        let want = s
-            .errors
-            .xc
-            .max_abs_after_settling
-            .max(s.errors.yc.max_abs_after_settling);
+        let e = &s.pair().expect("the default scenario is a pair").errors;
+        let want = e.xc.max_abs_after_settling.max(e.yc.max_abs_after_settling);
         // A 1e-12 relative change of the plants moves the errors by far less than 1e-6.
         assert!((r.max_position_error_m / want - 1.0).abs() < 1e-6);
         assert!((r.min_distance_m / s.min_distance_m - 1.0).abs() < 1e-9);
@@ -612,11 +634,8 @@ mod tests {
             .unwrap()
             .validate()
             .unwrap();
-        let ValidRun::Fleet(f) = valid.run() else {
-            panic!("mixed3 is a fleet")
-        };
-        let mut cfg = f.config().clone();
-        let kinds: Vec<&str> = cfg.robots.iter().map(VehicleSetup::kind).collect();
+        let mut cfg = valid.config().clone();
+        let kinds: Vec<&str> = cfg.robots.iter().map(|r| r.kind().name()).collect();
         assert!(kinds.contains(&"ackermann"), "{kinds:?}");
         let n = actuators(&mut cfg).count();
         assert_eq!(n, 2 * cfg.robots.len());
@@ -626,11 +645,7 @@ mod tests {
             w.actual = u.draw(&w.design, &mut rng).unwrap();
         }
         for r in &cfg.robots {
-            let ws = match r {
-                VehicleSetup::Differential(d) => [d.right, d.left],
-                VehicleSetup::Ackermann(a) => [a.drive, a.steering],
-            };
-            for w in ws {
+            for w in r.actuators() {
                 assert_ne!(w.actual, w.design);
                 assert!((w.actual.t() / w.design.t() - 1.0).abs() <= 0.2);
             }

@@ -1,24 +1,25 @@
-//! The run itself and its typed result, `summary.json`.
+//! The run itself and its typed result, `summary.json`: one report for every law.
 
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use tandem_robot::cascade::{Sample, SampleSink};
+use tandem_robot::engine::{Sample, SampleSink};
 use tandem_robot::{InnerLoop, RobotError, Summary};
 use tandem_scenario::{ValidScenario, WheelDesign};
 
 use crate::RunError;
 
-/// Everything `summary.json` holds: the cascade's [`Summary`] (flattened: `min_distance_m`,
-/// `collision`, `errors`, `checks`, `verdict`, ...), what was run and how long it took.
+/// Everything `summary.json` holds: the engine's [`Summary`] (flattened: `law`, `robots`,
+/// the law's `errors`, `min_distance_m`, `collision`, `safety`, `stall`, `checks`,
+/// `verdict`, ...), what was run and how long it took.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunReport {
-    /// What the cascade measured, and the verdict.
+    /// What the engine measured, and the verdict.
     #[serde(flatten)]
     pub summary: Summary,
     /// Where the scenario came from (a path, "built-in default", and any overrides).
     pub scenario: String,
-    /// Wheel model of the run.
+    /// Actuator model of the run.
     pub inner_loop: InnerLoop,
     /// Simulated time \[s\].
     pub duration_s: f64,
@@ -30,17 +31,33 @@ pub struct RunReport {
     pub sample_period_s: f64,
     /// Rows recorded.
     pub rows: usize,
-    /// Diagonal of the formation gain K for `(x_C, y_C, D, Φ_C)` \[1/s\].
-    pub formation_gains: [f64; 4],
-    /// Robot names, in scenario order.
-    pub robots: Vec<String>,
-    /// Each wheel's PI design.
+    /// Diagonal of the formation gain K \[1/s\] (pair: `(x_C, y_C, D, Φ_C)`).
+    pub formation_gains: Vec<f64>,
+    /// Each actuator's PI design.
     pub wheel_designs: Vec<WheelDesign>,
     /// Wall time of the simulation, without the time spent in the sinks \[s\] (varies from
     /// run to run).
     pub compute_time_s: f64,
     /// Wall time spent in the sinks: formatting and writing the rows \[s\].
     pub sink_time_s: f64,
+}
+
+impl RunReport {
+    /// `"pass"` or `"fail"`.
+    #[must_use]
+    pub fn verdict(&self) -> &'static str {
+        self.summary.verdict.name()
+    }
+
+    /// The robots' names, in scenario order.
+    #[must_use]
+    pub fn robot_names(&self) -> Vec<&str> {
+        self.summary
+            .robots
+            .iter()
+            .map(|r| r.name.as_str())
+            .collect()
+    }
 }
 
 /// A sink that measures the time spent in another.
@@ -50,7 +67,7 @@ struct Timed<'a, S: ?Sized> {
 }
 
 impl<S: SampleSink + ?Sized> SampleSink for Timed<'_, S> {
-    fn record(&mut self, sample: &Sample) -> Result<(), RobotError> {
+    fn record(&mut self, sample: &Sample<'_>) -> Result<(), RobotError> {
         let t0 = Instant::now();
         let r = self.inner.record(sample);
         self.spent += t0.elapsed();
@@ -58,14 +75,13 @@ impl<S: SampleSink + ?Sized> SampleSink for Timed<'_, S> {
     }
 }
 
-/// Simulate a validated two-robot pair scenario, streaming every recorded row to `sink`;
-/// `progress(t)` is called about a hundred times. Memory does not grow with the run's
-/// length. Fleets (shapes, cars, the safety filter) run with [`crate::fleet::run_fleet`],
-/// and [`crate::write_run`] takes either.
+/// Simulate a validated scenario (any law, any robot kinds), streaming every recorded row to
+/// `sink`; `progress(t)` is called about a hundred times. Memory does not grow with the
+/// run's length.
 ///
 /// ```
 /// use tandem_scenario::Scenario;
-/// use tandem_robot::cascade::Discard;
+/// use tandem_robot::engine::Discard;
 ///
 /// let scn = Scenario::parse_with_overrides(
 ///     tandem_scenario::DEFAULT_TOML,
@@ -82,16 +98,14 @@ pub fn run(
     sink: &mut (impl SampleSink + ?Sized),
     progress: impl FnMut(f64),
 ) -> Result<RunReport, RunError> {
-    let Some(cascade) = valid.cascade() else {
-        return Err(RunError::NotAPair);
-    };
-    let cfg = cascade.config();
+    let f = valid.formation();
+    let cfg = f.config();
     let mut timed = Timed {
         inner: sink,
         spent: Duration::ZERO,
     };
     let start = Instant::now();
-    let summary = tandem_robot::simulate(cascade, &mut timed, progress)?;
+    let summary = tandem_robot::simulate(f, &mut timed, progress)?;
     let total = start.elapsed();
     let sink_time_s = timed.spent.as_secs_f64();
     let compute_time_s = total.saturating_sub(timed.spent).as_secs_f64();
@@ -103,9 +117,8 @@ pub fn run(
         step_s: cfg.step,
         control_period_s: cfg.control_period,
         sample_period_s: cfg.sample_period,
-        rows: cascade.rows(),
-        formation_gains: cfg.gains.diagonal(),
-        robots: cfg.robots.iter().map(|r| r.name.clone()).collect(),
+        rows: f.rows(),
+        formation_gains: cfg.law.gains(),
         wheel_designs: valid.designs().to_vec(),
         compute_time_s,
         sink_time_s,

@@ -1,29 +1,32 @@
-//! From a parsed [`Scenario`] to a [`ValidScenario`]: every wheel's PI designed, every value
-//! checked once, errors named by their scenario key.
+//! From a parsed [`Scenario`] to a [`ValidScenario`]: every actuator's PI designed, every
+//! value checked once, errors named by their scenario key.
 
 use serde::Serialize;
 use tandem_pi::AntiWindup;
 use tandem_plant::Fopdt;
-use tandem_robot::cascade::fleet::{
-    AckermannSetup, FleetConfig, FleetLaw, ValidFleet, VehicleSetup,
-};
-use tandem_robot::cascade::{RobotSetup, Thresholds, WheelSetup};
-use tandem_robot::safety::SafetyFilter;
+use tandem_robot::law::{Law, LawName};
+use tandem_robot::safety::{Deadlock, SafetyFilter};
 use tandem_robot::shape::{Orientation, ShapeGains, ShapeTarget};
-use tandem_robot::{CascadeConfig, DiffDrive, FormationGains, RobotError, ValidCascade};
+use tandem_robot::{
+    DiffDrive, DifferentialSetup, FormationConfig, FormationGains, RobotError, RobotSetup,
+    SteeredSetup, Thresholds, ValidFormation, WheelSetup,
+};
 use tandem_tuning::closed_loop::is_sigma_stable;
-use tandem_tuning::rules::{tune, Method};
+use tandem_tuning::rules::{tune, Design, Method, MethodName};
 
 use crate::{
-    AntiWindupRule, FormationKind, Gains, RobotKind, Scenario, ScenarioError, WheelTuning,
+    AntiWindupRule, DeadlockRule, FormationKind, Gains, RobotKind, Scenario, ScenarioError,
 };
 
-/// A wheel's PI design, as reported next to a simulation.
+/// Longest robot name \[characters\].
+pub const MAX_NAME_CHARS: usize = 64;
+
+/// An actuator's PI design, as reported next to a simulation.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WheelDesign {
     /// Robot name.
     pub robot: String,
-    /// `right` or `left`.
+    /// `right`, `left`, `drive` or `steering`.
     pub wheel: &'static str,
     /// Design plant.
     pub plant: Fopdt,
@@ -37,80 +40,49 @@ pub struct WheelDesign {
     pub sigma_star: Option<f64>,
 }
 
-/// What a valid scenario runs.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ValidRun {
-    /// Two differential robots under the paper's pair law, eq. (7): the cascade of
-    /// [`tandem_robot::simulate`], with the paper's outputs.
-    Pair(Box<ValidCascade>),
-    /// Any other fleet (a shape, a car-like robot, or the safety filter):
-    /// [`tandem_robot::cascade::fleet::simulate_fleet`].
-    Fleet(Box<ValidFleet>),
-}
-
-/// A scenario that passed every check: what to simulate and each actuator's PI design.
+/// A scenario that passed every check: the formation to run and each actuator's PI design.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ValidScenario {
-    run: ValidRun,
+    formation: ValidFormation,
     designs: Vec<WheelDesign>,
 }
 
 impl ValidScenario {
-    /// What to simulate.
+    /// The checked formation, for [`tandem_robot::simulate`] and the
+    /// [`tandem_robot::FormationController`].
     #[must_use]
-    pub fn run(&self) -> &ValidRun {
-        &self.run
+    pub fn formation(&self) -> &ValidFormation {
+        &self.formation
     }
 
-    /// The checked two-robot cascade, for a pair of differential robots.
+    /// The configuration.
     #[must_use]
-    pub fn cascade(&self) -> Option<&ValidCascade> {
-        match &self.run {
-            ValidRun::Pair(c) => Some(c),
-            ValidRun::Fleet(_) => None,
-        }
+    pub fn config(&self) -> &FormationConfig {
+        self.formation.config()
     }
 
-    /// The two-robot configuration, for a pair of differential robots.
+    /// The law's name.
     #[must_use]
-    pub fn config(&self) -> Option<&CascadeConfig> {
-        self.cascade().map(ValidCascade::config)
-    }
-
-    /// The checked fleet, for every other scenario.
-    #[must_use]
-    pub fn fleet(&self) -> Option<&ValidFleet> {
-        match &self.run {
-            ValidRun::Fleet(f) => Some(f),
-            ValidRun::Pair(_) => None,
-        }
+    pub fn law(&self) -> LawName {
+        self.config().law.name()
     }
 
     /// Simulated time \[s\].
     #[must_use]
     pub fn duration(&self) -> f64 {
-        match &self.run {
-            ValidRun::Pair(c) => c.config().duration,
-            ValidRun::Fleet(f) => f.config().duration,
-        }
+        self.config().duration
     }
 
     /// Integration steps.
     #[must_use]
     pub fn steps(&self) -> usize {
-        match &self.run {
-            ValidRun::Pair(c) => c.steps(),
-            ValidRun::Fleet(f) => f.steps(),
-        }
+        self.formation.steps()
     }
 
     /// Recorded rows.
     #[must_use]
     pub fn rows(&self) -> usize {
-        match &self.run {
-            ValidRun::Pair(c) => c.rows(),
-            ValidRun::Fleet(f) => f.rows(),
-        }
+        self.formation.rows()
     }
 
     /// Each actuator's PI design, robot by robot (right then left wheel, or drive then
@@ -121,7 +93,7 @@ impl ValidScenario {
     }
 }
 
-/// The scenario key of a [`CascadeConfig`] field path (see [`RobotError::rename`]).
+/// The scenario key of a [`FormationConfig`] field path (see [`RobotError::rename`]).
 fn scenario_key(scn: &Scenario, path: &str) -> String {
     let top = [
         ("duration", "simulation.duration"),
@@ -131,6 +103,10 @@ fn scenario_key(scn: &Scenario, path: &str) -> String {
         ("settling_time", "evaluation.settling_time"),
         ("distance", "formation.distance"),
         ("bearing", "formation.bearing"),
+        ("margin", "safety.margin"),
+        ("gamma", "safety.gamma"),
+        ("deadlock_gain", "safety.deadlock_gain"),
+        ("orientation", "formation.orientation"),
     ];
     if let Some((_, k)) = top.iter().find(|(f, _)| *f == path) {
         return (*k).to_string();
@@ -138,17 +114,15 @@ fn scenario_key(scn: &Scenario, path: &str) -> String {
     if path.starts_with("gains") {
         return format!("formation.{path}");
     }
-    if path == "margin" || path == "gamma" {
-        return format!("safety.{path}");
-    }
-    if path == "orientation" {
-        return "formation.orientation".into();
-    }
     if let Some(rest) = path.strip_prefix("thresholds.") {
         return format!("evaluation.{rest}");
     }
+    if let Some(rest) = path.strip_prefix("trajectory.") {
+        return format!("trajectory.{rest}");
+    }
     if let Some(rest) = path.strip_prefix("robots[") {
-        if let Some((i, field)) = rest.split_once("].") {
+        if let Some((i, field)) = rest.split_once(']') {
+            let field = field.trim_start_matches('.');
             let name = i
                 .parse::<usize>()
                 .ok()
@@ -160,26 +134,62 @@ fn scenario_key(scn: &Scenario, path: &str) -> String {
                 "heading" => "pose[2]",
                 "right" => "right_wheel",
                 "left" => "left_wheel",
-                f if f.starts_with("offset") => f,
                 f => f,
             };
-            return format!("robots[{i}] ({name}).{field}");
+            return if field.is_empty() {
+                format!("robots[{i}] ({name})")
+            } else {
+                format!("robots[{i}] ({name}).{field}")
+            };
         }
     }
     path.to_string()
 }
 
-/// `Some(v)` or the error that `key` is required for this kind.
-fn need<T>(v: Option<T>, key: &str, what: &str) -> Result<T, ScenarioError> {
-    v.ok_or_else(|| ScenarioError::Invalid {
-        key: key.to_string(),
-        reason: format!("is required {what}"),
-    })
+/// Designs already made in this validation, by plant and method (a fleet of identical
+/// robots designs each plant once: `fastest` costs a fraction of a second a design).
+#[derive(Default)]
+struct DesignCache(Vec<((u64, u64, u64), String, Design)>);
+
+impl DesignCache {
+    fn tune(
+        &mut self,
+        plant: &Fopdt,
+        method: &Method,
+    ) -> Result<Design, tandem_tuning::TuningError> {
+        let key = (
+            plant.k().to_bits(),
+            plant.h().to_bits(),
+            plant.t().to_bits(),
+        );
+        let m = format!("{method:?}");
+        if let Some((_, _, d)) = self.0.iter().find(|(k, mm, _)| *k == key && *mm == m) {
+            return Ok(d.clone());
+        }
+        let d = tune(plant, method)?;
+        self.0.push((key, m, d.clone()));
+        Ok(d)
+    }
+}
+
+fn finite_positive(
+    key: &str,
+    v: f64,
+    inv: impl Fn(&str, String) -> ScenarioError,
+) -> Result<f64, ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(inv(
+            key,
+            format!("= {v} is out of range: accepted a finite number > 0"),
+        ))
+    }
 }
 
 impl Scenario {
-    /// Check every value, design every actuator's PI, and build what to simulate. Errors
-    /// name the scenario key (`simulation.step`, `robots[0] (r1).point_offset`).
+    /// Check every value, design every actuator's PI, and build the formation to run.
+    /// Errors name the scenario key (`simulation.step`, `robots[0] (r1).point_offset`).
     pub fn validate(&self) -> Result<ValidScenario, ScenarioError> {
         let inv = |key: &str, reason: String| ScenarioError::Invalid {
             key: key.to_string(),
@@ -187,7 +197,30 @@ impl Scenario {
         };
         let f = &self.formation;
         let n = self.robots.len();
-        let shape = f.kind == FormationKind::Shape;
+        let law_name = match (f.kind, f.law) {
+            (FormationKind::Pair, None | Some(LawName::Pair)) => LawName::Pair,
+            (FormationKind::Pair, Some(l)) => {
+                return Err(inv(
+                    "formation.law",
+                    format!(
+                        "= \"{}\" is an N-robot law: set [formation] kind = \"shape\" (a pair \
+                         runs the law \"pair\")",
+                        l.name()
+                    ),
+                ))
+            }
+            (FormationKind::Shape, None) => LawName::Slots,
+            (FormationKind::Shape, Some(LawName::Pair)) => {
+                return Err(inv(
+                    "formation.law",
+                    "= \"pair\" is for kind = \"pair\"; a shape runs \"slots\" (default) or \
+                     \"coordinates\""
+                        .into(),
+                ))
+            }
+            (FormationKind::Shape, Some(l)) => l,
+        };
+        let shape = law_name != LawName::Pair;
         if !shape && n != 2 {
             return Err(inv(
                 "robots",
@@ -203,67 +236,78 @@ impl Scenario {
                 format!("a shape needs at least 2 robots, got {n}"),
             ));
         }
+        for (i, r) in self.robots.iter().enumerate() {
+            let key = format!("robots[{i}].name");
+            let chars = r.name.chars().count();
+            if chars == 0 || chars > MAX_NAME_CHARS {
+                return Err(inv(
+                    &key,
+                    format!("has {chars} characters: accepted 1 to {MAX_NAME_CHARS}"),
+                ));
+            }
+            if r.name.chars().any(char::is_control) {
+                return Err(inv(&key, format!("{:?} holds a control character", r.name)));
+            }
+            if let Some(j) = self.robots[..i].iter().position(|o| o.name == r.name) {
+                return Err(inv(
+                    &key,
+                    format!(
+                        "{:?} is robots[{j}]'s name too: names must be unique",
+                        r.name
+                    ),
+                ));
+            }
+        }
         let s = &self.simulation;
+        let mut cache = DesignCache::default();
         let mut designs = Vec::new();
-        let mut vehicles = Vec::new();
+        let mut robots = Vec::new();
         for (i, r) in self.robots.iter().enumerate() {
             let key = format!("robots[{i}] ({})", r.name);
-            let rule = match r.tuning {
-                WheelTuning::Manual => None,
-                WheelTuning::Sigma => Some(Method::Sigma),
-                WheelTuning::Lambda => Some(Method::Lambda { lambda: r.lambda }),
-                WheelTuning::Haalman => Some(Method::Haalman),
-                WheelTuning::Simc => Some(Method::Simc { tau_c: r.tau_c }),
-                WheelTuning::Amigo => Some(Method::Amigo),
-            };
-            let diff = r.kind == RobotKind::Differential;
-            let kind_name = if diff { "differential" } else { "ackermann" };
+            let kind_name = r.kind.name();
+            let diff = matches!(r.kind, RobotKind::Differential(_));
+            let manual = r.tuning == MethodName::Manual;
+            if manual && !diff {
+                return Err(inv(
+                    &format!("{key}.tuning"),
+                    "= \"manual\" is for differential robots; a steered robot's drive and \
+                     steering PIs are designed by a rule (sigma, lambda, haalman, simc, amigo, \
+                     fastest)"
+                        .into(),
+                ));
+            }
             for (k, given, used) in [
-                (
-                    "lambda",
-                    r.lambda.is_some(),
-                    r.tuning == WheelTuning::Lambda,
-                ),
-                ("tau_c", r.tau_c.is_some(), r.tuning == WheelTuning::Simc),
-                (
-                    "right_gains",
-                    r.right_gains.is_some(),
-                    rule.is_none() && diff,
-                ),
-                ("left_gains", r.left_gains.is_some(), rule.is_none() && diff),
+                ("lambda", r.lambda.is_some(), r.tuning == MethodName::Lambda),
+                ("tau_c", r.tau_c.is_some(), r.tuning == MethodName::Simc),
                 ("offset", r.offset.is_some(), shape),
-                ("half_track", r.half_track.is_some(), diff),
-                ("right_wheel", r.right_wheel.is_some(), diff),
-                ("left_wheel", r.left_wheel.is_some(), diff),
-                ("right_wheel_actual", r.right_wheel_actual.is_some(), diff),
-                ("left_wheel_actual", r.left_wheel_actual.is_some(), diff),
-                ("wheelbase", r.wheelbase.is_some(), !diff),
-                ("max_steering_angle", r.max_steering_angle.is_some(), !diff),
-                ("max_steering_rate", r.max_steering_rate.is_some(), !diff),
-                ("drive", r.drive.is_some(), !diff),
-                ("steering", r.steering.is_some(), !diff),
             ] {
                 if given && !used {
-                    let why = match k {
-                        "offset" => {
-                            "is not used by a pair formation (set [formation] kind = \"shape\")"
-                                .to_string()
-                        }
-                        "lambda" | "tau_c" | "right_gains" | "left_gains" if diff => {
-                            format!("is not used by tuning = \"{}\"", r.tuning.name())
-                        }
-                        _ => format!("is not used by kind = \"{kind_name}\""),
+                    let why = if k == "offset" {
+                        "is not used by a pair formation (set [formation] kind = \"shape\")"
+                            .to_string()
+                    } else {
+                        format!("is not used by tuning = \"{}\"", r.tuning.name())
                     };
                     return Err(inv(&format!("{key}.{k}"), why));
                 }
             }
-            if !diff && rule.is_none() {
-                return Err(inv(
-                    &format!("{key}.tuning"),
-                    "= \"manual\" is for differential robots; a car's drive and steering PIs \
-                     are designed by a rule (sigma, lambda, haalman, simc, amigo)"
-                        .into(),
-                ));
+            if let RobotKind::Differential(d) = &r.kind {
+                for (k, given) in [
+                    ("right_gains", d.right_gains.is_some()),
+                    ("left_gains", d.left_gains.is_some()),
+                ] {
+                    if given && !manual {
+                        return Err(inv(
+                            &format!("{key}.{k}"),
+                            format!("is not used by tuning = \"{}\"", r.tuning.name()),
+                        ));
+                    }
+                }
+            }
+            for (k, v) in [("lambda", r.lambda), ("tau_c", r.tau_c)] {
+                if let Some(v) = v {
+                    finite_positive(&format!("{key}.{k}"), v, inv)?;
+                }
             }
             let mut actuator = |name: &'static str,
                                 field: String,
@@ -279,22 +323,18 @@ impl Scenario {
                         return Err(inv(&k, "plants must be stable (T > 0)".into()));
                     }
                 }
-                let method = match (&rule, gains) {
-                    (Some(m), _) => *m,
-                    (None, Some([kp, ki])) => Method::Manual { kp, ki },
-                    (None, None) => {
-                        return Err(inv(
-                            &format!("{key}.{name}_gains"),
-                            "= [Kp, Ki] is required with tuning = \"manual\"".into(),
-                        ))
-                    }
+                let Some(method) = r.tuning.method(r.lambda, r.tau_c, gains) else {
+                    return Err(inv(
+                        &format!("{key}.{name}_gains"),
+                        "= [Kp, Ki] is required with tuning = \"manual\"".into(),
+                    ));
                 };
                 let tuning_err = |source| ScenarioError::Tuning {
                     key: field.clone(),
                     source,
                 };
-                let d = tune(&design, &method).map_err(tuning_err)?;
-                if rule.is_none() && !is_sigma_stable(&design, &d.gains, 0.0).map_err(tuning_err)? {
+                let d = cache.tune(&design, &method).map_err(tuning_err)?;
+                if manual && !is_sigma_stable(&design, &d.gains, 0.0).map_err(tuning_err)? {
                     return Err(inv(
                         &format!("{key}.{name}_gains"),
                         format!(
@@ -329,94 +369,161 @@ impl Scenario {
                     anti_windup,
                 })
             };
-            let what = format!("for kind = \"{kind_name}\"");
-            let vehicle = if diff {
-                let half_track = need(r.half_track, &format!("{key}.half_track"), &what)?;
-                let drive = DiffDrive::new(r.wheel_radius, half_track, r.point_offset)
-                    .map_err(|e| e.rename(|n| format!("{key}.{n}")))?;
-                let rw = need(r.right_wheel, &format!("{key}.right_wheel"), &what)?;
-                let lw = need(r.left_wheel, &format!("{key}.left_wheel"), &what)?;
-                let right = actuator(
-                    "right",
-                    format!("{key}.right_wheel"),
-                    rw,
-                    r.right_wheel_actual,
-                    r.right_gains,
-                )?;
-                let left = actuator(
-                    "left",
-                    format!("{key}.left_wheel"),
-                    lw,
-                    r.left_wheel_actual,
-                    r.left_gains,
-                )?;
-                VehicleSetup::Differential(RobotSetup {
-                    name: r.name.clone(),
-                    point: [r.pose[0], r.pose[1]],
-                    heading: r.pose[2],
-                    drive,
-                    voltage_limit: r.voltage_limit,
-                    radius: r.radius,
-                    right,
-                    left,
-                    speed_noise: r.speed_noise,
-                })
-            } else {
-                let dp = need(r.drive, &format!("{key}.drive"), &what)?;
-                let sp = need(r.steering, &format!("{key}.steering"), &what)?;
-                let drive = actuator("drive", format!("{key}.drive"), dp, None, None)?;
-                let steering = actuator("steering", format!("{key}.steering"), sp, None, None)?;
-                VehicleSetup::Ackermann(AckermannSetup {
-                    name: r.name.clone(),
-                    point: [r.pose[0], r.pose[1]],
-                    heading: r.pose[2],
-                    wheelbase: need(r.wheelbase, &format!("{key}.wheelbase"), &what)?,
-                    point_offset: r.point_offset,
-                    max_steering_angle: need(
-                        r.max_steering_angle,
-                        &format!("{key}.max_steering_angle"),
-                        &what,
-                    )?,
-                    max_steering_rate: need(
-                        r.max_steering_rate,
-                        &format!("{key}.max_steering_rate"),
-                        &what,
-                    )?,
-                    wheel_radius: r.wheel_radius,
-                    voltage_limit: r.voltage_limit,
-                    radius: r.radius,
-                    drive,
-                    steering,
-                    speed_noise: r.speed_noise,
-                })
+            let robot = match &r.kind {
+                RobotKind::Differential(d) => {
+                    let drive = DiffDrive::new(d.wheel_radius, d.half_track, d.point_offset)
+                        .map_err(|e| e.rename(|n| format!("{key}.{n}")))?;
+                    let right = actuator(
+                        "right",
+                        format!("{key}.right_wheel"),
+                        d.right_wheel,
+                        d.right_wheel_actual,
+                        d.right_gains,
+                    )?;
+                    let left = actuator(
+                        "left",
+                        format!("{key}.left_wheel"),
+                        d.left_wheel,
+                        d.left_wheel_actual,
+                        d.left_gains,
+                    )?;
+                    RobotSetup::Differential(DifferentialSetup {
+                        name: r.name.clone(),
+                        point: [r.pose[0], r.pose[1]],
+                        heading: r.pose[2],
+                        drive,
+                        voltage_limit: r.voltage_limit,
+                        radius: r.radius,
+                        right,
+                        left,
+                        speed_noise: r.speed_noise,
+                    })
+                }
+                RobotKind::Ackermann(k) | RobotKind::Tricycle(k) => {
+                    let drive = actuator(
+                        "drive",
+                        format!("{key}.drive"),
+                        k.drive,
+                        k.drive_actual,
+                        None,
+                    )?;
+                    let steering = actuator(
+                        "steering",
+                        format!("{key}.steering"),
+                        k.steering,
+                        k.steering_actual,
+                        None,
+                    )?;
+                    let setup = SteeredSetup {
+                        name: r.name.clone(),
+                        point: [r.pose[0], r.pose[1]],
+                        heading: r.pose[2],
+                        wheelbase: k.wheelbase,
+                        point_offset: k.point_offset,
+                        max_steering_angle: k.max_steering_angle,
+                        max_steering_rate: k.max_steering_rate,
+                        wheel_radius: k.wheel_radius,
+                        voltage_limit: r.voltage_limit,
+                        radius: r.radius,
+                        drive,
+                        steering,
+                        speed_noise: r.speed_noise,
+                    };
+                    if kind_name == "tricycle" {
+                        RobotSetup::Tricycle(setup)
+                    } else {
+                        RobotSetup::Ackermann(setup)
+                    }
+                }
             };
-            vehicles.push(vehicle);
+            robots.push(robot);
         }
         let ev = &self.evaluation;
+        for (k, v) in [
+            ("max_position_error", ev.max_position_error),
+            ("max_tracking_error", ev.max_tracking_error),
+            ("max_distance_error", ev.max_distance_error),
+            ("max_bearing_error", ev.max_bearing_error),
+            ("stall_time", ev.stall_time),
+        ] {
+            if let Some(v) = v {
+                finite_positive(&format!("evaluation.{k}"), v, inv)?;
+            }
+        }
+        for (k, v, zero_ok) in [
+            ("max_saturation_fraction", ev.max_saturation_fraction, true),
+            ("max_limits_fraction", ev.max_limits_fraction, false),
+        ] {
+            if let Some(v) = v {
+                let ok = v.is_finite() && v <= 1.0 && (v > 0.0 || (zero_ok && v == 0.0));
+                if !ok {
+                    return Err(inv(
+                        &format!("evaluation.{k}"),
+                        format!(
+                            "= {v} is out of range: accepted {} (a fraction of the control \
+                             periods)",
+                            if zero_ok { "[0, 1]" } else { "(0, 1]" }
+                        ),
+                    ));
+                }
+            }
+        }
+        if shape && ev.max_tracking_error.is_some() {
+            return Err(inv(
+                "evaluation.max_tracking_error",
+                "is the pair's per-robot limit; for a shape, max_position_error is the \
+                 per-robot limit"
+                    .into(),
+            ));
+        }
+        let defaults = Thresholds::default();
         let thresholds = Thresholds {
-            max_position_error: ev.max_position_error,
+            max_position_error: if shape { None } else { ev.max_position_error },
             max_distance_error: ev.max_distance_error,
             max_bearing_error: ev.max_bearing_error,
             max_saturation_fraction: ev.max_saturation_fraction,
+            max_tracking_error: if shape {
+                ev.max_position_error
+            } else {
+                ev.max_tracking_error
+            }
+            .unwrap_or(defaults.max_tracking_error),
+            max_limits_fraction: ev
+                .max_limits_fraction
+                .unwrap_or(defaults.max_limits_fraction),
+            stall_time: ev.stall_time.unwrap_or(defaults.stall_time),
         };
         let key = |e: RobotError| e.rename(|n| scenario_key(self, n));
+        // [safety] is checked whether or not it is enabled.
         let safety = match self.safety {
-            Some(sf) if sf.enabled => Some(SafetyFilter::new(sf.margin, sf.gamma).map_err(key)?),
-            _ => None,
+            Some(sf) => {
+                let deadlock = match sf.deadlock {
+                    DeadlockRule::RightHand => Deadlock::RightHand {
+                        gain: sf.deadlock_gain,
+                    },
+                    DeadlockRule::None => Deadlock::None,
+                };
+                let filter = SafetyFilter::new(sf.margin, sf.gamma)
+                    .and_then(|f| f.with_deadlock(deadlock))
+                    .map_err(key)?;
+                if !(sf.deadlock_gain.is_finite() && (0.0..=1.0).contains(&sf.deadlock_gain)) {
+                    return Err(inv(
+                        "safety.deadlock_gain",
+                        format!("= {} is out of range: accepted [0, 1]", sf.deadlock_gain),
+                    ));
+                }
+                sf.enabled.then_some(filter)
+            }
+            None => None,
         };
         let gains = f.gains.as_ref().map(Gains::values);
         let control_period = s.control_period.unwrap_or(s.step);
-        let settling_time = ev.settling_time.unwrap_or(0.1 * s.duration);
-        let all_diff = vehicles
-            .iter()
-            .all(|v| matches!(v, VehicleSetup::Differential(_)));
+        let settling_time = self.evaluation.settling_time.unwrap_or(0.1 * s.duration);
         let law = if shape {
-            for k in ["distance", "bearing"] {
-                let given = if k == "distance" {
-                    f.distance.is_some()
-                } else {
-                    f.bearing.is_some()
-                };
+            for (k, given) in [
+                ("distance", f.distance.is_some()),
+                ("bearing", f.bearing.is_some()),
+            ] {
                 if given {
                     return Err(inv(
                         &format!("formation.{k}"),
@@ -430,18 +537,29 @@ impl Scenario {
                 .iter()
                 .enumerate()
                 .map(|(i, r)| {
-                    need(
-                        r.offset,
-                        &format!("robots[{i}] ({}).offset", r.name),
-                        "for kind = \"shape\"",
-                    )
+                    r.offset.ok_or_else(|| {
+                        inv(
+                            &format!("robots[{i}] ({}).offset", r.name),
+                            "is required for kind = \"shape\"".into(),
+                        )
+                    })
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let target = ShapeTarget::new(offsets, f.orientation.unwrap_or(Orientation::Path))
                 .map_err(key)?;
-            let gains = ShapeGains::new(&gains.unwrap_or_else(|| vec![1.0]), n)
-                .map_err(|e| e.rename(|n| format!("formation.{n}")))?;
-            FleetLaw::Shape { target, gains }
+            let k = gains.unwrap_or_else(|| vec![1.0]);
+            let rename = |e: RobotError| e.rename(|n| format!("formation.{n}"));
+            if law_name == LawName::Slots {
+                Law::Slots {
+                    target,
+                    gains: ShapeGains::for_slots(&k, n).map_err(rename)?,
+                }
+            } else {
+                Law::Coordinates {
+                    target,
+                    gains: ShapeGains::new(&k, n).map_err(rename)?,
+                }
+            }
         } else {
             if f.orientation.is_some() {
                 return Err(inv(
@@ -460,74 +578,36 @@ impl Scenario {
                     ),
                 )
             })?;
-            FleetLaw::Pair {
-                distance: need(
-                    f.distance.clone(),
-                    "formation.distance",
-                    "for kind = \"pair\"",
-                )?,
-                bearing: need(
-                    f.bearing.clone(),
-                    "formation.bearing",
-                    "for kind = \"pair\"",
-                )?,
+            let need = |v: Option<tandem_robot::Scalar>, k: &str| {
+                v.ok_or_else(|| {
+                    inv(
+                        &format!("formation.{k}"),
+                        "is required for kind = \"pair\"".into(),
+                    )
+                })
+            };
+            Law::Pair {
+                distance: need(f.distance.clone(), "distance")?,
+                bearing: need(f.bearing.clone(), "bearing")?,
                 gains: FormationGains::new(g)
                     .map_err(|e| e.rename(|n| format!("formation.{n}")))?,
             }
         };
-        let run = match (law, all_diff && safety.is_none()) {
-            (
-                FleetLaw::Pair {
-                    distance,
-                    bearing,
-                    gains,
-                },
-                true,
-            ) => {
-                let robots: [RobotSetup; 2] = vehicles
-                    .into_iter()
-                    .filter_map(|v| match v {
-                        VehicleSetup::Differential(r) => Some(r),
-                        VehicleSetup::Ackermann(_) => None,
-                    })
-                    .collect::<Vec<_>>()
-                    .try_into()
-                    .map_err(|_| inv("robots", "exactly two robots are needed".into()))?;
-                let cfg = CascadeConfig {
-                    duration: s.duration,
-                    step: s.step,
-                    control_period,
-                    sample_period: self.output.sample_period,
-                    inner_loop: s.inner_loop,
-                    trajectory: self.trajectory.clone(),
-                    distance,
-                    bearing,
-                    gains,
-                    robots,
-                    settling_time,
-                    seed: s.seed,
-                    thresholds,
-                };
-                ValidRun::Pair(Box::new(cfg.validate().map_err(key)?))
-            }
-            (law, _) => {
-                let cfg = FleetConfig {
-                    duration: s.duration,
-                    step: s.step,
-                    control_period,
-                    sample_period: self.output.sample_period,
-                    inner_loop: s.inner_loop,
-                    trajectory: self.trajectory.clone(),
-                    law,
-                    robots: vehicles,
-                    safety,
-                    settling_time,
-                    seed: s.seed,
-                    thresholds,
-                };
-                ValidRun::Fleet(Box::new(cfg.validate().map_err(key)?))
-            }
+        let cfg = FormationConfig {
+            duration: s.duration,
+            step: s.step,
+            control_period,
+            sample_period: self.output.sample_period,
+            inner_loop: s.inner_loop,
+            trajectory: self.trajectory.clone(),
+            law,
+            robots,
+            safety,
+            settling_time,
+            seed: s.seed,
+            thresholds,
         };
-        Ok(ValidScenario { run, designs })
+        let formation = cfg.validate().map_err(key)?;
+        Ok(ValidScenario { formation, designs })
     }
 }

@@ -31,12 +31,14 @@ mod overrides;
 
 use serde::{Deserialize, Serialize};
 use tandem_plant::Fopdt;
+use tandem_robot::law::LawName;
 use tandem_robot::shape::Orientation;
 use tandem_robot::strict;
 use tandem_robot::{InnerLoop, PlanarPath, Scalar};
+use tandem_tuning::rules::MethodName;
 use thiserror::Error;
 
-pub use build::{ValidRun, ValidScenario, WheelDesign};
+pub use build::{ValidScenario, WheelDesign};
 
 /// The built-in default scenario (the paper's two-robot formation).
 pub const DEFAULT_TOML: &str = include_str!("default.toml");
@@ -123,20 +125,27 @@ pub struct Scenario {
     pub robots: Vec<Robot>,
 }
 
-/// `[safety]`: control barrier functions on every pair of bodies ([`tandem_robot::safety`]).
+/// `[safety]`: control barrier functions on the robots' points ([`tandem_robot::safety`]).
+/// Its values are checked whether or not the filter is enabled.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Safety {
     /// Turn the filter on.
     #[serde(default)]
     pub enabled: bool,
-    /// Clearance kept beyond the sum of the body radii \[m\] (default 0.05).
+    /// Clearance kept beyond the sum of the radii \[m\] (default 0.05).
     #[serde(default = "default_margin")]
     pub margin: f64,
     /// Barrier decay rate γ \[1/s\] (default 2.0: well below 1/(h + T) of the paper's
     /// wheels, so the margin absorbs the wheel loops' lag).
     #[serde(default = "default_gamma")]
     pub gamma: f64,
+    /// The deadlock rule: `"right_hand"` (default) or `"none"`.
+    #[serde(default)]
+    pub deadlock: DeadlockRule,
+    /// The right-hand rule's push per unit of approach speed, in \[0, 1\] (default 0.5).
+    #[serde(default = "default_deadlock_gain")]
+    pub deadlock_gain: f64,
 }
 
 fn default_margin() -> f64 {
@@ -144,6 +153,20 @@ fn default_margin() -> f64 {
 }
 fn default_gamma() -> f64 {
     2.0
+}
+fn default_deadlock_gain() -> f64 {
+    0.5
+}
+
+/// `[safety] deadlock`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeadlockRule {
+    /// [`tandem_robot::safety::Deadlock::RightHand`] (the default).
+    #[default]
+    RightHand,
+    /// The plain QP.
+    None,
 }
 
 /// `[formation] kind`.
@@ -153,19 +176,8 @@ pub enum FormationKind {
     /// The paper's two-robot law, eq. (7): `distance` and `bearing` (the default).
     #[default]
     Pair,
-    /// N ≥ 2 robots holding their `offset`s in the formation frame ([`tandem_robot::shape`]).
+    /// N ≥ 2 robots holding their `offset`s in the formation frame.
     Shape,
-}
-
-/// `[[robots]] kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RobotKind {
-    /// Differential drive, controlled at an off-axle point (the default).
-    #[default]
-    Differential,
-    /// Car-like (bicycle model), controlled at a point ahead of the rear axle.
-    Ackermann,
 }
 
 /// Formation gains: one number for every coordinate, or a list.
@@ -261,6 +273,9 @@ pub struct Formation {
     /// `"pair"` (default) or `"shape"`.
     #[serde(default)]
     pub kind: FormationKind,
+    /// The law: `"pair"` for a pair; `"slots"` (default) or `"coordinates"` for a shape.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub law: Option<LawName>,
     /// Pair: desired distance D \[m\], a number or a time function.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distance: Option<Scalar>,
@@ -268,7 +283,8 @@ pub struct Formation {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bearing: Option<Scalar>,
     /// Diagonal of K \[1/s\], all > 0 (Theorem 1). Pair: exactly four, for
-    /// `(x_C, y_C, D, Φ_C)`. Shape: one number, or one per coordinate (`2N`); default 1.0.
+    /// `(x_C, y_C, D, Φ_C)`. Coordinates: one number, or one per coordinate (`2N`). Slots:
+    /// one number, one per robot (`N`) or one per coordinate (`2N`). Default 1.0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gains: Option<Gains>,
     /// Shape: the formation heading, `"path"` (the trajectory's tangent, default) or an
@@ -277,116 +293,112 @@ pub struct Formation {
     pub orientation: Option<Orientation>,
 }
 
-/// `[evaluation]`: the settling time and the optional verdict thresholds.
+/// `[evaluation]`: the settling time and the verdict's limits.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct Evaluation {
     /// Errors are also summarised from this time on \[s\] (default 10 % of the duration).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settling_time: Option<f64>,
-    /// Max |e_xc|, |e_yc| after settling \[m\].
+    /// Pair: max |e_xc|, |e_yc| after settling \[m\]. Shape: max `|P_i − P_i,d|` of every
+    /// robot after settling (the tracking check, default 0.05 m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_position_error: Option<f64>,
+    /// Pair: max `|P_i − P_i,d|` of both robots after settling \[m\] (default 0.05).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_tracking_error: Option<f64>,
     /// Max |e_D| after settling \[m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_distance_error: Option<f64>,
     /// Max |e_Φ| after settling \[rad\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_bearing_error: Option<f64>,
-    /// Max fraction of control periods with a saturated wheel.
+    /// Max fraction of control periods with a saturated actuator.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_saturation_fraction: Option<f64>,
+    /// Max fraction of control periods with one robot's limits active (default 0.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_limits_fraction: Option<f64>,
+    /// A robot held by the filter without progress for this long has stalled \[s\]
+    /// (default 5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stall_time: Option<f64>,
 }
 
-/// The PI rule of a robot's wheels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WheelTuning {
-    /// PI-sigma, maximum exponential decay (the default).
-    #[default]
-    Sigma,
-    /// Lambda tuning, eq. (4), with the robot's `lambda` (default 3T).
-    Lambda,
-    /// Haalman, eq. (5).
-    Haalman,
-    /// SIMC with the robot's `tau_c` (default h).
-    Simc,
-    /// AMIGO.
-    Amigo,
-    /// `right_gains` and `left_gains` given by hand.
-    Manual,
+/// `[[robots]]`: the keys every kind has, and the kind with its own keys
+/// ([`RobotKind`]). An unknown key is refused with the kind named.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Robot {
+    /// Name: unique, 1 to 64 printable characters.
+    pub name: String,
+    /// `[x, y, heading]`: point P \[m\] and heading \[rad\], exactly three numbers.
+    pub pose: [f64; 3],
+    /// Shape formations: `[x, y]` in the formation frame (x forward, y left) \[m\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub offset: Option<[f64; 2]>,
+    /// Voltage limit of every actuator \[V\].
+    pub voltage_limit: f64,
+    /// Body radius for the collision check \[m\] (default 0.13).
+    pub radius: f64,
+    /// PI tuning of every actuator (default sigma): the tuning crate's own method names.
+    pub tuning: MethodName,
+    /// λ \[s\] for `tuning = "lambda"` (default 3T of each plant).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    /// τc \[s\] for `tuning = "simc"` (default h of each plant).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tau_c: Option<f64>,
+    /// White noise on each measured actuator speed \[rad/s\] (default 0).
+    pub speed_noise: f64,
+    /// The kind and its keys.
+    #[serde(flatten)]
+    pub kind: RobotKind,
 }
 
-impl WheelTuning {
-    /// The name used in files and JSON.
+/// `[[robots]] kind` and that kind's own keys.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RobotKind {
+    /// Differential drive, controlled at an off-axle point (the default).
+    Differential(DifferentialKeys),
+    /// Car-like (bicycle model, rear drive), controlled at a point ahead of the rear axle.
+    Ackermann(SteeredKeys),
+    /// A steered, driven front wheel, controlled at a point ahead of the rear axle.
+    Tricycle(SteeredKeys),
+}
+
+impl RobotKind {
+    /// `"differential"`, `"ackermann"` or `"tricycle"`.
     #[must_use]
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &'static str {
         match self {
-            Self::Sigma => "sigma",
-            Self::Lambda => "lambda",
-            Self::Haalman => "haalman",
-            Self::Simc => "simc",
-            Self::Amigo => "amigo",
-            Self::Manual => "manual",
+            Self::Differential(_) => "differential",
+            Self::Ackermann(_) => "ackermann",
+            Self::Tricycle(_) => "tricycle",
         }
     }
 }
 
-/// `[[robots]]`.
+/// A differential robot's own keys.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct Robot {
-    /// Name.
-    pub name: String,
-    /// `"differential"` (default) or `"ackermann"`.
-    #[serde(default)]
-    pub kind: RobotKind,
-    /// `[x, y, heading]`: point P \[m\] and heading \[rad\], exactly three numbers.
-    #[serde(deserialize_with = "strict::array")]
-    pub pose: [f64; 3],
-    /// Shape formations: `[x, y]` in the formation frame (x forward, y left) \[m\].
-    #[serde(
-        default,
-        deserialize_with = "strict::option_array",
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub offset: Option<[f64; 2]>,
-    /// r \[m\]: the wheels' (differential) or the rear wheel's (ackermann) radius.
+pub struct DifferentialKeys {
+    /// r \[m\], the wheels' radius.
     pub wheel_radius: f64,
-    /// Differential: l \[m\] (2l = wheel separation).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub half_track: Option<f64>,
-    /// a \[m\], non-zero: P ahead of the wheel axle (differential) or rear axle (ackermann).
+    /// l \[m\] (2l = wheel separation).
+    pub half_track: f64,
+    /// a \[m\], non-zero: P ahead of the wheel axle.
     pub point_offset: f64,
-    /// Ackermann: wheelbase L \[m\].
+    /// Right wheel plant (design).
+    pub right_wheel: Fopdt,
+    /// Left wheel plant (design).
+    pub left_wheel: Fopdt,
+    /// Simulated right wheel, when it differs from the design plant (plant mismatch).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub wheelbase: Option<f64>,
-    /// Ackermann: steering angle limit \[rad\], in (0, π/2).
+    pub right_wheel_actual: Option<Fopdt>,
+    /// Simulated left wheel, when it differs from the design plant.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_steering_angle: Option<f64>,
-    /// Ackermann: steering rate limit \[rad/s\].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_steering_rate: Option<f64>,
-    /// Ackermann: traction plant, voltage → rear-wheel speed \[(rad/s)/V, s, s\].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub drive: Option<Fopdt>,
-    /// Ackermann: steering servo plant, voltage → steering angle \[rad/V, s, s\].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub steering: Option<Fopdt>,
-    /// \[V\].
-    pub voltage_limit: f64,
-    /// Body radius for the collision check \[m\] (default 0.13).
-    #[serde(default = "default_radius")]
-    pub radius: f64,
-    /// Wheel PI tuning (default sigma).
-    #[serde(default)]
-    pub tuning: WheelTuning,
-    /// λ \[s\] for `tuning = "lambda"` (default 3T of each wheel).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lambda: Option<f64>,
-    /// τc \[s\] for `tuning = "simc"` (default h of each wheel).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tau_c: Option<f64>,
+    pub left_wheel_actual: Option<Fopdt>,
     /// `[Kp, Ki]` of the right wheel for `tuning = "manual"` \[V/(rad/s), V/rad\].
     #[serde(
         default,
@@ -401,21 +413,258 @@ pub struct Robot {
         skip_serializing_if = "Option::is_none"
     )]
     pub left_gains: Option<[f64; 2]>,
-    /// Differential: right wheel plant (design).
+}
+
+/// A steered robot's own keys (Ackermann or tricycle).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SteeredKeys {
+    /// Radius of the driven wheel \[m\]: the rear wheel (Ackermann) or the front wheel
+    /// (tricycle).
+    pub wheel_radius: f64,
+    /// Wheelbase L \[m\] > 0: rear axle to the front axle or wheel.
+    pub wheelbase: f64,
+    /// a \[m\] > 0: P ahead of the rear axle.
+    pub point_offset: f64,
+    /// Steering angle limit \[rad\], in (0, π/2).
+    pub max_steering_angle: f64,
+    /// Steering rate limit \[rad/s\] > 0.
+    pub max_steering_rate: f64,
+    /// Traction plant, voltage → driven-wheel speed \[(rad/s)/V, s, s\].
+    pub drive: Fopdt,
+    /// Steering servo plant, voltage → steering angle \[rad/V, s, s\].
+    pub steering: Fopdt,
+    /// Simulated traction plant, when it differs from `drive`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub right_wheel: Option<Fopdt>,
-    /// Differential: left wheel plant (design).
+    pub drive_actual: Option<Fopdt>,
+    /// Simulated steering plant, when it differs from `steering`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub left_wheel: Option<Fopdt>,
-    /// Simulated right wheel, when it differs from the design plant (plant mismatch).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub right_wheel_actual: Option<Fopdt>,
-    /// Simulated left wheel, when it differs from the design plant.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub left_wheel_actual: Option<Fopdt>,
-    /// White noise on each measured wheel speed \[rad/s\] (default 0).
-    #[serde(default)]
-    pub speed_noise: f64,
+    pub steering_actual: Option<Fopdt>,
+}
+
+/// Exactly `N` numbers ([`strict::array`]).
+struct Strict<const N: usize>([f64; N]);
+
+impl<'de, const N: usize> Deserialize<'de> for Strict<N> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        strict::array(d).map(Self)
+    }
+}
+
+const DIFFERENTIAL_KEYS: [&str; 9] = [
+    "wheel_radius",
+    "half_track",
+    "point_offset",
+    "right_wheel",
+    "left_wheel",
+    "right_wheel_actual",
+    "left_wheel_actual",
+    "right_gains",
+    "left_gains",
+];
+const STEERED_KEYS: [&str; 9] = [
+    "wheel_radius",
+    "wheelbase",
+    "point_offset",
+    "max_steering_angle",
+    "max_steering_rate",
+    "drive",
+    "steering",
+    "drive_actual",
+    "steering_actual",
+];
+const COMMON_KEYS: [&str; 10] = [
+    "name",
+    "kind",
+    "pose",
+    "offset",
+    "voltage_limit",
+    "radius",
+    "tuning",
+    "lambda",
+    "tau_c",
+    "speed_noise",
+];
+
+/// Every key any kind has, read one at a time (so an error in a value keeps its place).
+#[derive(Default)]
+struct RawRobot {
+    name: Option<String>,
+    kind: Option<String>,
+    pose: Option<[f64; 3]>,
+    offset: Option<[f64; 2]>,
+    voltage_limit: Option<f64>,
+    radius: Option<f64>,
+    tuning: Option<MethodName>,
+    lambda: Option<f64>,
+    tau_c: Option<f64>,
+    speed_noise: Option<f64>,
+    wheel_radius: Option<f64>,
+    half_track: Option<f64>,
+    point_offset: Option<f64>,
+    right_wheel: Option<Fopdt>,
+    left_wheel: Option<Fopdt>,
+    right_wheel_actual: Option<Fopdt>,
+    left_wheel_actual: Option<Fopdt>,
+    right_gains: Option<[f64; 2]>,
+    left_gains: Option<[f64; 2]>,
+    wheelbase: Option<f64>,
+    max_steering_angle: Option<f64>,
+    max_steering_rate: Option<f64>,
+    drive: Option<Fopdt>,
+    steering: Option<Fopdt>,
+    drive_actual: Option<Fopdt>,
+    steering_actual: Option<Fopdt>,
+    /// Keys given, in order.
+    given: Vec<String>,
+}
+
+struct RobotVisitor;
+
+impl<'de> serde::de::Visitor<'de> for RobotVisitor {
+    type Value = Robot;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a robot table")
+    }
+
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Robot, A::Error> {
+        use serde::de::Error;
+        let mut r = RawRobot::default();
+        while let Some(key) = map.next_key::<String>()? {
+            match key.as_str() {
+                "name" => r.name = Some(map.next_value()?),
+                "kind" => r.kind = Some(map.next_value()?),
+                "pose" => r.pose = Some(map.next_value::<Strict<3>>()?.0),
+                "offset" => r.offset = Some(map.next_value::<Strict<2>>()?.0),
+                "voltage_limit" => r.voltage_limit = Some(map.next_value()?),
+                "radius" => r.radius = Some(map.next_value()?),
+                "tuning" => r.tuning = Some(map.next_value()?),
+                "lambda" => r.lambda = Some(map.next_value()?),
+                "tau_c" => r.tau_c = Some(map.next_value()?),
+                "speed_noise" => r.speed_noise = Some(map.next_value()?),
+                "wheel_radius" => r.wheel_radius = Some(map.next_value()?),
+                "half_track" => r.half_track = Some(map.next_value()?),
+                "point_offset" => r.point_offset = Some(map.next_value()?),
+                "right_wheel" => r.right_wheel = Some(map.next_value()?),
+                "left_wheel" => r.left_wheel = Some(map.next_value()?),
+                "right_wheel_actual" => r.right_wheel_actual = Some(map.next_value()?),
+                "left_wheel_actual" => r.left_wheel_actual = Some(map.next_value()?),
+                "right_gains" => r.right_gains = Some(map.next_value::<Strict<2>>()?.0),
+                "left_gains" => r.left_gains = Some(map.next_value::<Strict<2>>()?.0),
+                "wheelbase" => r.wheelbase = Some(map.next_value()?),
+                "max_steering_angle" => r.max_steering_angle = Some(map.next_value()?),
+                "max_steering_rate" => r.max_steering_rate = Some(map.next_value()?),
+                "drive" => r.drive = Some(map.next_value()?),
+                "steering" => r.steering = Some(map.next_value()?),
+                "drive_actual" => r.drive_actual = Some(map.next_value()?),
+                "steering_actual" => r.steering_actual = Some(map.next_value()?),
+                _ => {
+                    map.next_value::<serde::de::IgnoredAny>()?;
+                }
+            }
+            r.given.push(key);
+        }
+        let label = r
+            .name
+            .as_deref()
+            .map(|n| format!("robot {:?}: ", one_line(n)))
+            .unwrap_or_default();
+        let kind = r.kind.clone().unwrap_or_else(|| "differential".into());
+        let own: &[&str] = match kind.as_str() {
+            "differential" => &DIFFERENTIAL_KEYS,
+            "ackermann" | "tricycle" => &STEERED_KEYS,
+            other => {
+                return Err(A::Error::custom(format!(
+                    "{label}unknown kind {:?}: expected \"differential\", \"ackermann\" or \
+                     \"tricycle\"",
+                    one_line(other)
+                )))
+            }
+        };
+        if let Some(k) = r
+            .given
+            .iter()
+            .find(|k| !COMMON_KEYS.contains(&k.as_str()) && !own.contains(&k.as_str()))
+        {
+            let mut keys: Vec<&str> = COMMON_KEYS.to_vec();
+            keys.extend(own);
+            return Err(A::Error::custom(format!(
+                "{label}kind = \"{kind}\": unknown key `{}` (a {kind} robot takes: {})",
+                one_line(k),
+                keys.join(", ")
+            )));
+        }
+        let need = |v: Option<f64>, k: &str| {
+            v.ok_or_else(|| {
+                A::Error::custom(format!("{label}kind = \"{kind}\": missing key `{k}`"))
+            })
+        };
+        let need_plant = |v: Option<Fopdt>, k: &str| {
+            v.ok_or_else(|| {
+                A::Error::custom(format!("{label}kind = \"{kind}\": missing key `{k}`"))
+            })
+        };
+        let name = r
+            .name
+            .clone()
+            .ok_or_else(|| A::Error::custom(format!("kind = \"{kind}\": missing key `name`")))?;
+        let pose = r
+            .pose
+            .ok_or_else(|| A::Error::custom(format!("{label}missing key `pose`")))?;
+        let voltage_limit = need(r.voltage_limit, "voltage_limit")?;
+        let kind = match kind.as_str() {
+            "differential" => RobotKind::Differential(DifferentialKeys {
+                wheel_radius: need(r.wheel_radius, "wheel_radius")?,
+                half_track: need(r.half_track, "half_track")?,
+                point_offset: need(r.point_offset, "point_offset")?,
+                right_wheel: need_plant(r.right_wheel, "right_wheel")?,
+                left_wheel: need_plant(r.left_wheel, "left_wheel")?,
+                right_wheel_actual: r.right_wheel_actual,
+                left_wheel_actual: r.left_wheel_actual,
+                right_gains: r.right_gains,
+                left_gains: r.left_gains,
+            }),
+            steered => {
+                let keys = SteeredKeys {
+                    wheel_radius: need(r.wheel_radius, "wheel_radius")?,
+                    wheelbase: need(r.wheelbase, "wheelbase")?,
+                    point_offset: need(r.point_offset, "point_offset")?,
+                    max_steering_angle: need(r.max_steering_angle, "max_steering_angle")?,
+                    max_steering_rate: need(r.max_steering_rate, "max_steering_rate")?,
+                    drive: need_plant(r.drive, "drive")?,
+                    steering: need_plant(r.steering, "steering")?,
+                    drive_actual: r.drive_actual,
+                    steering_actual: r.steering_actual,
+                };
+                if steered == "tricycle" {
+                    RobotKind::Tricycle(keys)
+                } else {
+                    RobotKind::Ackermann(keys)
+                }
+            }
+        };
+        Ok(Robot {
+            name,
+            pose,
+            offset: r.offset,
+            voltage_limit,
+            radius: r.radius.unwrap_or_else(default_radius),
+            tuning: r.tuning.unwrap_or_default(),
+            lambda: r.lambda,
+            tau_c: r.tau_c,
+            speed_noise: r.speed_noise.unwrap_or(0.0),
+            kind,
+        })
+    }
+}
+
+impl<'de> Deserialize<'de> for Robot {
+    /// A table: the common keys, `kind` (default `"differential"`) and that kind's keys;
+    /// any other key is refused with the kind named.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_map(RobotVisitor)
+    }
 }
 
 impl Scenario {
@@ -501,6 +750,7 @@ fn one_line(s: &str) -> String {
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+    use tandem_robot::law::LawName;
 
     #[test]
     fn default_parses_and_builds() {
@@ -573,6 +823,144 @@ mod tests {
         );
         let e = err(&DEFAULT_TOML.replacen("h = 0.084", "h = -0.084", 1));
         assert!(e.contains("right_wheel"), "{e}");
+    }
+
+    /// A shape of three robots: a differential one, a tricycle and a car.
+    fn kinds_toml() -> String {
+        let d = DEFAULT_TOML;
+        let base = &d[..d.find("[[robots]]").unwrap()];
+        let base = base
+            .replace(
+                "distance = 0.5                # desired D, m\nbearing = 1.5707963267948966  # desired Phi_C, rad (robot 2 to the left of robot 1)\ngains = [1.0, 1.0, 1.0, 1.0]  # diagonal of K for (x_C, y_C, D, Phi_C), 1/s",
+                "kind = \"shape\"\ngains = 0.5",
+            )
+            .replace("max_position_error = 0.01       # m, |e_xc|, |e_yc| after settling\n", "")
+            .replace("max_distance_error = 0.01       # m\n", "")
+            .replace("max_bearing_error = 0.02        # rad\n", "");
+        let steered = |name: &str, kind: &str, x: f64, oy: f64| {
+            format!(
+                "[[robots]]\nname = \"{name}\"\nkind = \"{kind}\"\npose = [{x}, {oy}, 0.0]\noffset = [0.0, {oy}]\nwheelbase = 0.3\npoint_offset = 0.4\nmax_steering_angle = 0.6\nmax_steering_rate = 2.0\nwheel_radius = 0.05\nvoltage_limit = 12.0\nradius = 0.25\ndrive = {{ k = 2.0, h = 0.02, T = 0.1 }}\nsteering = {{ k = 0.5, h = 0.01, T = 0.05 }}\n"
+            )
+        };
+        format!(
+            "{base}[[robots]]\nname = \"d\"\npose = [0.0, 0.0, 0.0]\noffset = [0.0, 0.0]\nwheel_radius = 0.035\nhalf_track = 0.1\npoint_offset = 0.1\nvoltage_limit = 12.0\nright_wheel = {{ k = 1.0646, h = 0.084, T = 0.056 }}\nleft_wheel = {{ k = 1.1257, h = 0.0954, T = 0.0333 }}\n{}{}",
+            steered("t", "tricycle", 0.0, 1.5),
+            steered("c", "ackermann", 0.0, -1.5)
+        )
+    }
+
+    #[test]
+    fn robot_kinds_carry_only_their_own_keys() {
+        let text = kinds_toml();
+        let v = Scenario::parse(&text).unwrap().validate().unwrap();
+        let kinds: Vec<_> = v.config().robots.iter().map(|r| r.kind().name()).collect();
+        assert_eq!(kinds, ["differential", "tricycle", "ackermann"]);
+        assert_eq!(v.law(), LawName::Slots);
+        assert_eq!(v.designs().len(), 6);
+        // A differential key on a tricycle, a steered key on a differential robot.
+        let e = err(&text.replacen(
+            "kind = \"tricycle\"\n",
+            "kind = \"tricycle\"\nhalf_track = 0.1\n",
+            1,
+        ));
+        assert!(
+            e.contains("kind = \"tricycle\"") && e.contains("`half_track`"),
+            "{e}"
+        );
+        let e = err(&text.replacen(
+            "wheel_radius = 0.035\n",
+            "wheel_radius = 0.035\nwheelbase = 0.3\n",
+            1,
+        ));
+        assert!(
+            e.contains("kind = \"differential\"") && e.contains("`wheelbase`"),
+            "{e}"
+        );
+        // A tricycle without a wheelbase, a typo, an unknown kind.
+        let e = err(&text.replacen(
+            "kind = \"tricycle\"\npose = [0, 1.5, 0.0]\noffset = [0.0, 1.5]\nwheelbase = 0.3\n",
+            "kind = \"tricycle\"\npose = [0, 1.5, 0.0]\noffset = [0.0, 1.5]\n",
+            1,
+        ));
+        assert!(e.contains("tricycle") && e.contains("`wheelbase`"), "{e}");
+        let e = err(&text.replacen("max_steering_rate", "max_steering_rte", 1));
+        assert!(
+            e.contains("`max_steering_rte`") && e.contains("tricycle"),
+            "{e}"
+        );
+        let e = err(&text.replacen("kind = \"tricycle\"", "kind = \"unicycle\"", 1));
+        assert!(e.contains("unicycle"), "{e}");
+        // Values keep their line.
+        let e = err(&text.replacen("wheelbase = 0.3", "wheelbase = -0.3", 1));
+        assert!(e.contains("wheelbase"), "{e}");
+    }
+
+    #[test]
+    fn fastest_tuning_and_laws_in_a_scenario() {
+        let text =
+            kinds_toml().replacen("left_wheel = {", "tuning = \"fastest\"\nleft_wheel = {", 1);
+        let v = Scenario::parse(&text).unwrap().validate().unwrap();
+        assert_eq!(v.designs()[0].method, "fastest");
+        assert_eq!(v.designs()[2].method, "sigma");
+        let coords = kinds_toml().replace(
+            "kind = \"shape\"",
+            "kind = \"shape\"\nlaw = \"coordinates\"",
+        );
+        assert_eq!(
+            Scenario::parse(&coords).unwrap().validate().unwrap().law(),
+            LawName::Coordinates
+        );
+        let e = err(&DEFAULT_TOML.replace("distance = 0.5 ", "law = \"slots\"\ndistance = 0.5 "));
+        assert!(e.contains("formation.law"), "{e}");
+    }
+
+    #[test]
+    fn bad_evaluation_and_safety_values_are_refused_with_their_key() {
+        let text = kinds_toml();
+        for (edit, key) in [
+            ("[evaluation]\nstall_time = 0.0\n", "evaluation.stall_time"),
+            ("[evaluation]\nstall_time = -1.0\n", "evaluation.stall_time"),
+            (
+                "[evaluation]\nmax_position_error = nan\n",
+                "evaluation.max_position_error",
+            ),
+            (
+                "[evaluation]\nmax_position_error = -0.1\n",
+                "evaluation.max_position_error",
+            ),
+            (
+                "[evaluation]\nmax_limits_fraction = 0.0\n",
+                "evaluation.max_limits_fraction",
+            ),
+            ("[safety]\nmargin = nan\n", "safety.margin"),
+            ("[safety]\nenabled = false\ngamma = -1.0\n", "safety.gamma"),
+            (
+                "[safety]\nenabled = true\ndeadlock_gain = 3.0\n",
+                "safety.deadlock_gain",
+            ),
+        ] {
+            let (table, line) = edit.split_once('\n').unwrap();
+            let t = if text.contains(table) {
+                text.replacen(&format!("{table}\n"), edit, 1)
+            } else {
+                format!("{table}\n{line}{text}")
+            };
+            let e = err(&t);
+            assert!(e.contains(key), "{edit}: {e}");
+        }
+        // Two slots closer than the two bodies (and the margin) need.
+        let e = err(&text.replacen("offset = [0.0, 1.5]", "offset = [0.0, 0.3]", 1));
+        assert!(
+            e.contains("offset") && e.contains("cannot be reached"),
+            "{e}"
+        );
+        // Names: duplicate, empty, control characters.
+        let e = err(&text.replacen("name = \"t\"", "name = \"d\"", 1));
+        assert!(e.contains("unique"), "{e}");
+        let e = err(&text.replacen("name = \"t\"", "name = \"\"", 1));
+        assert!(e.contains("robots[1].name"), "{e}");
+        let e = err(&text.replacen("name = \"t\"", "name = \"a\\nb\"", 1));
+        assert!(e.contains("control character") && !e.contains('\n'), "{e}");
     }
 
     #[test]
@@ -718,7 +1106,7 @@ mod tests {
         let s = Scenario::parse_with_overrides(DEFAULT_TOML, &sets).unwrap();
         assert_abs_diff_eq!(s.simulation.duration, 20.0, epsilon = 1e-12);
         assert_eq!(s.simulation.inner_loop, InnerLoop::Ideal);
-        assert_eq!(s.robots[1].tuning, WheelTuning::Lambda);
+        assert_eq!(s.robots[1].tuning, MethodName::Lambda);
         assert_eq!(
             s.formation.gains,
             Some(Gains::Each(vec![2.0, 2.0, 1.0, 1.0]))

@@ -13,10 +13,9 @@ use tandem_ident::identify::Units;
 use tandem_ident::pso::PsoOptions;
 use tandem_ident::{identify, Bounds, Columns, Dataset, IdentOptions, Identification};
 use tandem_plant::Fopdt;
-use tandem_robot::cascade::Sample;
-use tandem_run::fleet::{run_fleet, FleetDecimated, FleetRow};
-use tandem_run::{Decimated, Report};
-use tandem_scenario::{Scenario, ValidRun};
+use tandem_robot::engine::{OwnedSample, RobotSample};
+use tandem_run::{Decimated, RunReport};
+use tandem_scenario::Scenario;
 use tandem_tuning::analysis::{Analysis, PlantContext};
 use tandem_tuning::pipeline::{
     analyse_methods, default_region_levels, MethodsAnalysis, RegionReport, StepReport, TuneReport,
@@ -646,11 +645,11 @@ pub struct Timeseries {
 
 #[derive(Serialize)]
 struct SimulateAnswer {
-    summary: Report,
+    summary: RunReport,
     timeseries: Timeseries,
 }
 
-fn pair_series(names: &[String], rows: &[Sample]) -> Timeseries {
+fn pair_series(names: &[String], rows: &[OwnedSample]) -> Timeseries {
     let robot = |i: usize| RobotPath {
         name: names
             .get(i)
@@ -665,7 +664,10 @@ fn pair_series(names: &[String], rows: &[Sample]) -> Timeseries {
     let err = |j: usize, name: &str, unit| ErrorCurve {
         name: name.to_string(),
         unit,
-        values: rows.iter().map(|s| s.error[j]).collect(),
+        values: rows
+            .iter()
+            .map(|s| s.pair.map_or(0.0, |p| p.error[j]))
+            .collect(),
     };
     Timeseries {
         t: rows.iter().map(|s| s.t).collect(),
@@ -679,7 +681,7 @@ fn pair_series(names: &[String], rows: &[Sample]) -> Timeseries {
     }
 }
 
-fn fleet_series(names: &[String], rows: &[FleetRow]) -> Timeseries {
+fn fleet_series(names: &[String], rows: &[OwnedSample]) -> Timeseries {
     let n = rows.first().map_or(0, |r| r.robots.len());
     let name = |i: usize| {
         names
@@ -687,9 +689,9 @@ fn fleet_series(names: &[String], rows: &[FleetRow]) -> Timeseries {
             .cloned()
             .unwrap_or_else(|| format!("robot {i}"))
     };
-    let col = |i: usize, f: fn(&tandem_robot::cascade::fleet::FleetRobotSample) -> f64| {
+    let col = |i: usize, f: fn(&RobotSample) -> f64| {
         rows.iter()
-            .map(|r| r.robots.get(i).map_or(f64::NAN, f))
+            .map(|r| r.robots.get(i).map_or(0.0, f))
             .collect::<Vec<_>>()
     };
     Timeseries {
@@ -728,21 +730,19 @@ pub fn simulate(body: &[u8]) -> Result<String, ApiError> {
     let sim_err = |e: tandem_run::RunError| bad(format!("simulation failed: {e}"));
     // Thinned keeps `capacity` rows plus the last.
     let cap = MAX_CURVE_POINTS - 1;
-    let (summary, timeseries) = match valid.run() {
-        ValidRun::Pair(_) => {
-            let mut plot = Decimated::new(cap);
-            let r = tandem_run::run(&valid, SCENARIO_SOURCE, &mut plot, |_| {}).map_err(sim_err)?;
-            let ts = pair_series(&r.robots, &plot.into_samples());
-            (Report::Pair(r), ts)
-        }
-        ValidRun::Fleet(f) => {
-            let mut plot = FleetDecimated::new(cap);
-            let r = run_fleet(f, valid.designs(), SCENARIO_SOURCE, &mut plot, |_| {})
-                .map_err(sim_err)?;
-            let names: Vec<String> = r.summary.robots.iter().map(|b| b.name.clone()).collect();
-            let ts = fleet_series(&names, &plot.into_rows());
-            (Report::Fleet(r), ts)
-        }
+    let mut plot = Decimated::new(cap);
+    let summary = tandem_run::run(&valid, SCENARIO_SOURCE, &mut plot, |_| {}).map_err(sim_err)?;
+    let names: Vec<String> = summary
+        .summary
+        .robots
+        .iter()
+        .map(|b| b.name.clone())
+        .collect();
+    let rows = plot.into_samples();
+    let timeseries = if summary.summary.pair().is_some() {
+        pair_series(&names, &rows)
+    } else {
+        fleet_series(&names, &rows)
     };
     json_text(&SimulateAnswer {
         summary,

@@ -315,9 +315,10 @@ pub fn run(a: &Args) -> Result<()> {
     let fdir = out.join("formation");
     std::fs::create_dir(&fdir).with_context(|| format!("cannot create {}", fdir.display()))?;
     let formation = tandem_run::write_run(&valid, &source, &fdir, true, |_| {})?;
-    let Some(pair) = formation.report.pair().cloned() else {
+    let pair = formation.report.clone();
+    if pair.summary.pair().is_none() {
         anyhow::bail!("the built-in scenario is not a two-robot pair");
-    };
+    }
     for name in &formation.files {
         written.push(format!("formation/{name}"));
     }
@@ -326,7 +327,7 @@ pub fn run(a: &Args) -> Result<()> {
     let ideal = tandem_run::run(
         &ideal_scn.validate()?,
         "built-in default, ideal inner loop",
-        &mut tandem_robot::cascade::Discard,
+        &mut tandem_robot::engine::Discard,
         |_| {},
     )?;
     formation_section(&mut html, &pair, &formation.figures, &ideal);

@@ -5,9 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use tandem_run::fleet::FleetReport;
 use tandem_run::monte_carlo::{MonteCarloReport, RelativeGaussian, Spread, Uncertainty};
-use tandem_run::{design_rows, inner_loop_words, OutputDir, Report, RunReport};
+use tandem_run::{design_rows, inner_loop_words, OutputDir, RunReport};
 use tandem_scenario::{Scenario, ValidScenario, DEFAULT_TOML};
 
 use super::write_file;
@@ -103,9 +102,13 @@ pub fn progress(duration: f64) -> (Option<ProgressBar>, impl Fn(Option<&Progress
     (bar, update)
 }
 
-/// The readable summary printed by `simulate` and `demo`.
+/// The readable summary printed by `simulate` and `demo`: the pair's tables, or the
+/// N-robot laws'.
 pub fn summary_text(r: &RunReport) -> String {
     let s = &r.summary;
+    let Some(pair) = s.pair() else {
+        return fleet_text(r);
+    };
     let mut out = format!(
         "formation run ({}): {} s at step {} s, control period {} s, inner loop {}; {} steps in {:.3} s (rows written in {:.3} s more)\n\n",
         r.scenario,
@@ -122,8 +125,8 @@ pub fn summary_text(r: &RunReport) -> String {
         &design_rows(r, false),
     );
     out.push('\n');
-    let e = &s.errors;
-    let row = |name: &str, unit: &str, st: &tandem_robot::cascade::ErrorStats| {
+    let e = &pair.errors;
+    let row = |name: &str, unit: &str, st: &tandem_robot::engine::ErrorStats| {
         vec![
             name.to_string(),
             unit.to_string(),
@@ -149,7 +152,7 @@ pub fn summary_text(r: &RunReport) -> String {
         "\nmin body distance {:.4} m at t = {:.2} s (collision below {:.3} m): {}\n",
         s.min_distance_m,
         s.min_distance_time_s,
-        s.collision_distance_m,
+        pair.collision_distance_m,
         if s.collision {
             "COLLISION"
         } else {
@@ -158,7 +161,7 @@ pub fn summary_text(r: &RunReport) -> String {
     );
     out += &format!(
         "min point distance D {:.4} m; wheel voltage saturated {:.2} % of control periods, references scaled {:.2} %\n",
-        s.min_point_distance_m,
+        pair.min_point_distance_m,
         100.0 * s.saturation_fraction,
         100.0 * s.reference_scaled_fraction
     );
@@ -167,7 +170,10 @@ pub fn summary_text(r: &RunReport) -> String {
 }
 
 /// Each check with its value and limit, then the verdict (both kinds of run).
-fn verdict_text(checks: &[tandem_robot::cascade::Check], verdict: &str) -> String {
+fn verdict_text(
+    checks: &[tandem_robot::engine::Check],
+    verdict: tandem_robot::engine::Verdict,
+) -> String {
     let mut out = String::new();
     for ch in checks {
         out += &format!(
@@ -178,7 +184,7 @@ fn verdict_text(checks: &[tandem_robot::cascade::Check], verdict: &str) -> Strin
             ch.limit
         );
     }
-    out + &format!("verdict: {}\n", verdict.to_uppercase())
+    out + &format!("verdict: {}\n", verdict.name().to_uppercase())
 }
 
 /// The readable summary of a Monte Carlo study.
@@ -203,38 +209,33 @@ pub fn monte_carlo_text(m: &MonteCarloReport) -> String {
     );
     out += &render(
         &["after settling", "p50", "p95", "max"],
-        &[
-            row("max position error [m]", &m.max_position_error_m),
-            row("max distance error [m]", &m.max_distance_error_m),
-            row("max bearing error [rad]", &m.max_bearing_error_rad),
-            row("min body distance [m]", &m.min_distance_m),
-        ],
+        &tandem_run::monte_carlo::metric_rows(m)
+            .iter()
+            .map(|(name, p)| row(name, p))
+            .collect::<Vec<_>>(),
     );
     out
 }
 
-/// The readable summary of a fleet run.
-pub fn fleet_text(r: &FleetReport) -> String {
+/// The readable summary of an N-robot run.
+fn fleet_text(r: &RunReport) -> String {
     let s = &r.summary;
     let mut out = format!(
-        "{} formation of {} robots ({}): {} s at step {} s, control period {} s, inner loop {}, safety filter {}; {} steps in {:.3} s (rows written in {:.3} s more)\n\n",
+        "{} formation of {} robots, {} law ({}): {} s at step {} s, control period {} s, inner loop {}, safety filter {}; {} steps in {:.3} s (rows written in {:.3} s more)\n\n",
         s.formation,
         s.robots.len(),
+        s.law.name(),
         r.scenario,
         r.duration_s,
         r.step_s,
         r.control_period_s,
         inner_loop_words(r.inner_loop),
-        r.safety.map_or("off".to_string(), |f| format!(
-            "on (margin {} m, gamma {} 1/s)",
-            f.margin(),
-            f.gamma()
-        )),
+        tandem_run::safety_words(s),
         s.steps,
         r.compute_time_s,
         r.sink_time_s
     );
-    let rows = tandem_run::fleet::robot_rows(s, "");
+    let rows = tandem_run::robot_rows(s, "");
     let after = format!("max after {} s", s.settling_time_s);
     out += &render(
         &[
@@ -244,6 +245,8 @@ pub fn fleet_text(r: &FleetReport) -> String {
             "max [m]",
             &after,
             "limits [%]",
+            "filter [%]",
+            "stalled",
         ],
         &rows,
     );
@@ -267,6 +270,19 @@ pub fn fleet_text(r: &FleetReport) -> String {
         100.0 * s.saturation_fraction,
         100.0 * s.reference_scaled_fraction
     );
+    if let Some(f) = &s.safety {
+        out += &format!(
+            "safety QP per period: {} inactive, {} solved, {} unconverged, {} infeasible (at most {} sweeps, {} barrier rows)\n",
+            f.qp.inactive, f.qp.solved, f.qp.unconverged, f.qp.infeasible, f.max_sweeps, f.max_barrier_rows
+        );
+    }
+    if !s.stall.stalled.is_empty() {
+        out += &format!(
+            "stalled (held by the filter without progress for {} s): {}\n",
+            s.stall.stall_time_s,
+            s.stall.stalled.join(", ")
+        );
+    }
     out += &verdict_text(&s.checks, s.verdict);
     out
 }
@@ -399,7 +415,7 @@ pub fn run(a: &Args) -> Result<()> {
             &serde_json::to_string_pretty(mc)?,
         )?;
         write_file(&dir.join("monte_carlo.svg"), &svg)?;
-        let html = written.report.html(&written.figures, |h| {
+        let html = tandem_run::report_html_with(&written.report, &written.figures, |h| {
             tandem_run::monte_carlo::html_section(h, mc, &svg)
         });
         write_file(&dir.join("report.html"), &html)?;
@@ -410,10 +426,7 @@ pub fn run(a: &Args) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&written.report)?);
     } else {
-        match &written.report {
-            Report::Pair(r) => print!("{}", summary_text(r)),
-            Report::Fleet(r) => print!("{}", fleet_text(r)),
-        }
+        print!("{}", summary_text(&written.report));
         if let Some(m) = &mc {
             print!("{}", monte_carlo_text(m));
         }

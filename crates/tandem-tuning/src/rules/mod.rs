@@ -4,7 +4,7 @@ mod classic;
 mod sigma;
 mod sigma_ms;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 
@@ -87,6 +87,69 @@ impl Method {
             "fastest" => Ok(Method::Fastest(crate::fastest::FastestSpec::default())),
             other => Err(TuningError::UnknownMethod(other.to_string())),
         }
+    }
+}
+
+/// A tuning method's name, as scenario files (`tuning = "..."`), the command line and JSON
+/// spell it; [`MethodName::method`] gives the [`Method`] with its parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MethodName {
+    /// [`Method::Sigma`] (the default).
+    #[default]
+    Sigma,
+    /// [`Method::Lambda`].
+    Lambda,
+    /// [`Method::Haalman`].
+    Haalman,
+    /// [`Method::Simc`].
+    Simc,
+    /// [`Method::Amigo`].
+    Amigo,
+    /// [`Method::Fastest`] with the default [`crate::fastest::FastestSpec`] (no overshoot,
+    /// 2 % settling band).
+    Fastest,
+    /// [`Method::Manual`]: gains given by hand.
+    Manual,
+}
+
+impl MethodName {
+    /// The name used in files and JSON.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sigma => "sigma",
+            Self::Lambda => "lambda",
+            Self::Haalman => "haalman",
+            Self::Simc => "simc",
+            Self::Amigo => "amigo",
+            Self::Fastest => "fastest",
+            Self::Manual => "manual",
+        }
+    }
+
+    /// The method with its parameters: `lambda` for lambda tuning, `tau_c` for SIMC (each
+    /// `None` for the rule's default), `gains = [Kp, Ki]` for manual (`None`: the method
+    /// needs gains, and this is `None`).
+    #[must_use]
+    pub fn method(
+        self,
+        lambda: Option<f64>,
+        tau_c: Option<f64>,
+        gains: Option<[f64; 2]>,
+    ) -> Option<Method> {
+        Some(match self {
+            Self::Sigma => Method::Sigma,
+            Self::Lambda => Method::Lambda { lambda },
+            Self::Haalman => Method::Haalman,
+            Self::Simc => Method::Simc { tau_c },
+            Self::Amigo => Method::Amigo,
+            Self::Fastest => Method::Fastest(crate::fastest::FastestSpec::default()),
+            Self::Manual => {
+                let [kp, ki] = gains?;
+                Method::Manual { kp, ki }
+            }
+        })
     }
 }
 

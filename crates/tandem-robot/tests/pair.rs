@@ -1,11 +1,12 @@
-//! The cascade against closed forms and its own refinements.
+//! The paper's pair (the engine with the pair law) against closed forms and its own
+//! refinements.
 mod common;
 
 use approx::assert_abs_diff_eq;
-use common::paper_config;
+use common::{err, paper_config, robot};
 use tandem_plant::Fopdt;
-use tandem_robot::cascade::Sample;
-use tandem_robot::{FormationGains, InnerLoop, Scalar};
+use tandem_robot::engine::{OwnedSample as Sample, RobotSample};
+use tandem_robot::{InnerLoop, Scalar};
 
 /// With ideal wheels, eq. (7) makes `ė = −K e` exactly in continuous time, so each error
 /// component is `e_i(0) e^{−k_i t}`. The simulation holds the body rates over each control
@@ -21,16 +22,16 @@ fn ideal_inner_loop_errors_decay_as_exp_minus_kt() {
         cfg.control_period = dt;
         cfg.sample_period = 0.01;
         cfg.settling_time = 0.0;
-        cfg.gains = FormationGains::new(k).unwrap();
+        common::pair_gains(&mut cfg, k);
         common::run(cfg.clone()).unwrap()
     };
     let dev = |s: &[Sample]| {
-        let e0 = s[0].error;
+        let e0 = err(&s[0]);
         let mut worst = [0.0f64; 4];
         for r in s {
             for i in 0..4 {
                 let exact = e0[i] * (-k[i] * r.t).exp();
-                worst[i] = worst[i].max((r.error[i] - exact).abs() / e0[i].abs());
+                worst[i] = worst[i].max((err(r)[i] - exact).abs() / e0[i].abs());
             }
         }
         worst
@@ -59,13 +60,14 @@ fn pi_cascade_tracks_the_paper_sine_and_converges() {
     let cfg = paper_config();
     let out = common::run(cfg.clone()).unwrap();
     let s = &out.summary;
-    let e0 = out.samples[0].error;
-    assert!(!s.collision && s.singular_time_s.is_none());
+    let e0 = err(&out.samples[0]);
+    let p = s.pair().unwrap();
+    assert!(!s.collision && p.singular_time_s.is_none());
     for (st, e0) in [
-        (s.errors.xc, e0[0]),
-        (s.errors.yc, e0[1]),
-        (s.errors.distance, e0[2]),
-        (s.errors.bearing, e0[3]),
+        (p.errors.xc, e0[0]),
+        (p.errors.yc, e0[1]),
+        (p.errors.distance, e0[2]),
+        (p.errors.bearing, e0[3]),
     ] {
         assert!(st.max_abs <= e0.abs() * 1.5 + 0.02, "{st:?} e0 {e0}");
         assert!(st.max_abs_after_settling < 1e-3, "{st:?}");
@@ -73,16 +75,16 @@ fn pi_cascade_tracks_the_paper_sine_and_converges() {
     // Converged: the last 20 s are below the earlier settled peak level.
     let tail = out.samples.iter().filter(|r| r.t > 180.0);
     for r in tail {
-        assert!(r.error[0].abs() < 5e-4 && r.error[2].abs() < 1e-4);
+        assert!(err(r)[0].abs() < 5e-4 && err(r)[2].abs() < 1e-4);
     }
     // No sample carries a NaN.
     assert!(out
         .samples
         .iter()
-        .all(|r| r.error.iter().all(|e| e.is_finite())
+        .all(|r| err(r).iter().all(|e| e.is_finite())
             && r.robots
                 .iter()
-                .all(|b| [b.x, b.y, b.phi, b.v, b.w, b.ur, b.ul]
+                .all(|b| [b.x, b.y, b.phi, b.v, b.w, b.inputs[0], b.inputs[1]]
                     .iter()
                     .all(|v| v.is_finite()))));
     assert_eq!(out.samples.len(), 20_001);
@@ -130,24 +132,32 @@ fn kinematics_integration_converges_at_second_order() {
 fn saturation_scales_both_wheels_and_recovers() {
     let mut cfg = paper_config();
     cfg.duration = 40.0;
-    cfg.gains = FormationGains::new([5.0; 4]).unwrap();
-    cfg.robots[0].point = [-1.5, -1.0];
-    cfg.robots[1].point = [1.0, 1.5];
+    common::pair_gains(&mut cfg, [5.0; 4]);
+    robot(&mut cfg, 0).point = [-1.5, -1.0];
+    robot(&mut cfg, 1).point = [1.0, 1.5];
     let out = common::run(cfg.clone()).unwrap();
     assert!(out.summary.saturation_fraction > 0.0, "{:?}", out.summary);
     let mut seen = 0;
     for r in &out.samples {
         for (i, b) in r.robots.iter().enumerate() {
-            let m = b.ur.abs().max(b.ul.abs());
-            assert!(m <= cfg.robots[i].voltage_limit + 1e-12);
+            let m = b.inputs[0].abs().max(b.inputs[1].abs());
+            assert!(m <= cfg.robots[i].voltage_limit() + 1e-12);
             if b.saturated {
                 seen += 1;
-                assert_abs_diff_eq!(m, cfg.robots[i].voltage_limit, epsilon = 1e-9);
+                assert_abs_diff_eq!(m, cfg.robots[i].voltage_limit(), epsilon = 1e-9);
             }
         }
     }
     assert!(seen > 0);
-    assert!(out.summary.errors.distance.max_abs_after_settling < 1e-3);
+    assert!(
+        out.summary
+            .pair()
+            .unwrap()
+            .errors
+            .distance
+            .max_abs_after_settling
+            < 1e-3
+    );
 }
 
 /// Noise is seeded; a mismatched plant still converges; D → 0 is reported, never a NaN.
@@ -155,7 +165,8 @@ fn saturation_scales_both_wheels_and_recovers() {
 fn noise_mismatch_and_singular_formation() {
     let mut cfg = paper_config();
     cfg.duration = 30.0;
-    for r in &mut cfg.robots {
+    for i in 0..2 {
+        let r = robot(&mut cfg, i);
         r.speed_noise = 0.05;
         r.right.actual = Fopdt::new(
             1.2 * r.right.design.k(),
@@ -171,28 +182,28 @@ fn noise_mismatch_and_singular_formation() {
     let c = common::run(cfg.clone()).unwrap();
     assert_ne!(a.samples, c.samples);
     assert!(
-        a.summary.errors.distance.rms_after_settling < 5e-3,
+        a.summary.pair().unwrap().errors.distance.rms_after_settling < 5e-3,
         "{:?}",
-        a.summary.errors
+        a.summary.pair()
     );
 
     let mut cfg = paper_config();
     cfg.duration = 20.0;
-    cfg.distance = Scalar::Constant { value: 0.0 };
+    common::pair_distance(&mut cfg, Scalar::Constant { value: 0.0 });
     let e = common::run(cfg.clone()).unwrap_err();
     assert!(
         matches!(&e, tandem_robot::RobotError::DistanceNotPositive { name, .. } if name == "distance"),
         "{e}"
     );
     // A tiny positive target drives D into the singular neighbourhood.
-    cfg.distance = Scalar::Constant { value: 2e-4 };
+    common::pair_distance(&mut cfg, Scalar::Constant { value: 2e-4 });
     let s = common::run(cfg.clone()).unwrap();
-    assert!(s.summary.collision && s.summary.singular_time_s.is_some());
+    assert!(s.summary.collision && s.summary.pair().unwrap().singular_time_s.is_some());
     assert!(!s.summary.passed);
     assert!(s
         .samples
         .iter()
-        .all(|r| r.error.iter().all(|e| e.is_finite())));
+        .all(|r| err(r).iter().all(|e| e.is_finite())));
 }
 
 /// The summary's statistics, accumulated in the loop, equal the same statistics recomputed
@@ -211,17 +222,18 @@ fn summary_statistics_match_the_recorded_rows() {
         let v: Vec<f64> = rows
             .iter()
             .filter(|r| r.t >= from)
-            .map(|r| r.error[i])
+            .map(|r| err(r)[i])
             .collect();
         let rms = (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt();
         let max = v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
         (rms, max)
     };
+    let pe = s.pair().unwrap();
     for (i, st) in [
-        s.errors.xc,
-        s.errors.yc,
-        s.errors.distance,
-        s.errors.bearing,
+        pe.errors.xc,
+        pe.errors.yc,
+        pe.errors.distance,
+        pe.errors.bearing,
     ]
     .iter()
     .enumerate()
@@ -233,13 +245,11 @@ fn summary_statistics_match_the_recorded_rows() {
         assert!((max_s - st.max_abs_after_settling).abs() == 0.0);
     }
     // Minimum body distance from the recorded poses (axle midpoint = P − a (cos φ, sin φ)).
-    let a = cfg.robots[0].drive.point_offset();
+    let a = robot(&mut cfg, 0).drive.point_offset();
     let min_body = rows
         .iter()
         .map(|r| {
-            let c = |b: &tandem_robot::cascade::RobotSample| {
-                (b.x - a * b.phi.cos(), b.y - a * b.phi.sin())
-            };
+            let c = |b: &RobotSample| (b.x - a * b.phi.cos(), b.y - a * b.phi.sin());
             let (p, q) = (c(&r.robots[0]), c(&r.robots[1]));
             (p.0 - q.0).hypot(p.1 - q.1)
         })
@@ -251,7 +261,7 @@ fn summary_statistics_match_the_recorded_rows() {
     );
     let min_d = rows
         .iter()
-        .map(|r| r.actual.distance)
+        .map(|r| r.pair.unwrap().actual.distance)
         .fold(f64::INFINITY, f64::min);
-    assert!((min_d - s.min_point_distance_m).abs() == 0.0);
+    assert!((min_d - pe.min_point_distance_m).abs() == 0.0);
 }
