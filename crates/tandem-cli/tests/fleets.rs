@@ -178,3 +178,145 @@ fn bad_fleet_scenarios_name_the_key_and_write_nothing() {
         assert!(!out.exists());
     }
 }
+
+/// The issue-16 scenes with the filter on: no collision, every robot within 0.05 m of its
+/// slot by the end, no infeasible or unconverged QP period, no stall, a PASS; and with the
+/// filter off the same scenes collide.
+fn holds_and_collides_without_the_filter(name: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let on = run(name, &dir.path().join("on"), &[]);
+    assert_eq!(on["collision"], false, "{name}");
+    assert!(on["min_clearance_m"].as_f64().unwrap() > 0.0, "{name}");
+    for r in on["robots"].as_array().unwrap() {
+        assert!(r["final_error_m"].as_f64().unwrap() < 0.05, "{name}: {r}");
+        assert_eq!(r["stalled"], false, "{name}: {r}");
+    }
+    let qp = &on["safety"]["qp"];
+    assert_eq!(qp["infeasible"], 0, "{name}: {qp}");
+    assert_eq!(qp["unconverged"], 0, "{name}: {qp}");
+    assert!(qp["solved"].as_u64().unwrap() > 0, "{name}: {qp}");
+    assert_eq!(on["law"], "slots");
+    assert_eq!(on["verdict"], "pass", "{name}: {}", on["checks"]);
+    let off = run(name, &dir.path().join("off"), &["safety.enabled=false"]);
+    assert_eq!(off["collision"], true, "{name}");
+    assert_eq!(off["verdict"], "fail", "{name}");
+    assert!(off["safety"].is_null());
+}
+
+#[test]
+fn head_on_line_swap_holds() {
+    holds_and_collides_without_the_filter("swap_line.toml");
+}
+
+#[test]
+fn six_robot_mirror_swap_holds() {
+    holds_and_collides_without_the_filter("mirror_swap6.toml");
+}
+
+#[test]
+fn twenty_robot_lattice_shuffle_holds() {
+    holds_and_collides_without_the_filter("shuffle20.toml");
+}
+
+#[test]
+fn cars_crossing_hold() {
+    holds_and_collides_without_the_filter("cars_crossing.toml");
+}
+
+/// A car on a circle tighter than its steering allows: the run must FAIL, and the checks
+/// say why (the tracking error stays large, the steering sits on its limit), while the
+/// differential robot beside it tracks.
+#[test]
+fn a_car_on_a_circle_it_cannot_follow_fails_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run("car_tight_circle.toml", &dir.path().join("run"), &[]);
+    assert_eq!(s["verdict"], "fail");
+    let failed: Vec<&str> = s["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["pass"] == false)
+        .map(|c| c["code"].as_str().unwrap())
+        .collect();
+    assert_eq!(failed, ["tracking", "limits"], "{}", s["checks"]);
+    let car = &s["robots"][0];
+    assert_eq!(car["kind"], "ackermann");
+    assert!(
+        car["max_abs_after_settling"].as_f64().unwrap() > 0.2,
+        "{car}"
+    );
+    assert!(car["limits_fraction"].as_f64().unwrap() > 0.5, "{car}");
+    assert!(s["robots"][1]["max_abs_after_settling"].as_f64().unwrap() < 0.05);
+    // The text names the failures.
+    let text = tandem()
+        .args([
+            "simulate",
+            scenario("car_tight_circle.toml").to_str().unwrap(),
+        ])
+        .args(["--out", dir.path().join("text").to_str().unwrap()])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let text = String::from_utf8(text).unwrap();
+    assert!(
+        text.contains("[FAIL] tracking") && text.contains("[FAIL] limits"),
+        "{text}"
+    );
+}
+
+/// Bad scenarios of the engine's new keys, refused with the key named and nothing written.
+#[test]
+fn bad_engine_scenarios_name_the_key_and_write_nothing() {
+    let swap = std::fs::read_to_string(scenario("swap_line.toml")).unwrap();
+    let cars = std::fs::read_to_string(scenario("cars_crossing.toml")).unwrap();
+    let cases = [
+        // Two slots closer than the two bodies' radii plus the margin.
+        (
+            swap.replacen("offset = [2.0, 0.0]", "offset = [-1.7, 0.0]", 1),
+            "offset",
+        ),
+        // A tricycle without a wheelbase.
+        (
+            cars.replacen("kind = \"ackermann\"", "kind = \"tricycle\"", 1)
+                .replacen("wheelbase = 0.3\n", "", 1),
+            "`wheelbase`",
+        ),
+        // stall_time <= 0, a NaN margin, an unknown law, a key of another kind.
+        (
+            swap.replace(
+                "settling_time = 30.0",
+                "settling_time = 30.0\nstall_time = 0.0",
+            ),
+            "evaluation.stall_time",
+        ),
+        (
+            swap.replace("margin = 0.05", "margin = nan"),
+            "safety.margin",
+        ),
+        (swap.replace("law = \"slots\"", "law = \"swarm\""), "swarm"),
+        (
+            cars.replacen("wheelbase = 0.3", "wheelbase = 0.3\nhalf_track = 0.1", 1),
+            "kind = \"ackermann\"",
+        ),
+    ];
+    for (scn, want) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("bad.toml");
+        std::fs::write(&file, &scn).unwrap();
+        let out = dir.path().join("out");
+        let a = tandem()
+            .args([
+                "simulate",
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .assert()
+            .code(2);
+        let e = String::from_utf8(a.get_output().stderr.clone()).unwrap();
+        assert!(e.contains(want) && e.lines().count() == 1, "{want}: {e}");
+        assert!(!out.exists());
+    }
+}

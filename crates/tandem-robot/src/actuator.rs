@@ -465,6 +465,17 @@ impl Actuators {
         }
     }
 
+    /// The body twist `(v, ω)` of the actuators' actual outputs.
+    #[inline]
+    #[must_use]
+    pub fn twist(&self) -> (f64, f64) {
+        match self {
+            Self::DiffDrive(a) => a.geometry.body_rates(a.right.speed, a.left.speed),
+            Self::Ackermann(a) => a.0.model.twist(a.0.drive.speed, a.0.steer.speed),
+            Self::Tricycle(a) => a.0.model.twist(a.0.drive.speed, a.0.steer.speed),
+        }
+    }
+
     /// `(saturated, scaled)` at the last control update.
     #[inline]
     #[must_use]

@@ -16,7 +16,7 @@ use crate::formation::{
 use crate::kinds::Kinematics;
 use crate::kinematics::CachedPose;
 use crate::law::{departure_heading, slots_law, Law};
-use crate::safety::{FilterOutcome, FilterRobot, FilterWorkspace};
+use crate::safety::{FilterOutcome, FilterRobot, FilterWorkspace, Horizon};
 use crate::shape;
 use crate::trajectory::PathStepper;
 
@@ -50,6 +50,7 @@ pub struct FormationController<'a> {
     kin: Vec<Kinematics>,
     radii: Vec<f64>,
     speeds: Vec<f64>,
+    horizons: Vec<f64>,
     stepper: PathStepper<'a>,
     theta: f64,
     bearing_error: BearingError,
@@ -96,6 +97,19 @@ impl<'a> FormationController<'a> {
             .map(|(r, k)| r.radius() + (k.point_offset() - k.body_offset()).abs())
             .collect();
         let speeds = kin.iter().map(Kinematics::max_speed).collect();
+        let horizons = cfg
+            .robots
+            .iter()
+            .map(|r| match cfg.safety.map(|f| f.horizon()) {
+                Some(Horizon::Fixed(t)) => t,
+                _ if cfg.inner_loop == InnerLoop::Ideal => 0.0,
+                _ => r
+                    .actuators()
+                    .iter()
+                    .map(|w| w.design.h() + w.design.t())
+                    .fold(0.0, f64::max),
+            })
+            .collect();
         let m = match &cfg.law {
             Law::Pair { .. } => 4,
             Law::Coordinates { .. } => 2 * n,
@@ -107,6 +121,7 @@ impl<'a> FormationController<'a> {
             kin,
             radii,
             speeds,
+            horizons,
             stepper: PathStepper::new(&cfg.trajectory, cfg.step),
             theta: departure_heading(&cfg.trajectory, cfg.step, cfg.duration),
             bearing_error: BearingError::default(),
@@ -142,17 +157,28 @@ impl<'a> FormationController<'a> {
     }
 
     /// One control update at time `t` \[s\] for the robots' measured poses (of each
-    /// kinematic centre, in scenario order): the commands are then in
+    /// kinematic centre, in scenario order) and body twists `(v, ω)` (the safety filter's
+    /// prediction; zeros when unknown): the commands are then in
     /// [`FormationController::commands`]. A non-finite pose or error is
     /// [`RobotError::Diverged`].
-    pub fn update(&mut self, t: f64, poses: &[CachedPose]) -> Result<(), RobotError> {
-        self.control(Clock::Time(t), poses)
+    pub fn update(
+        &mut self,
+        t: f64,
+        poses: &[CachedPose],
+        twists: &[(f64, f64)],
+    ) -> Result<(), RobotError> {
+        self.control(Clock::Time(t), poses, twists)
     }
 
     /// [`FormationController::update`] at `t = n · step` on the simulator's grid (the
     /// trajectory stepped incrementally).
-    pub fn update_step(&mut self, n: u64, poses: &[CachedPose]) -> Result<(), RobotError> {
-        self.control(Clock::Step(n), poses)
+    pub fn update_step(
+        &mut self,
+        n: u64,
+        poses: &[CachedPose],
+        twists: &[(f64, f64)],
+    ) -> Result<(), RobotError> {
+        self.control(Clock::Step(n), poses, twists)
     }
 
     /// The desired formation and the errors at step `n` without a new command (a recorded
@@ -236,7 +262,12 @@ impl<'a> FormationController<'a> {
         }
     }
 
-    fn control(&mut self, clock: Clock, poses: &[CachedPose]) -> Result<(), RobotError> {
+    fn control(
+        &mut self,
+        clock: Clock,
+        poses: &[CachedPose],
+        twists: &[(f64, f64)],
+    ) -> Result<(), RobotError> {
         let t = self.desire(clock, poses)?;
         self.t = t;
         let cfg = self.valid.config();
@@ -317,9 +348,12 @@ impl<'a> FormationController<'a> {
                 *u = self.kin[i].realise(&poses[i], *u, self.steer[i]);
             }
             self.filter_robots.clear();
-            for i in 0..self.points.len() {
+            for (i, (k, pose)) in self.kin.iter().zip(poses).enumerate() {
+                let (v, w) = twists.get(i).copied().unwrap_or((0.0, 0.0));
+                let pv = k.forward(pose, v, w);
+                let (p, tau) = (self.points[i], self.horizons[i]);
                 self.filter_robots.push(FilterRobot {
-                    point: self.points[i],
+                    point: [p[0] + tau * pv[0], p[1] + tau * pv[1]],
                     radius: self.radii[i],
                     max_speed: self.speeds[i],
                 });

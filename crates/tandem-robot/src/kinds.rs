@@ -593,7 +593,7 @@ impl Kinematics {
                 for (k, sign) in [(0usize, 1.0), (1, -1.0)] {
                     // ω_R: u_t + (l/a) u_n; ω_L: u_t − (l/a) u_n.
                     let g = comb(1.0, sign * l / a);
-                    let norm = g[0].hypot(g[1]);
+                    let norm = (g[0] * g[0] + g[1] * g[1]).sqrt();
                     let lim = rr * d.max_wheel[k] / norm;
                     let g = [g[0] / norm, g[1] / norm];
                     r.push([-g[0], -g[1]], -lim);
@@ -605,7 +605,7 @@ impl Kinematics {
                 let (lo, hi) = s.steering_range(steer_prev);
                 let (klo, khi) = (lo.tan() / s.wheelbase, hi.tan() / s.wheelbase);
                 let unit = |g: [f64; 2]| {
-                    let m = g[0].hypot(g[1]);
+                    let m = (g[0] * g[0] + g[1] * g[1]).sqrt();
                     [g[0] / m, g[1] / m]
                 };
                 // σ (u_n − a κ_lo u_t) ≥ 0 and σ (a κ_hi u_t − u_n) ≥ 0.

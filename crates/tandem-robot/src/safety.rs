@@ -67,12 +67,26 @@ pub enum Deadlock {
     },
 }
 
+/// How far ahead the barrier looks: each robot's actuators take a while to realise a new
+/// command (the dead time and lag of its velocity loops), so the barrier is written on the
+/// point each robot will have reached by then, `P̂_i = P_i + τ_i Ṗ_i` with `Ṗ_i` its measured
+/// velocity (a predictor for the input delay).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Horizon {
+    /// `τ_i` = the largest `h + T` of robot i's actuator plants (0 with ideal actuators).
+    Auto,
+    /// The same `τ` \[s\] for every robot.
+    Fixed(f64),
+}
+
 /// The filter's parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SafetyFilter {
     margin: f64,
     gamma: f64,
     deadlock: Deadlock,
+    horizon: Horizon,
     max_sweeps: usize,
 }
 
@@ -83,7 +97,7 @@ pub enum QpStatus {
     /// No barrier was violated by the nominal commands: they pass unchanged.
     #[default]
     Inactive,
-    /// Solved to tolerance.
+    /// Solved: converged, or every row met to within 1e-4 m²/s at the sweep limit.
     Solved,
     /// The solver stopped at its sweep limit on a feasible problem; the last iterate is
     /// used.
@@ -119,7 +133,7 @@ impl FilterOutcome {
 /// One robot as the filter sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterRobot {
-    /// The point P \[m\].
+    /// The point the barrier is written on \[m\]: P, or its prediction `P̂` ([`Horizon`]).
     pub point: [f64; 2],
     /// `ρ`: the radius around P that holds the body \[m\].
     pub radius: f64,
@@ -129,8 +143,21 @@ pub struct FilterRobot {
 
 const NONE: usize = usize::MAX;
 
+/// The largest violation of a row at a solution \[m²/s\] (a barrier row's `2 d·(u_i − u_j)`:
+/// 1e-4 is a relative velocity of about 0.1 mm/s at the barrier, far below what the margin
+/// absorbs), beyond which a period whose solver stopped at its sweep limit is not solved.
+const MAX_VIOLATION: f64 = 1e-4;
+
+/// Over-relaxation of Hildreth's dual steps, in (0, 2): coordinate ascent with relaxation
+/// converges for any such factor (Luenberger & Ye §14), and above 1 it needs far fewer sweeps
+/// on the nearly parallel rows of a dense fleet.
+const OMEGA: f64 = 1.5;
+
 #[derive(Debug, Clone, Copy)]
 struct Row {
+    /// Identity across control periods: the pair `(min, max)` of a barrier row, the robot and
+    /// the polygon side of a bound row (for warm starts).
+    key: u64,
     i: usize,
     j: usize,
     gi: [f64; 2],
@@ -164,6 +191,11 @@ pub struct FilterWorkspace {
     nominal: Vec<[f64; 2]>,
     push: Vec<[f64; 2]>,
     held: Vec<bool>,
+    start: Vec<[f64; 2]>,
+    /// Multipliers of the last period's rows, sorted by key (the warm start).
+    warm: Vec<(u64, f64)>,
+    polys: Vec<(usize, Reach)>,
+    bounded: Vec<bool>,
 }
 
 impl FilterWorkspace {
@@ -172,6 +204,12 @@ impl FilterWorkspace {
     pub fn held(&self, i: usize) -> bool {
         self.held.get(i).copied().unwrap_or(false)
     }
+}
+
+/// The multiplier a row had last period (0 if it was not active).
+fn warm(warm: &[(u64, f64)], key: u64) -> f64 {
+    warm.binary_search_by_key(&key, |&(k, _)| k)
+        .map_or(0.0, |p| warm[p].1)
 }
 
 fn find(parent: &mut [usize], mut i: usize) -> usize {
@@ -204,8 +242,30 @@ impl SafetyFilter {
             margin,
             gamma,
             deadlock: Deadlock::RightHand { gain: 0.5 },
-            max_sweeps: 2000,
+            horizon: Horizon::Auto,
+            max_sweeps: 500,
         })
+    }
+
+    /// The same filter with another prediction horizon (a fixed one in \[0, 10\] s).
+    pub fn with_horizon(mut self, horizon: Horizon) -> Result<Self, RobotError> {
+        if let Horizon::Fixed(t) = horizon {
+            if !(finite("horizon", t)? >= 0.0 && t <= 10.0) {
+                return Err(RobotError::OutOfRange {
+                    name: "horizon".into(),
+                    value: t,
+                    accepted: "[0, 10] s".into(),
+                });
+            }
+        }
+        self.horizon = horizon;
+        Ok(self)
+    }
+
+    /// The prediction horizon.
+    #[must_use]
+    pub fn horizon(&self) -> Horizon {
+        self.horizon
     }
 
     /// The same filter with another deadlock rule (a right-hand gain in \[0, 1\]).
@@ -300,13 +360,15 @@ impl SafetyFilter {
                 let (a, b) = (&robots[i], &robots[j]);
                 let r = a.radius + b.radius + self.margin;
                 let h = d2 - r * r;
-                // Exact pruning: the row cannot bind for any reachable commands.
-                let reachable = 2.0 * d2.sqrt() * (a.max_speed + b.max_speed);
-                if gamma * h > reachable {
+                // Exact pruning: the row cannot bind for any reachable commands when
+                // γ h > 2 |d| (v_i + v_j), i.e. (both sides positive) γ² h² > 4 d² (v_i + v_j)².
+                let v = a.max_speed + b.max_speed;
+                if h > 0.0 && gamma * gamma * h * h > 4.0 * d2 * v * v {
                     return;
                 }
                 let d = [a.point[0] - b.point[0], a.point[1] - b.point[1]];
                 let row = Row {
+                    key: ((i.min(j) as u64) << 32) | i.max(j) as u64,
                     i,
                     j,
                     gi: [2.0 * d[0], 2.0 * d[1]],
@@ -328,6 +390,7 @@ impl SafetyFilter {
             });
         }
         if !violated {
+            ws.warm.clear();
             return FilterOutcome {
                 barrier_rows: ws.rows.len(),
                 ..FilterOutcome::default()
@@ -347,25 +410,21 @@ impl SafetyFilter {
         }
         ws.rows.retain(|r| involved[r.i]);
         let barrier_rows = ws.rows.len();
+        ws.polys.clear();
+        ws.bounded.clear();
+        ws.bounded.resize(n, false);
         for (i, _) in involved.iter().enumerate().filter(|(_, &x)| x) {
-            let p = reach(i);
-            for row in &p.rows[..p.len] {
-                let norm2 = row[0] * row[0] + row[1] * row[1];
-                ws.rows.push(Row {
-                    i,
-                    j: NONE,
-                    gi: [row[0], row[1]],
-                    gj: [0.0, 0.0],
-                    b: row[2],
-                    norm2,
-                    barrier: false,
-                });
-            }
+            ws.polys.push((i, reach(i)));
         }
         ws.nominal.clear();
         ws.nominal.extend_from_slice(u);
+        // Warm start: the multipliers a row had last period (the active set moves slowly).
+        ws.lambda.clear();
+        for r in &ws.rows {
+            ws.lambda.push(warm(&ws.warm, r.key));
+        }
         let mut sweeps = 0;
-        let (mut status, mut viol) = self.solve(&ws.rows, u, &mut ws.lambda, &mut sweeps, false);
+        let (mut status, mut viol) = self.bounded_qp(ws, u, &mut sweeps);
         if let Deadlock::RightHand { gain } = self.deadlock {
             if gain > 0.0 {
                 ws.push.clear();
@@ -376,7 +435,7 @@ impl SafetyFilter {
                         continue;
                     }
                     let d = [r.gi[0] * 0.5, r.gi[1] * 0.5]; // P_i − P_j
-                    let m = d[0].hypot(d[1]);
+                    let m = (d[0] * d[0] + d[1] * d[1]).sqrt();
                     if m <= 0.0 {
                         continue;
                     }
@@ -393,18 +452,35 @@ impl SafetyFilter {
                 }
                 if any {
                     for (k, p) in ws.push.iter_mut().enumerate() {
-                        let m = p[0].hypot(p[1]);
+                        let m = (p[0] * p[0] + p[1] * p[1]).sqrt();
                         let cap = gain * robots[k].max_speed;
                         if m > cap {
                             p[0] *= cap / m;
                             p[1] *= cap / m;
                         }
-                        u[k] = [ws.nominal[k][0] + p[0], ws.nominal[k][1] + p[1]];
                     }
-                    (status, viol) = self.solve(&ws.rows, u, &mut ws.lambda, &mut sweeps, false);
+                    let pushed: Vec<[f64; 2]> = ws
+                        .nominal
+                        .iter()
+                        .zip(&ws.push)
+                        .map(|(a, p)| [a[0] + p[0], a[1] + p[1]])
+                        .collect();
+                    u.copy_from_slice(&pushed);
+                    let nominal = std::mem::replace(&mut ws.nominal, pushed);
+                    (status, viol) = self.bounded_qp(ws, u, &mut sweeps);
+                    ws.nominal = nominal;
                 }
             }
         }
+        ws.warm.clear();
+        ws.warm.extend(
+            ws.rows
+                .iter()
+                .zip(&ws.lambda)
+                .filter(|(_, &l)| l > 0.0)
+                .map(|(r, &l)| (r.key, l)),
+        );
+        ws.warm.sort_unstable_by_key(|&(k, _)| k);
         let mut correction = 0.0;
         for (k, (a, b)) in u.iter().zip(&ws.nominal).enumerate() {
             let d2 = (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
@@ -420,38 +496,74 @@ impl SafetyFilter {
         }
     }
 
-    /// Project `u` onto the rows (from the nominal `u` given). Falls back to the relaxed
-    /// rows when the problem turns out infeasible.
+    /// The QP from the nominal `ws.nominal` (also in `u`): the barrier rows, and the bound
+    /// rows of each robot whose solution leaves its polygon, added as they are needed (a
+    /// solution of the smaller problem that meets the rows left out solves the whole one).
+    fn bounded_qp(
+        &self,
+        ws: &mut FilterWorkspace,
+        u: &mut [[f64; 2]],
+        sweeps: &mut usize,
+    ) -> (QpStatus, f64) {
+        loop {
+            u.copy_from_slice(&ws.nominal);
+            let out = self.solve(&ws.rows, u, &mut ws.lambda, &mut ws.start, sweeps);
+            let mut added = false;
+            for (i, p) in &ws.polys {
+                if ws.bounded[*i] || p.contains(u[*i], 1e-12) {
+                    continue;
+                }
+                ws.bounded[*i] = true;
+                added = true;
+                for (k, row) in p.rows[..p.len].iter().enumerate() {
+                    let key = ((*i as u64) << 32) | (0xFFFF_FF00 + k as u64);
+                    ws.rows.push(Row {
+                        key,
+                        i: *i,
+                        j: NONE,
+                        gi: [row[0], row[1]],
+                        gj: [0.0, 0.0],
+                        b: row[2],
+                        norm2: row[0] * row[0] + row[1] * row[1],
+                        barrier: false,
+                    });
+                    ws.lambda.push(warm(&ws.warm, key));
+                }
+            }
+            if !added {
+                return out;
+            }
+        }
+    }
+
+    /// Project the nominal `u` onto the rows, starting from the multipliers in `lambda`.
+    /// Falls back to the relaxed rows (from zero multipliers) when the problem turns out
+    /// infeasible.
     fn solve(
         &self,
         rows: &[Row],
         u: &mut [[f64; 2]],
-        lambda: &mut Vec<f64>,
+        lambda: &mut [f64],
+        start: &mut Vec<[f64; 2]>,
         sweeps: &mut usize,
-        relaxed: bool,
     ) -> (QpStatus, f64) {
-        let start: Vec<[f64; 2]> = u.to_vec();
-        let (converged, s) = hildreth(rows, u, lambda, self.max_sweeps, relaxed);
+        start.clear();
+        start.extend_from_slice(u);
+        let (converged, s) = hildreth(rows, u, lambda, self.max_sweeps, false);
         *sweeps += s;
-        let viol = max_violation(rows, u, relaxed);
-        if converged || viol <= 1e-9 {
+        let viol = max_violation(rows, u, false);
+        if converged || viol <= MAX_VIOLATION {
             return (QpStatus::Solved, viol);
         }
         let negative = rows.iter().any(|r| r.barrier && r.b > 0.0);
-        if negative && !relaxed {
-            u.copy_from_slice(&start);
-            let (_, s) = hildreth(rows, u, lambda, self.max_sweeps, true);
-            *sweeps += s;
-            return (QpStatus::Infeasible, max_violation(rows, u, true));
+        if !negative {
+            return (QpStatus::Unconverged, viol);
         }
-        (
-            if relaxed {
-                QpStatus::Infeasible
-            } else {
-                QpStatus::Unconverged
-            },
-            viol,
-        )
+        u.copy_from_slice(start);
+        lambda.fill(0.0);
+        let (_, s) = hildreth(rows, u, lambda, self.max_sweeps, true);
+        *sweeps += s;
+        (QpStatus::Infeasible, max_violation(rows, u, true))
     }
 }
 
@@ -470,26 +582,43 @@ fn max_violation(rows: &[Row], u: &[[f64; 2]], relaxed: bool) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Hildreth's dual coordinate ascent: `u` becomes the projection of `u` onto the rows
-/// (`relaxed`: barrier rows ask only `ḣ ≥ 0` where `h < 0`); `lambda` holds the multipliers.
-/// Returns whether it converged and the sweeps made.
+/// Hildreth's dual coordinate ascent: the nominal `u` becomes its projection onto the rows
+/// (`relaxed`: barrier rows ask only `ḣ ≥ 0` where `h < 0`), starting from the multipliers
+/// in `lambda` (≥ 0; zeros for a cold start), which hold the solution's at the end. Returns
+/// whether it converged (a sweep changed no command by more than 1e-10 m/s) and the sweeps
+/// made.
 fn hildreth(
     rows: &[Row],
     u: &mut [[f64; 2]],
-    lambda: &mut Vec<f64>,
+    lambda: &mut [f64],
     max_sweeps: usize,
     relaxed: bool,
 ) -> (bool, usize) {
-    lambda.clear();
-    lambda.resize(rows.len(), 0.0);
+    for (r, &l) in rows.iter().zip(lambda.iter()) {
+        if l != 0.0 {
+            u[r.i][0] += l * r.gi[0];
+            u[r.i][1] += l * r.gi[1];
+            if r.j != NONE {
+                u[r.j][0] += l * r.gj[0];
+                u[r.j][1] += l * r.gj[1];
+            }
+        }
+    }
+    // Full sweeps alternate with sweeps over the working set (the rows with λ > 0): an
+    // inactive row with slack costs a dot product per sweep and changes nothing. It stops
+    // after a full sweep that changed no command by more than 1e-8 m/s, or by more than
+    // 1e-6 m/s with every row met to within 1e-7 m²/s (precise enough for a command).
+    let mut full = true;
     for sweep in 1..=max_sweeps {
         let mut change = 0.0f64;
+        let mut viol = 0.0f64;
         for (k, r) in rows.iter().enumerate() {
-            if r.norm2 <= 1e-300 {
+            if r.norm2 <= 1e-300 || (!full && lambda[k] == 0.0) {
                 continue;
             }
             let slack = r.slack(u) + r.b - row_b(r, relaxed);
-            let new = (lambda[k] - slack / r.norm2).max(0.0);
+            viol = viol.max(-slack);
+            let new = (lambda[k] - OMEGA * slack / r.norm2).max(0.0);
             let dl = new - lambda[k];
             if dl != 0.0 {
                 lambda[k] = new;
@@ -502,9 +631,10 @@ fn hildreth(
                 change = change.max(dl.abs() * r.norm2.sqrt());
             }
         }
-        if change < 1e-12 {
+        if full && (change < 1e-8 || (change < 1e-6 && viol <= 1e-7)) {
             return (true, sweep);
         }
+        full = change < 1e-8 || sweep % 8 == 0;
     }
     (false, max_sweeps)
 }
@@ -513,6 +643,9 @@ fn hildreth(
 mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
+
+    /// Agreement of two QP solutions \[m/s\] (see the solver's stopping rule).
+    const TOL: f64 = 5e-6;
 
     fn disc(x: f64, y: f64) -> FilterRobot {
         FilterRobot {
@@ -548,8 +681,10 @@ mod tests {
             &mut FilterWorkspace::default(),
         );
         let h = 1.0 - 0.5f64.powi(2);
-        assert_abs_diff_eq!(u[0][0], 2.0 * h / 4.0, epsilon = 1e-12);
-        assert_abs_diff_eq!(u[1][0], -2.0 * h / 4.0, epsilon = 1e-12);
+        // The solver stops once a sweep moves no command by 1e-6 m/s with every row met to
+        // 1e-7 (or by 1e-8): commands agree to a few 1e-6 m/s.
+        assert_abs_diff_eq!(u[0][0], 2.0 * h / 4.0, epsilon = TOL);
+        assert_abs_diff_eq!(u[1][0], -2.0 * h / 4.0, epsilon = TOL);
         assert!(c.active() && c.status == QpStatus::Solved);
         // Moving apart: untouched.
         let mut u = [[-1.0, 0.0], [1.0, 0.0]];
@@ -694,8 +829,8 @@ mod tests {
             checked += 1;
             let want = brute_force(&f, &bots, &reach, &u0);
             for (a, b) in u.iter().zip(&want) {
-                assert_abs_diff_eq!(a[0], b[0], epsilon = 1e-8);
-                assert_abs_diff_eq!(a[1], b[1], epsilon = 1e-8);
+                assert_abs_diff_eq!(a[0], b[0], epsilon = TOL);
+                assert_abs_diff_eq!(a[1], b[1], epsilon = TOL);
             }
             if out.active() {
                 assert_eq!(out.status, QpStatus::Solved);
@@ -724,7 +859,7 @@ mod tests {
         assert!(u[0][1] < -0.1 && u[1][1] > 0.1, "{u:?}");
         // The barrier holds: 2 d·(u1 − u2) ≥ −γ h, d = (−1, 0).
         let h = 1.0 - 0.5f64.powi(2);
-        assert!(-2.0 * (u[0][0] - u[1][0]) >= -2.0 * h - 1e-9, "{u:?}");
+        assert!(-2.0 * (u[0][0] - u[1][0]) >= -2.0 * h - 1e-6, "{u:?}");
         // Bounded whatever the nominal: the commands stay in the reach box.
         let mut rnd = rng(11);
         for _ in 0..500 {
@@ -745,7 +880,7 @@ mod tests {
             if out.status == QpStatus::Solved {
                 for v in &u {
                     assert!(
-                        v[0].abs() <= 0.5 + 1e-9 && v[1].abs() <= 0.5 + 1e-9,
+                        v[0].abs() <= 0.5 + 1e-6 && v[1].abs() <= 0.5 + 1e-6,
                         "{v:?}"
                     );
                 }
@@ -788,7 +923,7 @@ mod tests {
                 bots[i].point[1] - bots[j].point[1],
             ];
             let hd = 2.0 * (d[0] * (u[i][0] - u[j][0]) + d[1] * (u[i][1] - u[j][1]));
-            assert!(hd >= -1e-9, "{hd}");
+            assert!(hd >= -1e-6, "{hd}");
         }
         assert!(SafetyFilter::new(-0.1, 1.0).is_err());
         assert!(SafetyFilter::new(0.1, 0.0).is_err());
@@ -800,8 +935,8 @@ mod tests {
 
     /// The Robotarium's single-integrator certificate (`si_barrier_cert`, linear class-K,
     /// no input bounds) on four agents swapping corners, integrated for 300 steps: at every
-    /// step the filtered velocities equal the enumerated QP solution and every barrier stays
-    /// ≥ 0.
+    /// step the filtered velocities (warm-started from the previous step's multipliers, as
+    /// in a run) equal the enumerated QP solution and every barrier stays ≥ 0.
     #[test]
     fn single_integrator_swap_matches_the_qp_at_every_step() {
         let f = SafetyFilter::new(0.05, 3.0)
@@ -812,6 +947,7 @@ mod tests {
         let dt = 0.01;
         let mut active = 0;
         let free = [Reach::default(); 4];
+        let mut ws = FilterWorkspace::default();
         for _ in 0..300 {
             let bots: Vec<FilterRobot> = x.iter().map(|p| disc(p[0], p[1])).collect();
             let u0: Vec<[f64; 2]> = x
@@ -821,18 +957,13 @@ mod tests {
                 .collect();
             let mut u = u0.clone();
             active += usize::from(
-                f.apply(
-                    &bots,
-                    |_| Reach::default(),
-                    &mut u,
-                    &mut FilterWorkspace::default(),
-                )
-                .active(),
+                f.apply(&bots, |_| Reach::default(), &mut u, &mut ws)
+                    .active(),
             );
             let want = brute_force(&f, &bots, &free, &u0);
             for (a, b) in u.iter().zip(&want) {
-                assert_abs_diff_eq!(a[0], b[0], epsilon = 1e-8);
-                assert_abs_diff_eq!(a[1], b[1], epsilon = 1e-8);
+                assert_abs_diff_eq!(a[0], b[0], epsilon = TOL);
+                assert_abs_diff_eq!(a[1], b[1], epsilon = TOL);
             }
             for (p, v) in x.iter_mut().zip(&u) {
                 p[0] += dt * v[0];

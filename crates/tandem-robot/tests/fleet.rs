@@ -236,15 +236,51 @@ fn safety_filter_prevents_a_collision_and_slots_are_reached() {
         assert!(r.final_error_m < 0.05 && !r.stalled, "{r:?}");
     }
     assert!(on.passed, "{:?}", on.checks);
-    // The plain QP deadlocks: the two robots stop short of each other and the stall check
-    // reports it.
-    let plain = summary(base(
-        Some(filter.without_deadlock_breaking()),
-        InnerLoop::Pi,
-    ));
+}
+
+/// Two robots swap places head-on, with ideal actuators: the meeting is exactly symmetric
+/// (with the PI wheels the left and right plants differ, which breaks it). The plain QP
+/// deadlocks: they stop short of each other for good, and the stall check reports it. The
+/// right-hand rule gets them through.
+#[test]
+fn the_plain_qp_deadlocks_head_on_and_the_right_hand_rule_resolves_it() {
+    use std::f64::consts::PI;
+    let target = ShapeTarget::new(vec![[-2.0, 0.0], [2.0, 0.0]], Orientation::Fixed(0.0)).unwrap();
+    let cfg = |f: SafetyFilter| FormationConfig {
+        duration: 30.0,
+        inner_loop: InnerLoop::Ideal,
+        safety: Some(f),
+        settling_time: 25.0,
+        ..fleet(
+            Law::Slots {
+                target: target.clone(),
+                gains: ShapeGains::new(&[0.5], 2).unwrap(),
+            },
+            vec![diff("west", 2.0, 0.0, PI), diff("east", -2.0, 0.0, 0.0)],
+            PlanarPath::Line {
+                start: [0.0, 0.0],
+                velocity: [0.0, 0.0],
+            },
+        )
+    };
+    let filter = SafetyFilter::new(0.05, 2.0).unwrap();
+    let plain = summary(cfg(filter.without_deadlock_breaking()));
     assert!(!plain.collision);
-    assert!(!plain.stall.stalled.is_empty(), "{:?}", plain.robots);
+    assert_eq!(plain.stall.stalled, ["west", "east"], "{:?}", plain.robots);
+    assert!(
+        plain.robots.iter().all(|r| r.final_error_m > 1.0),
+        "{:?}",
+        plain.robots
+    );
     assert!(!plain.passed);
+    let resolved = summary(cfg(filter));
+    assert!(resolved.stall.stalled.is_empty() && !resolved.collision);
+    assert!(
+        resolved.robots.iter().all(|r| r.final_error_m < 1e-3),
+        "{:?}",
+        resolved.robots
+    );
+    assert!(resolved.passed, "{:?}", resolved.checks);
 }
 
 #[test]

@@ -16,7 +16,7 @@ use serde::Serialize;
 use tandem_robot::engine::{live_rows, Evaluator, RobotSample, Sample, SampleSink, Tee};
 use tandem_robot::kinematics::{CachedPose, Pose};
 use tandem_robot::{Command, FormationController, RobotError};
-use tandem_run::{CsvSink, Decimated, OutputDir, RunReport, PLOT_ROWS};
+use tandem_run::{CsvSink, Decimated, OutputDir, RunReport};
 use tandem_scenario::ValidScenario;
 
 use crate::session::{RosNode, RosPublisher, SessionOptions};
@@ -69,7 +69,7 @@ impl<'a> LiveFormation<'a> {
     ) -> Result<&[Command], RobotError> {
         self.poses.clear();
         self.poses.extend(poses.iter().map(|p| CachedPose::new(*p)));
-        self.ctl.update(t, &self.poses)?;
+        self.ctl.update(t, &self.poses, twists)?;
         self.eval.record(t, &self.ctl, &self.poses);
         // The robots' own limits are not measured here: no flags.
         self.flags.resize(poses.len(), (false, false));
@@ -92,7 +92,7 @@ impl<'a> LiveFormation<'a> {
     ) -> Result<(), RobotError> {
         self.poses.clear();
         self.poses.extend(poses.iter().map(|p| CachedPose::new(*p)));
-        self.ctl.update(t, &self.poses)?;
+        self.ctl.update(t, &self.poses, twists)?;
         self.eval.record(t, &self.ctl, &self.poses);
         if self.eval.updates().is_multiple_of(self.per_sample) {
             self.row(t, twists, sink)?;
@@ -482,7 +482,7 @@ pub fn run_formation(
     let csv_path = out.path().join("timeseries.csv");
     let file = File::create(&csv_path).map_err(io("cannot write", &csv_path))?;
     let mut csv = CsvSink::new(BufWriter::with_capacity(1 << 16, file), cfg);
-    let mut plot = Decimated::new(PLOT_ROWS);
+    let mut plot = Decimated::new(tandem_run::plot_rows(cfg.robots.len()));
     let mut live = LiveFormation::new(valid);
     let mut lateness: Vec<f64> = Vec::new();
     let mut stale = false;

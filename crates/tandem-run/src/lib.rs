@@ -52,8 +52,19 @@ pub use sinks::{fleet_header, timeseries_header, CsvSink, Decimated};
 use tandem_robot::engine::Tee;
 use tandem_scenario::{ValidScenario, MAX_SCENARIO_BYTES};
 
-/// Rows kept for the figures and previews (decimated evenly from the whole run).
+/// Rows kept for the figures and previews (decimated evenly from the whole run), at most.
 pub const PLOT_ROWS: usize = 4000;
+
+/// Robot rows (rows × robots) kept for the figures, at most: about 22 MB.
+pub const PLOT_ROBOT_ROWS: usize = 200_000;
+
+/// Rows kept for the figures of a run of `robots` robots: [`PLOT_ROWS`], fewer for large
+/// fleets so that rows × robots stays within [`PLOT_ROBOT_ROWS`] (never below 500; the
+/// figures draw at most 1500 points a curve and 400 animation frames).
+#[must_use]
+pub fn plot_rows(robots: usize) -> usize {
+    (PLOT_ROBOT_ROWS / robots.max(1)).clamp(500, PLOT_ROWS)
+}
 
 /// Why a run could not be made or written.
 #[derive(Debug, Error)]
@@ -148,7 +159,7 @@ pub fn write_run(
     };
     let mut files = vec!["timeseries.csv".to_string(), "summary.json".to_string()];
     let mut csv = CsvSink::new(out, valid.config());
-    let mut plot = Decimated::new(PLOT_ROWS);
+    let mut plot = Decimated::new(plot_rows(valid.config().robots.len()));
     let report = run(valid, source, &mut Tee(&mut csv, &mut plot), progress)?;
     csv.finish()?
         .flush()

@@ -5,7 +5,7 @@ use serde::Serialize;
 use tandem_pi::AntiWindup;
 use tandem_plant::Fopdt;
 use tandem_robot::law::{Law, LawName};
-use tandem_robot::safety::{Deadlock, SafetyFilter};
+use tandem_robot::safety::{Deadlock, Horizon, SafetyFilter};
 use tandem_robot::shape::{Orientation, ShapeGains, ShapeTarget};
 use tandem_robot::{
     DiffDrive, DifferentialSetup, FormationConfig, FormationGains, RobotError, RobotSetup,
@@ -106,6 +106,7 @@ fn scenario_key(scn: &Scenario, path: &str) -> String {
         ("margin", "safety.margin"),
         ("gamma", "safety.gamma"),
         ("deadlock_gain", "safety.deadlock_gain"),
+        ("horizon", "safety.horizon"),
         ("orientation", "formation.orientation"),
     ];
     if let Some((_, k)) = top.iter().find(|(f, _)| *f == path) {
@@ -503,8 +504,13 @@ impl Scenario {
                     },
                     DeadlockRule::None => Deadlock::None,
                 };
+                let horizon = match sf.horizon {
+                    crate::HorizonSetting::Auto => Horizon::Auto,
+                    crate::HorizonSetting::Seconds(t) => Horizon::Fixed(t),
+                };
                 let filter = SafetyFilter::new(sf.margin, sf.gamma)
                     .and_then(|f| f.with_deadlock(deadlock))
+                    .and_then(|f| f.with_horizon(horizon))
                     .map_err(key)?;
                 if !(sf.deadlock_gain.is_finite() && (0.0..=1.0).contains(&sf.deadlock_gain)) {
                     return Err(inv(

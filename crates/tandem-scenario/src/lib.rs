@@ -146,6 +146,38 @@ pub struct Safety {
     /// The right-hand rule's push per unit of approach speed, in \[0, 1\] (default 0.5).
     #[serde(default = "default_deadlock_gain")]
     pub deadlock_gain: f64,
+    /// How far ahead the barrier looks \[s\]: `"auto"` (default: each robot's largest
+    /// `h + T` of its actuator plants) or a number of seconds in \[0, 10\].
+    #[serde(default)]
+    pub horizon: HorizonSetting,
+}
+
+/// `[safety] horizon`: `"auto"` or seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub enum HorizonSetting {
+    /// Each robot's largest `h + T`.
+    #[default]
+    Auto,
+    /// Seconds.
+    Seconds(f64),
+}
+
+impl<'de> Deserialize<'de> for HorizonSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Seconds(f64),
+            Word(String),
+        }
+        match Raw::deserialize(d)? {
+            Raw::Seconds(t) => Ok(Self::Seconds(t)),
+            Raw::Word(w) if w == "auto" => Ok(Self::Auto),
+            Raw::Word(w) => Err(serde::de::Error::custom(format!(
+                "horizon must be \"auto\" or a number of seconds, got \"{w}\""
+            ))),
+        }
+    }
 }
 
 fn default_margin() -> f64 {

@@ -5,9 +5,12 @@
 //! * **tracking**: every robot's `|P_i − P_i,d|` after the settling time is at most
 //!   `max_tracking_error` (the formation was reached);
 //! * **no collision**: no two bodies ever overlapped;
-//! * **no stall**: no robot held by the safety filter went `stall_time` without progress
-//!   towards its slot (progress: its tracking error fell by at least
-//!   [`PROGRESS`], or it was within `max_tracking_error`);
+//! * **no stall**: no robot held by the safety filter stayed stuck for `stall_time`: away
+//!   from its slot (beyond `max_tracking_error`), never getting [`PROGRESS`] closer to it
+//!   than at its last progress (a level that follows the error up while the robot is pushed
+//!   away, so a robot that makes way and comes back progresses as it returns), and never
+//!   moving more than [`MOTION`] (a robot pushed aside by traffic is not stuck; a deadlocked
+//!   one is);
 //! * **filter feasible** (filter on): every period's QP was solved (none infeasible or
 //!   unconverged);
 //! * **limits**: no robot had its limits active (voltage or steering limited, or speed
@@ -27,6 +30,9 @@ use crate::safety::QpStatus;
 
 /// A fall of the tracking error \[m\] that counts as progress for the stall check.
 pub const PROGRESS: f64 = 0.005;
+
+/// A robot whose point moved this far \[m\] since the last progress is not stuck.
+pub const MOTION: f64 = 0.05;
 
 /// RMS and max |error| of one variable.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -323,6 +329,7 @@ impl Acc {
 struct Stall {
     best: f64,
     since: f64,
+    at: [f64; 2],
 }
 
 /// Builds a [`Summary`] from control updates: [`Evaluator::record`] at every control
@@ -412,7 +419,8 @@ impl Evaluator {
             stall: vec![
                 Stall {
                     best: f64::INFINITY,
-                    since: 0.0
+                    since: 0.0,
+                    at: [f64::INFINITY; 2],
                 };
                 n
             ],
@@ -480,12 +488,21 @@ impl Evaluator {
             .zip(ctl.desired())
             .enumerate()
         {
-            let err = (p[0] - d[0]).hypot(p[1] - d[1]);
+            let (ex, ey) = (p[0] - d[0], p[1] - d[1]);
+            let err = (ex * ex + ey * ey).sqrt();
             a.add(err, settled);
+            // Progress: 5 mm closer than the error at the last progress (which follows the
+            // error up while the robot is pushed away), or within the tracking limit; a
+            // robot that moves (is pushed aside, makes way) is not stuck either.
             let s = &mut self.stall[i];
-            if err <= tol || err <= s.best - PROGRESS {
+            let (mx, my) = (p[0] - s.at[0], p[1] - s.at[1]);
+            let moved = mx * mx + my * my > MOTION * MOTION;
+            if err <= tol || err <= s.best - PROGRESS || moved {
                 s.best = err;
                 s.since = t;
+                s.at = *p;
+            } else if err > s.best {
+                s.best = err;
             }
         }
         self.distances(t, poses);

@@ -408,6 +408,8 @@ pub fn simulate(
     let mut eval = Evaluator::new(valid);
     let mut rng = SplitMix64::new(cfg.seed);
     let mut poses: Vec<crate::kinematics::CachedPose> = acts.iter().map(|a| *a.pose()).collect();
+    let mut twists = vec![(0.0, 0.0); n];
+    let predict = cfg.safety.is_some();
     let mut rows = vec![RobotSample::default(); n];
     let mut flags = vec![(false, false); n];
     let every = (steps / 100).max(1);
@@ -423,7 +425,12 @@ pub fn simulate(
             }
         }
         if control {
-            ctl.update_step(step_n as u64, &poses)?;
+            if predict {
+                for (w, a) in twists.iter_mut().zip(&acts) {
+                    *w = a.twist();
+                }
+            }
+            ctl.update_step(step_n as u64, &poses, &twists)?;
             eval.record(t, &ctl, &poses);
             if step_n < steps {
                 for ((a, c), f) in acts.iter_mut().zip(ctl.commands()).zip(flags.iter_mut()) {
