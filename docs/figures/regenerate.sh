@@ -14,5 +14,13 @@ cargo run --release --locked -q -- simulate scenarios/corners4.toml --out "$out/
 for f in paths distance animation; do
   cp "$out/corners/$f.svg" "$here/fleet_corners_$f.svg"
 done
+cargo run --release --locked -q -- simulate scenarios/shuffle20.toml --out "$out/shuffle" > /dev/null
+for f in paths distance errors animation; do
+  cp "$out/shuffle/$f.svg" "$here/fleet_shuffle20_$f.svg"
+done
+cargo run --release --locked -q -- simulate scenarios/cars_crossing.toml --out "$out/cars" > /dev/null
+for f in paths animation; do
+  cp "$out/cars/$f.svg" "$here/fleet_cars_$f.svg"
+done
 rm -rf "$out"
 echo "figures written to $here"

@@ -320,3 +320,34 @@ fn bad_engine_scenarios_name_the_key_and_write_nothing() {
         assert!(!out.exists());
     }
 }
+
+/// The old filter's failures, as regressions: with 120 V motors (ten times the speed) the
+/// 20-robot shuffle still holds and the filter's corrections stay within what the actuators
+/// reach; car-like robots with ideal actuators keep the whole margin (the barrier is on
+/// their points, and their commands stay inside the steering they can reach).
+#[test]
+fn regression_issue16_fast_robots_and_ideal_cars_keep_the_margin() {
+    let dir = tempfile::tempdir().unwrap();
+    let sets: Vec<String> = (0..20)
+        .map(|i| format!("robots.{i}.voltage_limit=120"))
+        .collect();
+    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
+    let fast = run("shuffle20.toml", &dir.path().join("fast"), &sets);
+    assert_eq!(fast["collision"], false);
+    assert_eq!(fast["verdict"], "pass", "{}", fast["checks"]);
+    // Each robot's command stays in its reach (|u| <= r |k| V_max ~ 4.5 m/s): a correction
+    // is at most 2 v_max per robot, 2 v_max sqrt(20) = 40 m/s for the fleet.
+    let corr = fast["safety"]["max_correction_mps"].as_f64().unwrap();
+    assert!(corr < 40.0, "{corr}");
+    let cars = run(
+        "cars_crossing.toml",
+        &dir.path().join("cars"),
+        &["simulation.inner_loop=ideal"],
+    );
+    assert!(
+        cars["min_clearance_m"].as_f64().unwrap() >= 0.05 - 1e-3,
+        "{}",
+        cars["min_clearance_m"]
+    );
+    assert_eq!(cars["verdict"], "pass", "{}", cars["checks"]);
+}

@@ -309,13 +309,18 @@ where
     for m in &plot.markers {
         // Named in the legend, not beside the point: design markers often crowd together.
         let c = color(m.color);
-        chart
+        let drawn = chart
             .draw_series(std::iter::once(Circle::new((m.x, m.y), 5, c.filled())))
-            .map_err(&e)?
-            .label(m.name.clone())
-            .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+            .map_err(&e)?;
+        if !m.name.is_empty() {
+            drawn
+                .label(m.name.clone())
+                .legend(move |(x, y)| Circle::new((x + 9, y), 4, c.filled()));
+        }
     }
-    if !plot.markers.is_empty() || plot.series.iter().any(|s| !s.name.is_empty()) {
+    if plot.markers.iter().any(|m| !m.name.is_empty())
+        || plot.series.iter().any(|s| !s.name.is_empty())
+    {
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))

@@ -331,3 +331,56 @@ fn steered_robots_track_in_a_mixed_formation() {
         assert!(s.passed, "{:?}", s.checks);
     }
 }
+
+/// `orientation = "path"` on a path that starts at rest: the formation is oriented from the
+/// start along the direction in which the path first leaves rest, so the desired points
+/// move smoothly instead of snapping round when the path starts.
+#[test]
+fn a_path_oriented_shape_from_rest_does_not_snap() {
+    let path: PlanarPath = serde_json::from_str(
+        r#"{"kind": "waypoints", "points": [[5, 0, 0], [15, 0, 3], [25, 1, 6]]}"#,
+    )
+    .unwrap();
+    let target = ShapeTarget::new(
+        vec![[0.0, 0.0], [-0.8, 0.8], [-0.8, -0.8]],
+        Orientation::Path,
+    )
+    .unwrap();
+    let cfg = FormationConfig {
+        duration: 20.0,
+        settling_time: 15.0,
+        ..fleet(
+            Law::Slots {
+                target,
+                gains: ShapeGains::new(&[0.5], 3).unwrap(),
+            },
+            vec![
+                diff("a", 0.0, 0.0, 1.5),
+                diff("b", 0.8, -0.8, 1.5),
+                diff("c", -0.8, -0.8, 1.5),
+            ],
+            path,
+        )
+    };
+    let theta = tandem_robot::law::departure_heading(&cfg.trajectory, 1e-3, 20.0);
+    let (_, v) = cfg.trajectory.eval(5.001);
+    assert!((theta - v[1].atan2(v[0])).abs() < 1e-6 && theta > 1.2, "{theta}");
+    let out = run(cfg).unwrap();
+    // Before the path moves (t < 5 s) the slots already face the way it will leave (about
+    // north): robot b's offset (-0.8, 0.8) is rotated by θ.
+    let first = &out.samples[0].robots[1];
+    let (s, c) = theta.sin_cos();
+    let want = [c * -0.8 - s * 0.8, s * -0.8 + c * 0.8];
+    assert!(
+        (first.x_d - want[0]).abs() < 1e-9 && (first.y_d - want[1]).abs() < 1e-9,
+        "{first:?} vs {want:?}"
+    );
+    let mut jump = 0.0f64;
+    for w in out.samples.windows(2) {
+        for (a, b) in w[0].robots.iter().zip(&w[1].robots) {
+            jump = jump.max((a.x_d - b.x_d).hypot(a.y_d - b.y_d));
+        }
+    }
+    // The slots move at most about 0.4 m/s: 4 mm per 10 ms row, never a jump.
+    assert!(jump < 0.01, "the desired points jumped by {jump} m");
+}

@@ -119,3 +119,47 @@ fn a_command_that_does_not_decode_stops_the_robot_with_exit_2() {
         "{err}"
     );
 }
+
+/// Any scenario `simulate` runs is accepted: a fleet (here two differential robots and a car
+/// under the slot law) is not refused. With no robot on the bus the node waits for their
+/// odometry and says which one it misses; `sim-robot` simulates the car.
+#[test]
+fn fleets_and_car_like_robots_are_accepted() {
+    let scn = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/mixed3.toml");
+    let port = free_port();
+    let (code, out, err) = run(
+        &[
+            "formation",
+            scn,
+            "--start-timeout",
+            "1",
+            "--listen",
+            &ep(port),
+            "--out",
+            &std::env::temp_dir()
+                .join(format!("tandem-ros-fleet-{port}"))
+                .display()
+                .to_string(),
+        ],
+        Duration::from_secs(20),
+    );
+    assert_eq!(code, Some(1), "stdout {out} stderr {err}");
+    assert!(err.contains("no odometry from car on /car/odom"), "{err}");
+    let port = free_port();
+    let (code, out, err) = run(
+        &[
+            "sim-robot",
+            "--scenario",
+            scn,
+            "--name",
+            "car",
+            "--duration",
+            "0.5",
+            "--listen",
+            &ep(port),
+        ],
+        Duration::from_secs(20),
+    );
+    assert_eq!(code, Some(0), "stdout {out} stderr {err}");
+    assert!(out.contains("sim-robot car:"), "{out}");
+}

@@ -348,10 +348,13 @@ fn fleet_figures(cfg: &FormationConfig, rows: &[Sample]) -> Result<Vec<Figure>> 
         .dashed()
         .color(7),
     );
+    // A legend of more than 8 robots would not fit beside the plot.
+    let named = cfg.robots.len() <= 8;
+    let label = |s: String| if named { s } else { String::new() };
     for (i, v) in cfg.robots.iter().enumerate() {
         paths.series.push(
             Series::new(
-                format!("{} (P)", v.name()),
+                label(format!("{} (P)", v.name())),
                 rows.iter()
                     .map(|r| (r.robots[i].x, r.robots[i].y))
                     .collect(),
@@ -360,7 +363,7 @@ fn fleet_figures(cfg: &FormationConfig, rows: &[Sample]) -> Result<Vec<Figure>> 
         );
         if let Some(first) = rows.first() {
             paths.markers.push(Marker {
-                name: format!("{} start", v.name()),
+                name: label(format!("{} start", v.name())),
                 x: first.robots[i].x,
                 y: first.robots[i].y,
                 color: i,
@@ -380,7 +383,7 @@ fn fleet_figures(cfg: &FormationConfig, rows: &[Sample]) -> Result<Vec<Figure>> 
     for (i, v) in cfg.robots.iter().enumerate() {
         err.series.push(
             Series::new(
-                v.name(),
+                label(v.name().to_string()),
                 rows.iter()
                     .map(|r| {
                         let b = &r.robots[i];

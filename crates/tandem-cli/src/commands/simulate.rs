@@ -264,7 +264,7 @@ fn fleet_text(r: &RunReport) -> String {
         }
     );
     out += &format!(
-        "safety filter active {:.2} % of control periods (largest correction {:.3e} m/s); limits active {:.2} %, references scaled {:.2} %\n",
+        "safety filter active {:.2} % of control periods (largest correction {:.3e} m/s); voltage or steering limited {:.2} %, references scaled {:.2} %\n",
         100.0 * s.safety_active_fraction,
         s.safety_max_correction_mps,
         100.0 * s.saturation_fraction,
