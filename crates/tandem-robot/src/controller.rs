@@ -10,9 +10,7 @@
 
 use crate::engine::{InnerLoop, ValidFormation};
 use crate::error::RobotError;
-use crate::formation::{
-    control_law, geometry, points as pair_points, tracking_error, BearingError, FormationState,
-};
+use crate::formation::{control_law, geometry, tracking_error, BearingError, FormationState};
 use crate::kinds::Kinematics;
 use crate::kinematics::CachedPose;
 use crate::law::{departure_heading, slots_law, Law};
@@ -54,6 +52,7 @@ pub struct FormationController<'a> {
     stepper: PathStepper<'a>,
     theta: f64,
     bearing_error: BearingError,
+    bearing_sc: (f64, f64, f64),
     steer: Vec<f64>,
     limit_speed: bool,
     ws: FilterWorkspace,
@@ -125,6 +124,7 @@ impl<'a> FormationController<'a> {
             stepper: PathStepper::new(&cfg.trajectory, cfg.step),
             theta: departure_heading(&cfg.trajectory, cfg.step, cfg.duration),
             bearing_error: BearingError::default(),
+            bearing_sc: (f64::NAN, 0.0, 1.0),
             steer,
             limit_speed: cfg.inner_loop == InnerLoop::Pi,
             ws: FilterWorkspace::default(),
@@ -199,14 +199,18 @@ impl<'a> FormationController<'a> {
     }
 
     /// Points, desired formation, returns the time.
+    #[allow(clippy::needless_range_loop)]
     fn desire(&mut self, clock: Clock, poses: &[CachedPose]) -> Result<f64, RobotError> {
         let cfg = self.valid.config();
         let (t, (c, v)) = match clock {
             Clock::Step(n) => (n as f64 * cfg.step, self.stepper.at(n)),
             Clock::Time(t) => (t, cfg.trajectory.eval(t)),
         };
-        for ((p, k), pose) in self.points.iter_mut().zip(&self.kin).zip(poses) {
-            *p = k.point(pose);
+        // Slices of one length: the loop's index checks fold away.
+        let n = self.points.len();
+        let (points, kin, poses) = (&mut self.points[..n], &self.kin[..n], &poses[..n]);
+        for i in 0..n {
+            points[i] = kin[i].point(&poses[i]);
         }
         if !self
             .points
@@ -224,11 +228,18 @@ impl<'a> FormationController<'a> {
             } => {
                 let (d, dd) = distance.eval(t);
                 let (b, bd) = bearing.eval(t);
-                self.pd.copy_from_slice(&[c[0], c[1], d, b]);
-                self.pd_dot.copy_from_slice(&[v[0], v[1], dd, bd]);
-                let q = pair_points(&self.pair_desired());
-                self.desired[0] = [q[0], q[1]];
-                self.desired[1] = [q[2], q[3]];
+                self.pd[..4].copy_from_slice(&[c[0], c[1], d, b]);
+                self.pd_dot[..4].copy_from_slice(&[v[0], v[1], dd, bd]);
+                // The desired points `c ∓ (D/2)(cos Φ, sin Φ)` (`formation::points`), with
+                // the bearing's sine and cosine kept while it does not change.
+                if b != self.bearing_sc.0 {
+                    let (sn, cs) = b.sin_cos();
+                    self.bearing_sc = (b, sn, cs);
+                }
+                let (_, sn, cs) = self.bearing_sc;
+                let (hx, hy) = (0.5 * d * cs, 0.5 * d * sn);
+                self.desired[0] = [c[0] - hx, c[1] - hy];
+                self.desired[1] = [c[0] + hx, c[1] + hy];
             }
             Law::Coordinates { target, .. } => {
                 let h = target.heading(v, cfg.trajectory.accel(t), self.theta);
@@ -244,6 +255,7 @@ impl<'a> FormationController<'a> {
         Ok(t)
     }
 
+    #[inline]
     fn pair_q(&self) -> [f64; 4] {
         [
             self.points[0][0],
@@ -253,6 +265,7 @@ impl<'a> FormationController<'a> {
         ]
     }
 
+    #[inline]
     fn pair_desired(&self) -> FormationState {
         FormationState {
             xc: self.pd[0],
@@ -262,6 +275,7 @@ impl<'a> FormationController<'a> {
         }
     }
 
+    #[allow(clippy::needless_range_loop)]
     fn control(
         &mut self,
         clock: Clock,
@@ -290,7 +304,7 @@ impl<'a> FormationController<'a> {
                         what: "the desired formation or its error",
                     });
                 }
-                self.error.copy_from_slice(&e);
+                self.error[..4].copy_from_slice(&e);
                 self.coords[2] = distance;
                 let pd_dot = [
                     self.pd_dot[0],
@@ -339,7 +353,8 @@ impl<'a> FormationController<'a> {
                 }
             }
         }
-        self.velocity.copy_from_slice(&self.nominal);
+        let n = self.velocity.len();
+        self.velocity[..n].copy_from_slice(&self.nominal[..n]);
         self.filter = None;
         if let Some(f) = &cfg.safety {
             // What each robot would realise of its nominal command: the QP starts from a
@@ -366,19 +381,21 @@ impl<'a> FormationController<'a> {
             let out = f.apply(&self.filter_robots, reach, &mut self.velocity, &mut self.ws);
             self.filter = Some(out);
         }
-        for ((((c, k), pose), &u), steer) in self
-            .commands
-            .iter_mut()
-            .zip(&self.kin)
-            .zip(poses)
-            .zip(&self.velocity)
-            .zip(self.steer.iter_mut())
-        {
-            let (v, w) = k.inverse(pose, u);
-            if let Kinematics::Steered(m) = k {
-                *steer = m.steer(v, w, *steer, self.limit_speed).delta;
+        let n = self.commands.len();
+        let (commands, kin, poses, velocity, steer) = (
+            &mut self.commands[..n],
+            &self.kin[..n],
+            &poses[..n],
+            &self.velocity[..n],
+            &mut self.steer[..n],
+        );
+        for i in 0..n {
+            let u = velocity[i];
+            let (v, w) = kin[i].inverse(&poses[i], u);
+            if let Kinematics::Steered(m) = &kin[i] {
+                steer[i] = m.steer(v, w, steer[i], self.limit_speed).delta;
             }
-            *c = Command {
+            commands[i] = Command {
                 v,
                 w,
                 point_velocity: u,
@@ -388,30 +405,35 @@ impl<'a> FormationController<'a> {
     }
 
     /// Time of the last update \[s\].
+    #[inline]
     #[must_use]
     pub fn time(&self) -> f64 {
         self.t
     }
 
     /// Each robot's command from the last update.
+    #[inline]
     #[must_use]
     pub fn commands(&self) -> &[Command] {
         &self.commands
     }
 
     /// The measured points P \[m\].
+    #[inline]
     #[must_use]
     pub fn points(&self) -> &[[f64; 2]] {
         &self.points
     }
 
     /// Each robot's desired point `P_i,d` \[m\].
+    #[inline]
     #[must_use]
     pub fn desired(&self) -> &[[f64; 2]] {
         &self.desired
     }
 
     /// The law's nominal point velocities, before the filter \[m/s\].
+    #[inline]
     #[must_use]
     pub fn nominal(&self) -> &[[f64; 2]] {
         &self.nominal
@@ -432,18 +454,21 @@ impl<'a> FormationController<'a> {
     }
 
     /// The law's coordinate errors `p_d − p` (pair: 4; coordinates: `2N`; slots: none).
+    #[inline]
     #[must_use]
     pub fn law_error(&self) -> &[f64] {
         &self.error
     }
 
     /// The pair's measured distance D of the last control update \[m\].
+    #[inline]
     #[must_use]
     pub fn pair_distance(&self) -> Option<f64> {
         matches!(self.valid.config().law, Law::Pair { .. }).then(|| self.coords[2])
     }
 
     /// What the filter did at the last update (`None` with the filter off).
+    #[inline]
     #[must_use]
     pub fn filter(&self) -> Option<&FilterOutcome> {
         self.filter.as_ref()
@@ -451,12 +476,14 @@ impl<'a> FormationController<'a> {
 
     /// The steering reference last commanded to robot `i` \[rad\] (`None` for a
     /// differential robot).
+    #[inline]
     #[must_use]
     pub fn steering(&self, i: usize) -> Option<f64> {
         matches!(self.kin[i], Kinematics::Steered(_)).then(|| self.steer[i])
     }
 
     /// Whether the filter changed robot `i`'s command at the last update.
+    #[inline]
     #[must_use]
     pub fn held(&self, i: usize) -> bool {
         self.filter.is_some() && self.ws.held(i)

@@ -150,6 +150,7 @@ impl RobotSetup {
     }
 
     /// Body radius \[m\].
+    #[inline]
     #[must_use]
     pub fn radius(&self) -> f64 {
         match self {
@@ -177,6 +178,7 @@ impl RobotSetup {
     }
 
     /// Voltage limit \[V\].
+    #[inline]
     #[must_use]
     pub fn voltage_limit(&self) -> f64 {
         match self {
@@ -278,6 +280,7 @@ impl SteeredModel {
     /// `κ = ω/v` turned into `δ = atan(L κ)`, clamped to `±δ_max` (the largest reachable
     /// curvature); at rest (`|v| ≤ 1e-9`) a turn steers towards `±δ_max` and no turn keeps
     /// `prev`. Returns the angle and whether the clamp was active.
+    #[inline]
     #[must_use]
     pub fn target(&self, v: f64, w: f64, prev: f64) -> (f64, bool) {
         let target = if v.abs() > 1e-9 {
@@ -295,6 +298,7 @@ impl SteeredModel {
 
     /// The next steering reference from `prev` towards `target`: at most `rate_step` away.
     /// Returns it and whether the rate limit was active.
+    #[inline]
     #[must_use]
     pub fn rate_limit(&self, prev: f64, target: f64) -> (f64, bool) {
         let d = target - prev;
@@ -307,6 +311,7 @@ impl SteeredModel {
     /// The driven-wheel speed reference for a rear-axle speed `v` at steering `delta`
     /// (`v / r`, or `v / (r cos δ)` for a front drive), scaled down to the reachable speed
     /// when `limit_speed` (the curvature is kept). Returns it and whether it was scaled.
+    #[inline]
     #[must_use]
     pub fn drive(&self, v: f64, delta: f64, limit_speed: bool) -> (f64, bool) {
         let mut drive = if self.front_drive {
@@ -326,6 +331,7 @@ impl SteeredModel {
     /// update for a body twist `(v, ω)`, from the steering reference `prev` \[rad\]:
     /// [`SteeredModel::target`], then [`SteeredModel::rate_limit`], then
     /// [`SteeredModel::drive`].
+    #[inline]
     #[must_use]
     pub fn steer(&self, v: f64, w: f64, prev: f64, limit_speed: bool) -> Steer {
         let (target, angle_limited) = self.target(v, w, prev);
@@ -341,6 +347,7 @@ impl SteeredModel {
 
     /// The body twist `(v, ω)` at the rear axle that a driven-wheel speed and a steering
     /// angle give.
+    #[inline]
     #[must_use]
     pub fn twist(&self, drive: f64, delta: f64) -> (f64, f64) {
         let vf = self.wheel_radius * drive;
@@ -401,6 +408,7 @@ impl Reach {
     }
 
     /// `u` satisfies every row up to `tol` \[m/s\] (rows are scaled to unit `|g|`).
+    #[inline]
     #[must_use]
     pub fn contains(&self, u: [f64; 2], tol: f64) -> bool {
         self.rows[..self.len]
@@ -411,6 +419,7 @@ impl Reach {
 
 impl Kinematics {
     /// Offset `a` of P ahead of the kinematic centre \[m\].
+    #[inline]
     #[must_use]
     pub fn point_offset(&self) -> f64 {
         match self {
@@ -420,6 +429,7 @@ impl Kinematics {
     }
 
     /// Offset of the body centre ahead of the kinematic centre \[m\].
+    #[inline]
     #[must_use]
     pub fn body_offset(&self) -> f64 {
         match self {
@@ -546,6 +556,7 @@ impl Kinematics {
     /// the actuator models: a differential robot's wheel speeds are scaled together (the
     /// direction of `u` is kept); a steered robot's curvature is clamped and rate-limited
     /// from `steer_prev` and its speed scaled. Returns the realised `u` \[m/s\].
+    #[inline]
     #[must_use]
     pub fn realise(&self, p: &CachedPose, u: [f64; 2], steer_prev: f64) -> [f64; 2] {
         let (v, w) = self.inverse(p, u);

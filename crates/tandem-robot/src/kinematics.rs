@@ -54,16 +54,19 @@ impl DiffDrive {
     }
 
     /// Wheel radius r \[m\].
+    #[inline]
     #[must_use]
     pub fn wheel_radius(&self) -> f64 {
         self.wheel_radius
     }
     /// Half the wheel separation, l \[m\].
+    #[inline]
     #[must_use]
     pub fn half_track(&self) -> f64 {
         self.half_track
     }
     /// Offset a of the controlled point ahead of the axle \[m\].
+    #[inline]
     #[must_use]
     pub fn point_offset(&self) -> f64 {
         self.point_offset

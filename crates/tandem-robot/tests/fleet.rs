@@ -364,7 +364,10 @@ fn a_path_oriented_shape_from_rest_does_not_snap() {
     };
     let theta = tandem_robot::law::departure_heading(&cfg.trajectory, 1e-3, 20.0);
     let (_, v) = cfg.trajectory.eval(5.001);
-    assert!((theta - v[1].atan2(v[0])).abs() < 1e-6 && theta > 1.2, "{theta}");
+    assert!(
+        (theta - v[1].atan2(v[0])).abs() < 1e-6 && theta > 1.2,
+        "{theta}"
+    );
     let out = run(cfg).unwrap();
     // Before the path moves (t < 5 s) the slots already face the way it will leave (about
     // north): robot b's offset (-0.8, 0.8) is rotated by θ.

@@ -314,6 +314,24 @@ impl Acc {
             self.n_s += 1;
         }
     }
+    /// [`Acc::add`] of `√e2` (≥ 0), with the square root taken only for a new maximum.
+    #[inline]
+    pub(crate) fn add_sq(&mut self, e2: f64, settled: bool) {
+        self.sum2 += e2;
+        if e2 > self.max * self.max {
+            self.max = e2.sqrt();
+        }
+        self.n += 1;
+        self.last = e2;
+        if settled {
+            self.sum2_s += e2;
+            if e2 > self.max_s * self.max_s {
+                self.max_s = e2.sqrt();
+            }
+            self.n_s += 1;
+        }
+    }
+
     pub(crate) fn stats(&self) -> ErrorStats {
         let rms = |s: f64, n: usize| if n > 0 { (s / n as f64).sqrt() } else { 0.0 };
         ErrorStats {
@@ -448,6 +466,10 @@ impl Evaluator {
     /// One control instant at time `t` \[s\]: the controller's last update for the robots
     /// at `poses` (errors, tracking, distances).
     pub fn record(&mut self, t: f64, ctl: &FormationController<'_>, poses: &[CachedPose]) {
+        if self.law == LawName::Pair && !self.filter_on {
+            self.record_pair(t, ctl, poses);
+            return;
+        }
         let settled = t >= self.settling_time;
         let e = ctl.law_error();
         match self.law {
@@ -489,8 +511,13 @@ impl Evaluator {
             .enumerate()
         {
             let (ex, ey) = (p[0] - d[0], p[1] - d[1]);
-            let err = (ex * ex + ey * ey).sqrt();
-            a.add(err, settled);
+            let e2 = ex * ex + ey * ey;
+            a.add_sq(e2, settled);
+            if !self.filter_on {
+                // Only robots held by the filter can stall.
+                continue;
+            }
+            let err = e2.sqrt();
             // Progress: 5 mm closer than the error at the last progress (which follows the
             // error up while the robot is pushed away), or within the tracking limit; a
             // robot that moves (is pushed aside, makes way) is not stuck either.
@@ -508,6 +535,44 @@ impl Evaluator {
         self.distances(t, poses);
     }
 
+    /// [`Evaluator::record`] of the pair law without the filter (the paper's system and its
+    /// Monte Carlo), the same statistics in straight-line code: two robots, one pair.
+    fn record_pair(&mut self, t: f64, ctl: &FormationController<'_>, poses: &[CachedPose]) {
+        let settled = t >= self.settling_time;
+        let e = ctl.law_error();
+        let (e, acc) = (&e[..4], &mut self.acc[..4]);
+        for k in 0..4 {
+            acc[k].add(e[k], settled);
+        }
+        if let Some(d) = ctl.pair_distance() {
+            self.min_point = self.min_point.min(d);
+            if d < SINGULAR_DISTANCE && self.singular.is_none() {
+                self.singular = Some(t);
+            }
+        }
+        let (p, d) = (&ctl.points()[..2], &ctl.desired()[..2]);
+        let robot = &mut self.robot[..2];
+        for k in 0..2 {
+            let (ex, ey) = (p[k][0] - d[k][0], p[k][1] - d[k][1]);
+            robot[k].add_sq(ex * ex + ey * ey, settled);
+        }
+        let (b0, b1) = (self.kin[0].body(&poses[0]), self.kin[1].body(&poses[1]));
+        self.bodies[0] = b0;
+        self.bodies[1] = b1;
+        let (dx, dy) = (b0[0] - b1[0], b0[1] - b1[1]);
+        let d2 = dx * dx + dy * dy;
+        if d2 < self.min_d2 {
+            (self.min_d2, self.min_t, self.pair) = (d2, t, (0, 1));
+        }
+        let reach = self.min_clear + self.radii[0] + self.radii[1];
+        if !(reach > 0.0 && d2 >= reach * reach) {
+            self.min_clear = self
+                .min_clear
+                .min(d2.sqrt() - self.radii[0] - self.radii[1]);
+        }
+        self.first = false;
+    }
+
     /// Body distances at one instant: the closest pair and the smallest clearance.
     fn distances(&mut self, t: f64, poses: &[CachedPose]) {
         let n = poses.len();
@@ -518,6 +583,11 @@ impl Evaluator {
             let (i, j) = (i.min(j), i.max(j));
             if d2 < s.min_d2 {
                 (s.min_d2, s.min_t, s.pair) = (d2, t, (i, j));
+            }
+            // A square root only for a pair that can lower the smallest clearance.
+            let reach = s.min_clear + s.radii[i] + s.radii[j];
+            if reach > 0.0 && d2 >= reach * reach {
+                return;
             }
             s.min_clear = s.min_clear.min(d2.sqrt() - s.radii[i] - s.radii[j]);
         };
@@ -585,6 +655,9 @@ impl Evaluator {
                 self.first_failure = Some(t);
             }
         }
+        if !self.filter_on {
+            return;
+        }
         let stall_time = self.thresholds.stall_time;
         for i in 0..self.stall.len() {
             let held = ctl.held(i);
@@ -597,6 +670,7 @@ impl Evaluator {
     }
 
     /// Control updates that commanded the robots so far.
+    #[inline]
     #[must_use]
     pub fn updates(&self) -> usize {
         self.n_ctl
@@ -617,7 +691,7 @@ impl Evaluator {
                     max_abs: st.max_abs,
                     rms_after_settling: st.rms_after_settling,
                     max_abs_after_settling: st.max_abs_after_settling,
-                    final_error_m: self.robot[i].last,
+                    final_error_m: self.robot[i].last.sqrt(),
                     saturation_fraction: per(self.sat[i]),
                     limits_fraction: per(self.lim[i]),
                     filter_fraction: per(self.held[i]),

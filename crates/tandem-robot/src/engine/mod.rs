@@ -244,6 +244,12 @@ impl OwnedSample {
 pub trait SampleSink {
     /// Take one sample. An error stops the run.
     fn record(&mut self, sample: &Sample<'_>) -> Result<(), RobotError>;
+
+    /// Whether this sink looks at the samples at all (a summary-only run skips building
+    /// them).
+    fn wants_samples(&self) -> bool {
+        true
+    }
 }
 
 /// Keeps every sample (for tests and short runs: memory grows with the run).
@@ -262,6 +268,10 @@ impl SampleSink for Discard {
     fn record(&mut self, _: &Sample<'_>) -> Result<(), RobotError> {
         Ok(())
     }
+
+    fn wants_samples(&self) -> bool {
+        false
+    }
 }
 
 /// Sends each sample to two sinks in turn.
@@ -272,6 +282,10 @@ impl<A: SampleSink + ?Sized, B: SampleSink + ?Sized> SampleSink for Tee<'_, A, B
     fn record(&mut self, sample: &Sample<'_>) -> Result<(), RobotError> {
         self.0.record(sample)?;
         self.1.record(sample)
+    }
+
+    fn wants_samples(&self) -> bool {
+        self.0.wants_samples() || self.1.wants_samples()
     }
 }
 
@@ -391,6 +405,7 @@ pub fn live_rows(
 ///
 /// Returns [`RobotError::Diverged`] if the state stops being finite, so no NaN ever reaches
 /// a sink or the summary.
+#[allow(clippy::needless_range_loop)]
 pub fn simulate(
     valid: &ValidFormation,
     sink: &mut (impl SampleSink + ?Sized),
@@ -413,32 +428,38 @@ pub fn simulate(
     let mut rows = vec![RobotSample::default(); n];
     let mut flags = vec![(false, false); n];
     let every = (steps / 100).max(1);
+    let rows_wanted = sink.wants_samples();
     let (mut control_tick, mut sample_tick, mut progress_tick) =
         (Every::new(nc), Every::new(ns), Every::new(every));
     for step_n in 0..=steps {
         let t = step_n as f64 * cfg.step;
         let control = control_tick.hit();
-        let sample = sample_tick.hit();
+        let sample = sample_tick.hit() && rows_wanted;
+        // Index loops: over a handful of robots, iterator adapters cost more than the work.
         if control || sample {
-            for (p, a) in poses.iter_mut().zip(&acts) {
-                *p = *a.pose();
+            let (poses, acts) = (&mut poses[..n], &acts[..n]);
+            for i in 0..n {
+                poses[i] = *acts[i].pose();
             }
         }
         if control {
             if predict {
-                for (w, a) in twists.iter_mut().zip(&acts) {
-                    *w = a.twist();
+                for i in 0..n {
+                    twists[i] = acts[i].twist();
                 }
             }
             ctl.update_step(step_n as u64, &poses, &twists)?;
             eval.record(t, &ctl, &poses);
             if step_n < steps {
-                for ((a, c), f) in acts.iter_mut().zip(ctl.commands()).zip(flags.iter_mut()) {
+                let (commands, acts, flags) =
+                    (&ctl.commands()[..n], &mut acts[..n], &mut flags[..n]);
+                for i in 0..n {
+                    let (a, c) = (&mut acts[i], commands[i]);
                     a.command(c.v, c.w);
                     a.control(&mut rng);
-                    *f = a.limits();
+                    flags[i] = a.limits();
                 }
-                eval.commanded(&ctl, &flags);
+                eval.commanded(&ctl, flags);
             }
         }
         if sample {
