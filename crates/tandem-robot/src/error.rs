@@ -124,6 +124,12 @@ pub enum RobotError {
     /// The consumer of the recorded samples failed (e.g. a full disk).
     #[error("recording the samples failed: {0}")]
     Sink(String),
+    /// The run was stopped from outside (its caller's stop flag) at time `time`.
+    #[error("the run was cancelled at t = {time} s")]
+    Cancelled {
+        /// Simulated time reached \[s\].
+        time: f64,
+    },
     /// Anything else that makes a configuration unusable, with the reason.
     #[error("{name}: {reason}")]
     Invalid {

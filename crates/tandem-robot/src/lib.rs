@@ -53,7 +53,8 @@ pub mod trajectory;
 
 pub use controller::{Command, FormationController};
 pub use engine::{
-    simulate, FormationConfig, InnerLoop, SampleSink, Summary, Thresholds, ValidFormation,
+    simulate, simulate_until, FormationConfig, InnerLoop, SampleSink, Summary, Thresholds,
+    ValidFormation,
 };
 pub use error::{RobotError, MAX_COORDINATE};
 pub use formation::{FormationGains, FormationState};

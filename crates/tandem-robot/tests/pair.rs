@@ -265,3 +265,30 @@ fn summary_statistics_match_the_recorded_rows() {
         .fold(f64::INFINITY, f64::min);
     assert!((min_d - pe.min_point_distance_m).abs() == 0.0);
 }
+
+/// A run stops soon after its stop flag is set, with the time it reached.
+#[test]
+fn a_run_is_cancelled_by_its_stop_flag() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let valid = paper_config().validate().unwrap();
+    let stop = AtomicBool::new(false);
+    let mut rows = 0usize;
+    let e = tandem_robot::simulate_until(
+        &valid,
+        &mut tandem_robot::engine::Discard,
+        |t| {
+            rows += 1;
+            if t >= 50.0 {
+                stop.store(true, Ordering::Relaxed);
+            }
+        },
+        &stop,
+    )
+    .unwrap_err();
+    let tandem_robot::RobotError::Cancelled { time } = e else {
+        panic!("{e}")
+    };
+    // Progress comes every 2 s of this run, the stop flag is read every 0.2 s.
+    assert!((50.0..=52.5).contains(&time), "{time}");
+    assert!(rows < 40);
+}

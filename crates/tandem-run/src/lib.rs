@@ -46,7 +46,7 @@ pub use html::{
     safety_words,
 };
 pub use outdir::{OutputDir, OutputError};
-pub use report::{inner_loop_words, run, RunReport};
+pub use report::{inner_loop_words, run, run_until, RunReport};
 pub use sinks::{fleet_header, timeseries_header, CsvSink, Decimated};
 
 use tandem_robot::engine::Tee;

@@ -1,5 +1,6 @@
 //! The run itself and its typed result, `summary.json`: one report for every law.
 
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -98,6 +99,18 @@ pub fn run(
     sink: &mut (impl SampleSink + ?Sized),
     progress: impl FnMut(f64),
 ) -> Result<RunReport, RunError> {
+    run_until(valid, source, sink, progress, &AtomicBool::new(false))
+}
+
+/// [`run`] that stops with [`tandem_robot::RobotError::Cancelled`] soon after `stop` is set
+/// ([`tandem_robot::simulate_until`]).
+pub fn run_until(
+    valid: &ValidScenario,
+    source: &str,
+    sink: &mut (impl SampleSink + ?Sized),
+    progress: impl FnMut(f64),
+    stop: &AtomicBool,
+) -> Result<RunReport, RunError> {
     let f = valid.formation();
     let cfg = f.config();
     let mut timed = Timed {
@@ -105,7 +118,7 @@ pub fn run(
         spent: Duration::ZERO,
     };
     let start = Instant::now();
-    let summary = tandem_robot::simulate(f, &mut timed, progress)?;
+    let summary = tandem_robot::simulate_until(f, &mut timed, progress, stop)?;
     let total = start.elapsed();
     let sink_time_s = timed.spent.as_secs_f64();
     let compute_time_s = total.saturating_sub(timed.spent).as_secs_f64();

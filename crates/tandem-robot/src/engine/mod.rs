@@ -26,6 +26,8 @@ pub use evaluation::{
 };
 pub use validate::{ValidFormation, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE};
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use serde::{Deserialize, Serialize};
 use tandem_plant::noise::SplitMix64;
 
@@ -405,11 +407,23 @@ pub fn live_rows(
 ///
 /// Returns [`RobotError::Diverged`] if the state stops being finite, so no NaN ever reaches
 /// a sink or the summary.
-#[allow(clippy::needless_range_loop)]
 pub fn simulate(
     valid: &ValidFormation,
     sink: &mut (impl SampleSink + ?Sized),
+    progress: impl FnMut(f64),
+) -> Result<Summary, RobotError> {
+    simulate_until(valid, sink, progress, &AtomicBool::new(false))
+}
+
+/// [`simulate`] that stops with [`RobotError::Cancelled`] soon after `stop` is set (it is
+/// read about a thousand times a run, and at least every 10,000 steps): a server cancels
+/// the run of a client that went away, or one over its time budget.
+#[allow(clippy::needless_range_loop)]
+pub fn simulate_until(
+    valid: &ValidFormation,
+    sink: &mut (impl SampleSink + ?Sized),
     mut progress: impl FnMut(f64),
+    stop: &AtomicBool,
 ) -> Result<Summary, RobotError> {
     let cfg = valid.config();
     let (steps, nc, ns) = (
@@ -429,8 +443,12 @@ pub fn simulate(
     let mut flags = vec![(false, false); n];
     let every = (steps / 100).max(1);
     let rows_wanted = sink.wants_samples();
-    let (mut control_tick, mut sample_tick, mut progress_tick) =
-        (Every::new(nc), Every::new(ns), Every::new(every));
+    let (mut control_tick, mut sample_tick, mut progress_tick, mut stop_tick) = (
+        Every::new(nc),
+        Every::new(ns),
+        Every::new(every),
+        Every::new((steps / 1000).clamp(1, 10_000)),
+    );
     for step_n in 0..=steps {
         let t = step_n as f64 * cfg.step;
         let control = control_tick.hit();
@@ -490,6 +508,9 @@ pub fn simulate(
         }
         if progress_tick.hit() {
             progress(t);
+        }
+        if stop_tick.hit() && stop.load(Ordering::Relaxed) {
+            return Err(RobotError::Cancelled { time: t });
         }
     }
     progress(cfg.duration);
