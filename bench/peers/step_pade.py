@@ -3,8 +3,9 @@
 Same plant (seed-right, k=1.0646, h=0.084 s, T=0.056 s), same PI-sigma gains, a 2 s unit
 reference step on a 1e-4 s grid. Measured in one run:
 
-* tandem: criterion's mean time for `step_2s_dt1e-4_recorded` (digital PI at 1e-4 s, delay
-  exact), run by this script;
+* tandem: criterion's mean time for `step_2s_digital_1e-4_recorded` (digital PI at 1e-4 s,
+  delay exact, converged sub-steps, y and u recorded every 1e-4 s: what `tandem step
+  --control-period 1e-4 --dt 1e-4` runs), run by this script;
 * python-control 0.10.2: `feedback(C * P_pade_n)` + `step_response` for Pade orders 1-10,
   timed with timeit.
 
@@ -59,8 +60,8 @@ def main():
     err_tandem = np.max(np.abs(on_grid(tt, yt, grid) - y_ref))
 
     print("running criterion for tandem (cargo bench -p tandem-plant --bench step) ...", file=sys.stderr)
-    sh("cargo", "bench", "-q", "-p", "tandem-plant", "--bench", "step", "--", "--noplot", "step_2s_dt1e-4_recorded")
-    est = json.loads((ROOT / "target/criterion/step_2s_dt1e-4_recorded/new/estimates.json").read_text())
+    sh("cargo", "bench", "-q", "-p", "tandem-plant", "--bench", "step", "--", "--noplot", "step_2s_digital_1e-4_recorded")
+    est = json.loads((ROOT / "target/criterion/step_2s_digital_1e-4_recorded/new/estimates.json").read_text())
     t_tandem = est["mean"]["point_estimate"] * 1e-9
 
     C = ct.tf([kp, ki], [1.0, 0.0])

@@ -5,7 +5,6 @@
 //! * [`model`] — the exact response of the FOPDT model to a zero-order-hold input on any
 //!   (also non-uniform) time grid, the delay exact (modified z-transform on uniform grids);
 //! * [`pso`] — a seeded global-best particle swarm with Clerc–Kennedy constriction;
-//! * [`lm`] — a generic Levenberg–Marquardt refinement;
 //! * [`identify`](mod@identify) — the estimator (variable projection, profile scan, PSO,
 //!   refinement, coarse to fine) and its report (fit %, RMSE, residuals, standard errors,
 //!   how the optimum was established, warnings);
@@ -19,7 +18,6 @@
 pub mod data;
 mod error;
 pub mod identify;
-pub mod lm;
 pub mod model;
 pub mod pso;
 pub mod synth;

@@ -137,13 +137,6 @@ impl Fopdt {
         self.t < 0.0
     }
 
-    /// Frequency response `G(jω) = k e^{-jωh} / (1 + jωT)` at `omega` \[rad/s\].
-    #[must_use]
-    pub fn frequency_response(&self, omega: f64) -> Complex64 {
-        let delay = Complex64::from_polar(1.0, -omega * self.h);
-        self.k * delay / Complex64::new(1.0, omega * self.t)
-    }
-
     /// Transfer function at a complex `s`: `k e^{-hs} / (T s + 1)`.
     #[must_use]
     pub fn eval(&self, s: Complex64) -> Complex64 {

@@ -23,4 +23,4 @@ pub use continuous::{
 pub use error::PlantError;
 pub use fopdt::Fopdt;
 pub use metrics::{DisturbanceMetrics, StepMetrics};
-pub use sim::{simulate_loop, simulate_loop_into, DelayedFopdt, LoopResponse, LoopSpec};
+pub use sim::{DelayedFopdt, LoopResponse, LoopSpec};

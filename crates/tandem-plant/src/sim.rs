@@ -11,7 +11,6 @@
 //! which is exact (no rounding of the delay to samples, no Padé approximation).
 
 use serde::Serialize;
-use tandem_pi::{DigitalPi, PiConfig};
 
 use crate::error::{finite, positive, PlantError};
 use crate::Fopdt;
@@ -135,23 +134,6 @@ impl LoopSpec {
         let scale = plant.h() + plant.t().abs();
         (20.0 * scale, scale / 2000.0)
     }
-
-    fn validate(&self) -> Result<usize, PlantError> {
-        positive("duration", self.duration)?;
-        positive("dt", self.dt)?;
-        finite("reference", self.reference)?;
-        finite("disturbance", self.disturbance)?;
-        finite("disturbance_time", self.disturbance_time)?;
-        let n = (self.duration / self.dt).round();
-        if n > 5e7 {
-            return Err(PlantError::OutOfRange {
-                name: "dt",
-                value: self.dt,
-                accepted: "duration / dt <= 5e7 samples",
-            });
-        }
-        Ok((n as usize).max(1))
-    }
 }
 
 /// A simulated loop: samples at `t_n = n dt`.
@@ -167,91 +149,9 @@ pub struct LoopResponse {
     pub u: Vec<f64>,
 }
 
-/// The hot loop: calls `sink(i, y, u)` at each of the `n + 1` samples.
-fn run_loop(
-    plant: &Fopdt,
-    pi: &PiConfig,
-    spec: &LoopSpec,
-    n: usize,
-    mut sink: impl FnMut(usize, f64, f64),
-) -> Result<(), PlantError> {
-    let cfg = PiConfig::new(pi.gains(), spec.dt)?;
-    let (lo, hi) = pi.limits();
-    let cfg = if lo.is_finite() && hi.is_finite() {
-        cfg.with_limits(lo, hi)?
-    } else {
-        cfg
-    };
-    let cfg = cfg.with_anti_windup(pi.anti_windup())?;
-    let mut controller = DigitalPi::new(cfg);
-    let mut g = DelayedFopdt::new(plant, spec.dt, 0.0, 0.0)?;
-    let first_dist = (spec.disturbance_time / spec.dt).ceil().max(0.0) as usize;
-    let r = spec.reference;
-    for i in 0..=n {
-        let y = g.output();
-        let u = controller.update(r, y);
-        sink(i, y, u);
-        let d = if i >= first_dist {
-            spec.disturbance
-        } else {
-            0.0
-        };
-        g.step(u + d);
-    }
-    Ok(())
-}
-
-/// Simulate the loop `PI → (+ load disturbance) → FOPDT`, calling `sink(t, r, y, u)` at each of
-/// the `round(duration/dt) + 1` samples; the PI's sample period is replaced by `spec.dt`.
-pub fn simulate_loop_with(
-    plant: &Fopdt,
-    pi: &PiConfig,
-    spec: &LoopSpec,
-    mut sink: impl FnMut(f64, f64, f64, f64),
-) -> Result<(), PlantError> {
-    let n = spec.validate()?;
-    run_loop(plant, pi, spec, n, |i, y, u| {
-        sink(i as f64 * spec.dt, spec.reference, y, u)
-    })
-}
-
-/// [`simulate_loop_with`], collected into a [`LoopResponse`].
-pub fn simulate_loop(
-    plant: &Fopdt,
-    pi: &PiConfig,
-    spec: &LoopSpec,
-) -> Result<LoopResponse, PlantError> {
-    let mut out = LoopResponse::default();
-    simulate_loop_into(plant, pi, spec, &mut out)?;
-    Ok(out)
-}
-
-/// [`simulate_loop`] into an existing response, reusing its buffers (for sweeps).
-pub fn simulate_loop_into(
-    plant: &Fopdt,
-    pi: &PiConfig,
-    spec: &LoopSpec,
-    out: &mut LoopResponse,
-) -> Result<(), PlantError> {
-    let n = spec.validate()?;
-    out.y.resize(n + 1, 0.0);
-    out.u.resize(n + 1, 0.0);
-    let (y, u) = (&mut out.y[..=n], &mut out.u[..=n]);
-    run_loop(plant, pi, spec, n, |i, yi, ui| {
-        y[i] = yi;
-        u[i] = ui;
-    })?;
-    out.t.clear();
-    out.t.extend((0..=n).map(|i| i as f64 * spec.dt));
-    out.r.clear();
-    out.r.resize(n + 1, spec.reference);
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tandem_pi::PiGains;
 
     fn open_loop_max_error(plant: &Fopdt, dt: f64, steps: usize) -> f64 {
         let mut g = DelayedFopdt::new(plant, dt, 0.0, 0.0).unwrap();
@@ -282,62 +182,5 @@ mod tests {
             let exact = p.open_loop_step(n as f64 * 7e-4);
             assert!((y - exact).abs() <= 1e-10 * exact.abs().max(1.0));
         }
-    }
-
-    #[test]
-    fn closed_loop_converges_first_order_in_dt() {
-        // The sampled loop tends to the continuous PI loop as dt → 0 with error O(dt):
-        // halving dt must halve the difference between successive refinements.
-        let p = Fopdt::seed_right();
-        let cfg = PiConfig::new(PiGains::new(0.3, 6.0).unwrap(), 1.0).unwrap();
-        let at = |dt: f64| {
-            let r = simulate_loop(&p, &cfg, &LoopSpec::servo(1.0, dt)).unwrap();
-            // Sample the response on a common coarse grid of 0.01 s.
-            let stride = (0.01 / dt).round() as usize;
-            r.y.iter().step_by(stride).copied().collect::<Vec<_>>()
-        };
-        let (a, b, c) = (at(4e-4), at(2e-4), at(1e-4));
-        let d1 = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        let d2 = b
-            .iter()
-            .zip(&c)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        let ratio = d1 / d2;
-        assert!(
-            (1.7..2.3).contains(&ratio),
-            "ratio {ratio}, d1 {d1}, d2 {d2}"
-        );
-        assert!(d2 < 2e-3, "{d2}");
-    }
-
-    #[test]
-    fn loop_settles_to_reference_and_rejects_disturbance() {
-        let p = Fopdt::seed_left();
-        let cfg = PiConfig::new(PiGains::new(0.2, 5.0).unwrap(), 1.0).unwrap();
-        let r = simulate_loop(&p, &cfg, &LoopSpec::servo(4.0, 1e-4)).unwrap();
-        assert!((r.y.last().unwrap() - 1.0).abs() < 1e-6);
-        let d = simulate_loop(&p, &cfg, &LoopSpec::regulator(4.0, 1e-4)).unwrap();
-        assert!(d.y.last().unwrap().abs() < 1e-6);
-        // Integral action: the controller ends at −d so the plant input is zero.
-        assert!((d.u.last().unwrap() + 1.0).abs() < 1e-6);
-    }
-
-    #[test]
-    fn rejects_bad_specs() {
-        let p = Fopdt::seed_left();
-        let cfg = PiConfig::new(PiGains::new(0.2, 5.0).unwrap(), 1.0).unwrap();
-        let mut s = LoopSpec::servo(1.0, 0.0);
-        assert!(simulate_loop(&p, &cfg, &s).is_err());
-        s.dt = 1e-3;
-        s.duration = f64::NAN;
-        assert!(simulate_loop(&p, &cfg, &s).is_err());
-        s.duration = 1e6;
-        s.dt = 1e-6;
-        assert!(simulate_loop(&p, &cfg, &s).is_err());
     }
 }

@@ -110,17 +110,6 @@ pub fn jacobian_pinv_apply(q: &[f64; 4], pdot: &[f64; 4]) -> [f64; 4] {
     [xc - ox, yc - oy, xc + ox, yc + oy]
 }
 
-/// Damped least-squares pseudo-inverse `Jᵀ (J Jᵀ + λ² I)⁻¹` (Nakamura & Hanafusa 1986), a
-/// second, numerical route to `J⁺` used to cross-check [`jacobian_pinv_apply`]; equals `J⁻¹`
-/// for `λ = 0` and invertible `J`.
-#[must_use]
-pub fn damped_pinv(j: &Matrix4<f64>, lambda: f64) -> Option<Matrix4<f64>> {
-    let jt = j.transpose();
-    (j * jt + Matrix4::identity() * (lambda * lambda))
-        .try_inverse()
-        .map(|m| jt * m)
-}
-
 /// The bearing error `wrap(Φ_d − atan2(dy, dx))` of eq. (7), computed as the angle from
 /// `d = (dx, dy)` to the desired direction `u_d = (cos Φ_d, sin Φ_d)`:
 /// `atan2(d × u_d, d · u_d)`. The control loop calls it every period with a desired bearing
@@ -299,6 +288,14 @@ mod tests {
         assert!(series > 1000);
         assert!(be.of(f64::NAN, 1.0, 0.0).is_nan());
         assert!(be.of(0.0, f64::NAN, 0.0).is_nan());
+    }
+
+    /// Damped least-squares pseudo-inverse `Jᵀ (J Jᵀ + λ² I)⁻¹` (Nakamura & Hanafusa 1986), a
+    /// second, numerical route to `J⁺` that cross-checks [`jacobian_pinv_apply`]; equals
+    /// `J⁻¹` for `λ = 0` and invertible `J`.
+    fn damped_pinv(j: &Matrix4<f64>, lambda: f64) -> Option<Matrix4<f64>> {
+        let jjt = j * j.transpose() + Matrix4::identity() * (lambda * lambda);
+        jjt.try_inverse().map(|m| j.transpose() * m)
     }
 
     #[test]

@@ -522,7 +522,7 @@ impl Scenario {
             }
             None => None,
         };
-        let gains = f.gains.as_ref().map(Gains::values);
+        let gains = f.gains.as_ref().map(Gains::numbers);
         let control_period = s.control_period.unwrap_or(s.step);
         let settling_time = self.evaluation.settling_time.unwrap_or(0.1 * s.duration);
         let law = if shape {

@@ -224,8 +224,7 @@ pub enum Gains {
 
 impl Gains {
     /// The numbers given.
-    #[must_use]
-    pub fn values(&self) -> Vec<f64> {
+    pub(crate) fn numbers(&self) -> Vec<f64> {
         match self {
             Self::All(k) => vec![*k],
             Self::Each(v) => v.clone(),

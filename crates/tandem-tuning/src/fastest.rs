@@ -532,60 +532,60 @@ fn infeasible(
     }
 }
 
-/// Dense verification: the best feasible settling time on an `n × n` grid over the search
-/// box, the same constraints, pruning runs that cannot beat `bound` \[s\]. For tests and
-/// benches: it establishes how close a [`fastest`] design is to the best reachable.
-pub fn dense_best(
-    plant: &Fopdt,
-    spec: &FastestSpec,
-    search_box: [[f64; 2]; 2],
-    n: usize,
-    bound: f64,
-) -> Result<Option<(f64, f64, f64)>, TuningError> {
-    let region = stability_region(plant, 0.0)?.ok_or(TuningError::Infeasible {
-        constraint: "stability",
-        detail: "empty stability region".into(),
-    })?;
-    let prob = Problem {
-        spec,
-        nominal: *plant,
-        plants: match &spec.uncertainty {
-            Some(b) => box_plants(b)?,
-            None => Vec::new(),
-        },
-        duration: LoopSpec::default_for(plant).0,
-        search_duration: LoopSpec::default_for(plant).0 * SEARCH_HORIZON / 20.0,
-    };
-    let [[kp0, kp1], [ki0, ki1]] = search_box;
-    let rspec = prob.spec_for(true);
-    let best = (0..n * n)
-        .into_par_iter()
-        .filter_map(|i| {
-            let kp = kp0 + (kp1 - kp0) * ((i / n) as f64 + 0.5) / n as f64;
-            let ki = ki0 + (ki1 - ki0) * ((i % n) as f64 + 0.5) / n as f64;
-            if !region.contains(kp, ki) {
-                return None;
-            }
-            // Prune: outside the band after `bound` means it cannot beat it.
-            let g = PiGains::new(kp, ki).ok()?;
-            let stop = EarlyStop {
-                overshoot_above_pct: Some(spec.max_overshoot_pct + OVERSHOOT_SLACK_PP),
-                outside_band_after_s: Some(bound),
-            };
-            let (_, stopped) =
-                continuous_metrics_until(plant, &g, &rspec, SEARCH_STEPS, &stop).ok()?;
-            if stopped {
-                return None;
-            }
-            prob.eval(kp, ki).map(|t| (t, kp, ki))
-        })
-        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    Ok(best)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Dense verification: the best feasible settling time on an `n × n` grid over the search
+    /// box, the same constraints, pruning runs that cannot beat `bound` \[s\]. For tests and
+    /// benches: it establishes how close a [`fastest`] design is to the best reachable.
+    fn dense_best(
+        plant: &Fopdt,
+        spec: &FastestSpec,
+        search_box: [[f64; 2]; 2],
+        n: usize,
+        bound: f64,
+    ) -> Result<Option<(f64, f64, f64)>, TuningError> {
+        let region = stability_region(plant, 0.0)?.ok_or(TuningError::Infeasible {
+            constraint: "stability",
+            detail: "empty stability region".into(),
+        })?;
+        let prob = Problem {
+            spec,
+            nominal: *plant,
+            plants: match &spec.uncertainty {
+                Some(b) => box_plants(b)?,
+                None => Vec::new(),
+            },
+            duration: LoopSpec::default_for(plant).0,
+            search_duration: LoopSpec::default_for(plant).0 * SEARCH_HORIZON / 20.0,
+        };
+        let [[kp0, kp1], [ki0, ki1]] = search_box;
+        let rspec = prob.spec_for(true);
+        let best = (0..n * n)
+            .into_par_iter()
+            .filter_map(|i| {
+                let kp = kp0 + (kp1 - kp0) * ((i / n) as f64 + 0.5) / n as f64;
+                let ki = ki0 + (ki1 - ki0) * ((i % n) as f64 + 0.5) / n as f64;
+                if !region.contains(kp, ki) {
+                    return None;
+                }
+                // Prune: outside the band after `bound` means it cannot beat it.
+                let g = PiGains::new(kp, ki).ok()?;
+                let stop = EarlyStop {
+                    overshoot_above_pct: Some(spec.max_overshoot_pct + OVERSHOOT_SLACK_PP),
+                    outside_band_after_s: Some(bound),
+                };
+                let (_, stopped) =
+                    continuous_metrics_until(plant, &g, &rspec, SEARCH_STEPS, &stop).ok()?;
+                if stopped {
+                    return None;
+                }
+                prob.eval(kp, ki).map(|t| (t, kp, ki))
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        Ok(best)
+    }
     use approx::assert_relative_eq;
 
     fn converged(plant: &Fopdt, g: &PiGains) -> tandem_plant::StepMetrics {
