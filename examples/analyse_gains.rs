@@ -5,12 +5,18 @@ use std::error::Error;
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 use tandem_tuning::analysis::{analyse_gains, AnalysisOptions, PlantContext};
+use tandem_tuning::rules::MethodName;
 
 fn main() -> Result<(), Box<dyn Error>> {
     let plant = Fopdt::new(1.1257, 0.0954, 0.0333)?; // the paper's left wheel, eq. (3)
     let gains = PiGains::new(0.1, 2.0)?; // Kp [V/(rad/s)], Ki [V/rad]
     let ctx = PlantContext::new(&plant);
-    let a = analyse_gains(&ctx, &gains, "manual", &AnalysisOptions::default())?;
+    let a = analyse_gains(
+        &ctx,
+        &gains,
+        MethodName::Manual,
+        &AnalysisOptions::default(),
+    )?;
     let r = &a.report;
     let num = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
     println!(

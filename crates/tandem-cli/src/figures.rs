@@ -55,7 +55,7 @@ pub fn step_plot(title: &str, analyses: &[Analysis]) -> LinePlot {
         }
         t_end = t_end.max(*a.servo.t.last().unwrap_or(&0.0));
         p.series
-            .push(Series::new(a.report.method, decimate(&a.servo.t, &a.servo.y)).color(i));
+            .push(Series::new(a.report.method.name(), decimate(&a.servo.t, &a.servo.y)).color(i));
     }
     p.series.push(
         Series::new("reference", vec![(0.0, 1.0), (t_end, 1.0)])
@@ -70,8 +70,9 @@ pub fn control_plot(title: &str, analyses: &[Analysis]) -> LinePlot {
     let mut p = LinePlot::new(title, "time t [s]", "controller output u [V]");
     for (i, a) in analyses.iter().enumerate() {
         if !a.servo.t.is_empty() {
-            p.series
-                .push(Series::new(a.report.method, decimate(&a.servo.t, &a.servo.u)).color(i));
+            p.series.push(
+                Series::new(a.report.method.name(), decimate(&a.servo.t, &a.servo.u)).color(i),
+            );
         }
     }
     p.x_range = horizon(analyses);
@@ -84,7 +85,11 @@ pub fn disturbance_plot(title: &str, analyses: &[Analysis]) -> LinePlot {
     for (i, a) in analyses.iter().enumerate() {
         if !a.regulator.t.is_empty() {
             p.series.push(
-                Series::new(a.report.method, decimate(&a.regulator.t, &a.regulator.y)).color(i),
+                Series::new(
+                    a.report.method.name(),
+                    decimate(&a.regulator.t, &a.regulator.y),
+                )
+                .color(i),
             );
         }
     }

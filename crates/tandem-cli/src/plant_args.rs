@@ -2,7 +2,8 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use tandem_plant::Fopdt;
+use tandem_ident::Identification;
+use tandem_plant::{Fopdt, Uncertainty, UncertaintySpec};
 use tandem_tuning::{FastestSpec, Method, PlantBox};
 
 /// `--plant NAME`, `--k K --h H --T T`, or `--from ident.json`.
@@ -48,9 +49,9 @@ impl PlantArgs {
 /// Largest `--from` file read \[bytes\] (an identification JSON is a few kB).
 const MAX_FROM_BYTES: u64 = 16 << 20;
 
-/// The JSON document of `--from`, read with a size cap (FIFOs and devices cannot exhaust
-/// memory).
-pub fn read_from_json(path: &std::path::Path) -> Result<serde_json::Value> {
+/// The identification of `--from` (`tandem identify --json` output), read through its type
+/// with a size cap (FIFOs and devices cannot exhaust memory).
+pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
     use std::io::Read;
     let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut text = String::new();
@@ -65,38 +66,35 @@ pub fn read_from_json(path: &std::path::Path) -> Result<serde_json::Value> {
             MAX_FROM_BYTES >> 20
         );
     }
-    serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))
-}
-
-impl PlantArgs {
-    /// The 95 % intervals `[[k_lo, k_hi], [h_lo, h_hi], [T_lo, T_hi]]` of `--from`, if any.
-    pub fn ci95(&self) -> Result<Option<[[f64; 2]; 3]>> {
-        let Some(path) = &self.from else {
-            return Ok(None);
-        };
-        let v = read_from_json(path)?;
-        let get = |key: &str| -> Option<[f64; 2]> {
-            let a = v["ci95"][key].as_array()?;
-            Some([a.first()?.as_f64()?, a.get(1)?.as_f64()?])
-        };
-        Ok(match (get("k"), get("h"), get("T")) {
-            (Some(k), Some(h), Some(t)) => Some([k, h, t]),
-            _ => None,
+    tandem_json::from_report::<Identification, tandem_ident::IdentificationSchema>(&text)
+        .with_context(|| {
+            format!(
+                "--from {}: not an identification (tandem identify --json output)",
+                path.display()
+            )
         })
-    }
 }
 
-/// The `plant` object `{k, h, T}` of a JSON file written by `tandem identify --json`.
+/// The plant of a JSON file written by `tandem identify --json`, named by its path.
 pub fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
-    let v = read_from_json(path)?;
-    let get = |key: &str| {
-        v["plant"][key]
-            .as_f64()
-            .with_context(|| format!("{}: no number at plant.{key}", path.display()))
+    Ok((path.display().to_string(), read_identification(path)?.plant))
+}
+
+/// `--uncertainty SPEC` (with `--from FILE` for `ci95` and `cov`) as the one uncertainty
+/// model.
+pub fn uncertainty(spec: &str, from: Option<&std::path::Path>) -> Result<Uncertainty> {
+    let spec = UncertaintySpec::parse(spec).context("--uncertainty")?;
+    let name = match spec {
+        UncertaintySpec::Box(b) => return Ok(b.into()),
+        UncertaintySpec::Ci95 => "ci95",
+        UncertaintySpec::Covariance => "cov",
     };
-    let plant = Fopdt::new(get("k")?, get("h")?, get("T")?)
-        .with_context(|| format!("{}: invalid plant", path.display()))?;
-    Ok((path.display().to_string(), plant))
+    let Some(path) = from else {
+        bail!("--uncertainty {name} needs --from ident.json (from tandem identify --json)");
+    };
+    let id = read_identification(path)?;
+    id.uncertainty(&spec)
+        .with_context(|| format!("--uncertainty {name} --from {}", path.display()))
 }
 
 /// Rule parameters shared by the subcommands that tune.
@@ -125,9 +123,10 @@ pub struct RuleArgs {
     /// in [0, 50).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub gain_tolerance: f64,
-    /// Plant uncertainty box, e.g. k=10%,h=20%,T=20% (relative, each in [0, 100) %), or ci95
-    /// for the 95 % intervals of --from ident.json. Method fastest meets its constraints on the
-    /// whole box; every design gets a worst-case analysis over it.
+    /// Plant uncertainty box, e.g. k=10%,h=20%,T=20% (relative half-widths, each in
+    /// [0, 100) %) or h=0.07:0.1 (an absolute range); ci95 for the 95 % intervals of --from
+    /// ident.json, cov for the marginal 95 % box of its covariance. Method fastest meets its
+    /// constraints on the whole box; every design gets a worst-case analysis over it.
     #[arg(long, allow_hyphen_values = true)]
     pub uncertainty: Option<String>,
     /// Report the decay cost of rounding each design's gains to this many significant digits
@@ -136,67 +135,19 @@ pub struct RuleArgs {
     pub round_digits: Option<u32>,
 }
 
-/// Parse `--uncertainty k=10%,h=20%,T=20%` into relative fractions `(k, h, T)`.
-pub fn parse_uncertainty(spec: &str) -> Result<[f64; 3]> {
-    let mut out = [None; 3];
-    let items: Vec<&str> = spec
-        .split(',')
-        .map(str::trim)
-        .filter(|x| !x.is_empty())
-        .collect();
-    if items.is_empty() {
-        bail!("--uncertainty: empty box: give k=PCT%,h=PCT%,T=PCT% or ci95");
-    }
-    for item in items {
-        let Some((name, value)) = item.split_once('=') else {
-            bail!("--uncertainty: '{item}' is not NAME=PCT%: accepted k, h, T, e.g. k=10%");
-        };
-        let i = match name.trim() {
-            "k" => 0,
-            "h" => 1,
-            "T" => 2,
-            other => bail!("--uncertainty: unknown parameter '{other}': accepted k, h, T"),
-        };
-        let v = value.trim();
-        let num = v.strip_suffix('%').unwrap_or(v).trim();
-        let pct: f64 = num
-            .parse()
-            .ok()
-            .filter(|x: &f64| x.is_finite())
-            .with_context(|| {
-                format!("--uncertainty: {name}='{v}' is not a percentage (e.g. {name}=10%)")
-            })?;
-        if !(0.0..100.0).contains(&pct) {
-            bail!("--uncertainty: {name}={pct}% is out of range: accepted 0 <= PCT < 100");
-        }
-        if out[i].replace(pct / 100.0).is_some() {
-            bail!("--uncertainty: {name} given twice");
-        }
-    }
-    Ok(out.map(|x| x.unwrap_or(0.0)))
-}
-
 impl RuleArgs {
-    /// The uncertainty box for `plant` (`--uncertainty`), using `ci95` for `ci95`.
+    /// The uncertainty box around `plant` (`--uncertainty`, with `--from FILE` for `ci95`
+    /// and `cov`; a Gaussian gives its marginal 95 % box).
     pub fn plant_box(
         &self,
         plant: &Fopdt,
-        ci95: Option<[[f64; 2]; 3]>,
+        from: Option<&std::path::Path>,
     ) -> Result<Option<PlantBox>> {
         let Some(spec) = self.uncertainty.as_deref() else {
             return Ok(None);
         };
-        let b = if spec.trim() == "ci95" {
-            let Some([k, h, t]) = ci95 else {
-                bail!("--uncertainty ci95 needs --from ident.json with 95 % intervals (ci95)");
-            };
-            PlantBox::new(k, [h[0].max(0.0), h[1]], t)
-                .map_err(|e| anyhow::anyhow!("--uncertainty ci95: {e}"))?
-        } else {
-            let [a, b, c] = parse_uncertainty(spec)?;
-            PlantBox::relative(plant, a, b, c).map_err(|e| anyhow::anyhow!("--uncertainty: {e}"))?
-        };
-        Ok(Some(b))
+        let u = uncertainty(spec, from)?;
+        Ok(Some(u.plant_box(plant).context("--uncertainty")?))
     }
 
     /// The `fastest` problem from the flags, for settling band `band` and box `plant_box`.

@@ -437,10 +437,11 @@ fn robust_json_and_table() {
 fn bad_uncertainty_and_constraints_are_refused_in_one_line() {
     for (spec, want) in [
         ("k=-10%", "out of range"),
-        ("x=10%", "unknown parameter 'x'"),
+        ("x=10%", "unknown parameter \"x\""),
         ("", "empty box"),
         ("k=100%", "out of range"),
-        ("k=abc", "not a percentage"),
+        ("k=abc", "needs a unit"),
+        ("k=abc%", "not a percentage"),
         ("k=1%,k=2%", "given twice"),
     ] {
         let e = refused(&["tune", "--plant", "seed-right", "--uncertainty", spec]);

@@ -272,7 +272,7 @@ fn bad_data_and_options_fail_cleanly() {
                 "--from".into(),
                 p("bad.json", "{\"plant\": {\"k\": 1}}"),
             ],
-            "plant.h",
+            "plant: missing field `h`",
         ),
     ];
     for (args, needle) in cases {

@@ -94,6 +94,24 @@ fn bad_monte_carlo_input_is_one_line_and_writes_nothing() {
             vec!["--monte-carlo", "5", "--uncertainty", "cov"],
             "needs --from",
         ),
+        // Regression (issue 17): 100000 runs of the default pair (about 20 min) are refused
+        // up front unless --force.
+        (
+            vec!["--monte-carlo", "100000", "--uncertainty", "k=5%"],
+            "above the budget of 2e9",
+        ),
+        (
+            vec![
+                "--monte-carlo",
+                "100000",
+                "--uncertainty",
+                "k=5%",
+                "--force",
+                "--set",
+                "simulation.step=0",
+            ],
+            "simulation.step",
+        ),
         (
             vec!["--monte-carlo", "5", "--uncertainty", "ci95"],
             "needs --from",

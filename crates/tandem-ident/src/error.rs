@@ -239,6 +239,14 @@ pub enum IdentError {
         /// The name given (truncated).
         name: String,
     },
+    /// An identification without what an uncertainty spec needs.
+    #[error("the identification has no {what}: {why}")]
+    NoUncertainty {
+        /// `95 % intervals (ci95)` or `covariance (covariance)`.
+        what: &'static str,
+        /// Why, and what to use instead.
+        why: &'static str,
+    },
     /// Plant error.
     #[error(transparent)]
     Plant(#[from] tandem_plant::PlantError),

@@ -16,12 +16,24 @@
 #![deny(clippy::float_cmp)]
 
 pub mod data;
+mod diagnostics;
 mod error;
+mod fine;
 pub mod identify;
+mod lm;
 pub mod model;
 pub mod pso;
+mod record;
+mod report;
+mod residuals;
+mod scan;
+mod search;
 pub mod synth;
+mod uncertainty;
 
 pub use data::{Columns, Dataset};
 pub use error::IdentError;
-pub use identify::{identify, Bounds, Covariance, IdentOptions, Identification};
+pub use identify::{
+    identify, Bounds, Covariance, IdentOptions, Identification, IdentificationSchema,
+    IntervalMethod, Parameter, WarningCode,
+};

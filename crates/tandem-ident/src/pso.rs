@@ -7,7 +7,7 @@
 //! run in parallel (rayon) and are gathered in order, so parallelism does not change results.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use tandem_plant::noise::SplitMix64;
 
@@ -42,7 +42,7 @@ impl Default for PsoOptions {
 }
 
 /// Outcome of a swarm run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PsoResult {
     /// Best position found.
     pub best: Vec<f64>,

@@ -5,7 +5,10 @@ mod common;
 use approx::assert_relative_eq;
 use common::{open_loop, Rng};
 use tandem_ident::synth::{synthesize, to_csv, SynthSpec};
-use tandem_ident::{identify, Columns, Dataset, IdentOptions, Identification};
+use tandem_ident::{
+    identify, Columns, Dataset, IdentOptions, Identification, IntervalMethod, Parameter,
+    WarningCode,
+};
 use tandem_plant::Fopdt;
 
 /// A record of `truth`: time grid, input, offsets, white noise of std `noise`.
@@ -168,7 +171,10 @@ fn monte_carlo_30_seeds_bias_spread_and_coverage() {
         est.push(p);
         se.push([s.k, s.h, s.t]);
         let c = id.covariance.unwrap();
-        assert_eq!(c.order, ["k", "h", "T", "y0"]);
+        assert_eq!(
+            c.order,
+            [Parameter::K, Parameter::H, Parameter::T, Parameter::Y0]
+        );
         for (i, sd) in [s.k, s.h, s.t, s.y0].iter().enumerate() {
             assert_relative_eq!(c.matrix[i][i].sqrt(), *sd, max_relative = 1e-12);
         }
@@ -222,7 +228,7 @@ fn profile_interval_of_h_matches_wald_when_regular() {
     let truth = Fopdt::seed_right();
     let (t, u) = step(1501, 1e-3, 0.15, 3.0, 1.0);
     let id = fit(&record(&truth, t, u, 1.2, 0.01 * truth.k(), 2));
-    assert_eq!(id.ci95_h_method, "profile likelihood");
+    assert_eq!(id.ci95_h_method, IntervalMethod::ProfileLikelihood);
     let ci = id.ci95.unwrap().h;
     let s = id.std_errors.unwrap().h;
     assert_relative_eq!(ci[1] - ci[0], 2.0 * 1.96 * s, max_relative = 0.05);
@@ -240,16 +246,20 @@ fn regression_issue8_h_interval_respects_zero() {
     assert!(ci.t[0] > 0.0);
     assert_eq!(
         ci.h[0] == 0.0,
-        id.ci95_clipped.contains(&"h"),
+        id.ci95_clipped.contains(&Parameter::H),
         "{:?}",
         id.ci95_clipped
     );
     if ci.h[0] == 0.0 {
-        assert!(id.warning_codes.contains(&"interval_clipped"));
+        assert!(id.warning_codes.contains(&WarningCode::IntervalClipped));
     }
     // The estimate at h = 0 is on its bound: said too.
     if id.plant.h() == 0.0 {
-        assert!(id.warning_codes.contains(&"on_bound"), "{:?}", id.warnings);
+        assert!(
+            id.warning_codes.contains(&WarningCode::OnBound),
+            "{:?}",
+            id.warnings
+        );
     }
 }
 
@@ -267,7 +277,7 @@ fn regression_issue8_huge_bounds_still_find_the_optimum() {
     let wide = identify(&d, &opts, |_, _| {}).unwrap();
     assert_relative_eq!(wide.sse, base.sse, max_relative = 1e-6);
     assert!(
-        !wide.warning_codes.contains(&"on_bound"),
+        !wide.warning_codes.contains(&WarningCode::OnBound),
         "{:?}",
         wide.warnings
     );

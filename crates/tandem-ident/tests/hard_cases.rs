@@ -11,7 +11,7 @@ mod common;
 
 use common::{closed_loop, open_loop, reference_optimum, Rng};
 use tandem_ident::pso::PsoOptions;
-use tandem_ident::{identify, Dataset, IdentOptions};
+use tandem_ident::{identify, Dataset, IdentOptions, WarningCode};
 
 fn sweep(name: &str, t: Vec<f64>, u: Vec<f64>, y: Vec<f64>) {
     let (sse_ref, p_ref) = reference_optimum(&t, &u, &y);
@@ -85,7 +85,8 @@ fn hard_case_subsample_delay_prbs_50hz_quantised_all_seeds() {
     assert!(!id.pso.converged);
     assert_eq!(
         id.search.optimum_established,
-        !id.warning_codes.contains(&"optimum_not_established"),
+        !id.warning_codes
+            .contains(&WarningCode::OptimumNotEstablished),
         "{:?}",
         id.search
     );

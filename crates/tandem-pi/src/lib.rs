@@ -86,10 +86,34 @@ fn positive(name: &'static str, value: f64) -> Result<f64, PiError> {
 }
 
 /// PI gains in parallel form: `C(s) = Kp + Ki / s`.
+///
+/// With the `serde` feature, (de)serialises as `{ "kp", "ki" }`; reading checks
+/// [`PiGains::new`]'s ranges.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(try_from = "GainsFields")
+)]
 pub struct PiGains {
     kp: f64,
     ki: f64,
+}
+
+/// The unchecked fields of [`PiGains`], as read.
+#[cfg(feature = "serde")]
+#[derive(serde::Deserialize)]
+struct GainsFields {
+    kp: f64,
+    ki: f64,
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<GainsFields> for PiGains {
+    type Error = PiError;
+    fn try_from(g: GainsFields) -> Result<Self, PiError> {
+        Self::new(g.kp, g.ki)
+    }
 }
 
 impl PiGains {

@@ -21,7 +21,7 @@
 //!
 //! Memory is `O(N)` for the delay line plus whatever is recorded: metrics stream.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::{DigitalPi, PiConfig, PiGains};
 
 use crate::error::{finite, positive, PlantError};
@@ -37,7 +37,7 @@ pub const MAX_DELAY_POINTS: f64 = 4e6;
 pub const MAX_RECORDED: usize = 1_000_001;
 
 /// What to compute: one reference step or one load-disturbance step, on a horizon.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ResponseSpec {
     /// Simulated time \[s\], > 0.
     pub duration: f64,
@@ -52,7 +52,7 @@ pub struct ResponseSpec {
 }
 
 /// Required accuracy of the converged metrics.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Accuracy {
     /// Overshoot, percentage points (default 0.01).
     pub overshoot_pp: f64,
@@ -76,7 +76,7 @@ impl Default for Accuracy {
 }
 
 /// How a converged result was established.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Convergence {
     /// Steps per fastest time scale of the run reported.
     pub steps_per_scale: usize,

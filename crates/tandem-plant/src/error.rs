@@ -83,6 +83,20 @@ pub enum PlantError {
         /// Time \[s\].
         time: f64,
     },
+    /// A bad plant uncertainty (a box, intervals or a covariance).
+    #[error("uncertainty of {parameter}: {why}")]
+    Uncertainty {
+        /// `k`, `h`, `T`, or `k, h and T`.
+        parameter: &'static str,
+        /// Why, in words, with the values.
+        why: String,
+    },
+    /// An uncertainty spec that does not parse.
+    #[error("{why}")]
+    UncertaintySpec {
+        /// Why, in words.
+        why: String,
+    },
     /// A controller configuration error.
     #[error(transparent)]
     Pi(#[from] tandem_pi::PiError),

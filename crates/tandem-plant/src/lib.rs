@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod noise;
 pub mod segment;
 pub mod sim;
+pub mod uncertainty;
 
 pub use continuous::{
     continuous_metrics, continuous_metrics_until, continuous_response, digital_response, Accuracy,
@@ -24,3 +25,4 @@ pub use error::PlantError;
 pub use fopdt::Fopdt;
 pub use metrics::{DisturbanceMetrics, StepMetrics};
 pub use sim::{DelayedFopdt, LoopResponse, LoopSpec};
+pub use uncertainty::{BoxSpread, PlantBox, RelativeGaussian, Uncertainty, UncertaintySpec, Width};

@@ -3,10 +3,10 @@
 //! Integral criteria use the trapezoidal rule on the sampled error `e = r − y`:
 //! `IAE = ∫|e| dt`, `ISE = ∫e² dt`, `ITAE = ∫ t |e| dt` (t from the step).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Metrics of a response to a reference step of amplitude `r` applied at `t[0]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StepMetrics {
     /// 10–90 % rise time \[s\] (linear interpolation between samples); `None` if 90 % is never
     /// reached.
@@ -118,7 +118,7 @@ impl StepMetrics {
 
 /// Metrics of the response to a load (input) disturbance step of amplitude `d` at `t[0]`, with
 /// the reference held at `r`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DisturbanceMetrics {
     /// Largest `|y − r|` \[rad/s\].
     pub peak_deviation: f64,

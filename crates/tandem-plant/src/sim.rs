@@ -10,7 +10,7 @@
 //!
 //! which is exact (no rounding of the delay to samples, no Padé approximation).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, positive, PlantError};
 use crate::Fopdt;
@@ -88,7 +88,7 @@ impl DelayedFopdt {
 }
 
 /// What to simulate around a PI loop: a reference step and an input (load) disturbance step.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LoopSpec {
     /// Simulated time \[s\], > 0.
     pub duration: f64,
@@ -137,7 +137,7 @@ impl LoopSpec {
 }
 
 /// A simulated loop: samples at `t_n = n dt`.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LoopResponse {
     /// Sample times \[s\].
     pub t: Vec<f64>,

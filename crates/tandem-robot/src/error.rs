@@ -49,6 +49,32 @@ pub enum RobotError {
         /// The bound.
         max: f64,
     },
+    /// More robots than one formation supports.
+    #[error("{name}: {count} robots; at most {max} robots are supported in one formation")]
+    TooManyRobots {
+        /// Parameter name (the robot list).
+        name: String,
+        /// Robots given.
+        count: usize,
+        /// The bound ([`crate::engine::MAX_ROBOTS`]).
+        max: usize,
+    },
+    /// More robot-steps than one run supports.
+    #[error(
+        "{name}: {robots} robots x {steps:.3e} integration steps = {work:.3e} robot-steps; at \
+         most {max:.0e} are supported (shorten the duration or enlarge the step)",
+        work = *robots as f64 * steps
+    )]
+    TooMuchWork {
+        /// Parameter name (the step).
+        name: String,
+        /// Robots.
+        robots: usize,
+        /// Integration steps.
+        steps: f64,
+        /// The bound ([`crate::engine::MAX_ROBOT_STEPS`]).
+        max: f64,
+    },
     /// More recorded rows than a run writes.
     #[error(
         "{name}: {rows} recorded rows exceed the bound of {max} rows; use a sample period of \
@@ -166,6 +192,8 @@ impl RobotError {
             | Self::OutOfRange { name, .. }
             | Self::StepNotMultiple { name, .. }
             | Self::TooManySteps { name, .. }
+            | Self::TooManyRobots { name, .. }
+            | Self::TooMuchWork { name, .. }
             | Self::TooManyRows { name, .. }
             | Self::GainTooHighForPeriod { name, .. }
             | Self::DistanceNotPositive { name, .. }
@@ -181,6 +209,8 @@ impl RobotError {
             | Self::OutOfRange { name, .. }
             | Self::StepNotMultiple { name, .. }
             | Self::TooManySteps { name, .. }
+            | Self::TooManyRobots { name, .. }
+            | Self::TooMuchWork { name, .. }
             | Self::TooManyRows { name, .. }
             | Self::GainTooHighForPeriod { name, .. }
             | Self::DistanceNotPositive { name, .. }

@@ -10,7 +10,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use crate::error::{finite, RobotError};
 
 /// Formation variables `p = (x_C, y_C, D, Φ_C)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FormationState {
     /// Centre x \[m\].
     pub xc: f64,

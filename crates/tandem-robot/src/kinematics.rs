@@ -8,12 +8,12 @@
 //! with `v` \[m/s\] the axle-midpoint speed and `ω` \[rad/s\] the turn rate. The wheel speeds
 //! are `ω_R = (v + l ω)/r`, `ω_L = (v − l ω)/r` \[rad/s\].
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, positive, RobotError};
 
 /// Geometry of a differential-drive robot controlled at an off-axle point.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DiffDrive {
     wheel_radius: f64,
     half_track: f64,
@@ -147,7 +147,7 @@ impl DiffDrive {
 
 /// Pose of the axle midpoint: position \[m\] and heading \[rad\] (not wrapped: it is
 /// integrated continuously).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
     /// x \[m\].
     pub x: f64,

@@ -54,6 +54,35 @@ pub enum Law {
     },
 }
 
+/// The family of a formation, as scenario files (`[formation] kind`) and reports name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FormationKind {
+    /// The paper's two-robot law, eq. (7): `distance` and `bearing` (the default).
+    #[default]
+    Pair,
+    /// N ≥ 2 robots holding their `offset`s in the formation frame (laws `coordinates` and
+    /// `slots`).
+    Shape,
+}
+
+impl FormationKind {
+    /// `"pair"` or `"shape"`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Pair => "pair",
+            Self::Shape => "shape",
+        }
+    }
+}
+
+impl std::fmt::Display for FormationKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The law's name, as in scenario files and reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -74,6 +103,15 @@ impl LawName {
             Self::Pair => "pair",
             Self::Coordinates => "coordinates",
             Self::Slots => "slots",
+        }
+    }
+
+    /// The formation family the law belongs to.
+    #[must_use]
+    pub fn kind(self) -> FormationKind {
+        match self {
+            Self::Pair => FormationKind::Pair,
+            Self::Coordinates | Self::Slots => FormationKind::Shape,
         }
     }
 }

@@ -60,5 +60,5 @@ pub use error::{RobotError, MAX_COORDINATE};
 pub use formation::{FormationGains, FormationState};
 pub use kinds::{DifferentialSetup, RobotSetup, SteeredSetup, WheelSetup};
 pub use kinematics::DiffDrive;
-pub use law::Law;
+pub use law::{FormationKind, Law, LawName};
 pub use trajectory::{PlanarPath, PlanarSpline, Scalar, Spline};

@@ -81,7 +81,7 @@ pub enum Horizon {
 }
 
 /// The filter's parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SafetyFilter {
     margin: f64,
     gamma: f64,

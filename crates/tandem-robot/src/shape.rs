@@ -159,7 +159,7 @@ pub fn jacobian(q: &[[f64; 2]]) -> Option<Vec<Vec<f64>>> {
 }
 
 /// The diagonal of `K` for the `2N` shape coordinates \[1/s\], all finite and > 0.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShapeGains(Vec<f64>);
 
 impl ShapeGains {
@@ -223,7 +223,7 @@ impl ShapeGains {
 }
 
 /// The desired formation: offsets and orientation, evaluated along a trajectory.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShapeTarget {
     offsets: Vec<[f64; 2]>,
     mean: [f64; 2],

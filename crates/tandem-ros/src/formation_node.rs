@@ -144,6 +144,7 @@ impl<'a> LiveFormation<'a> {
     pub fn report(&self, source: &str, run_time: f64) -> RunReport {
         let cfg = self.valid.config();
         RunReport {
+            schema: tandem_json::Schema::default(),
             summary: self.eval.finish(self.eval.updates()),
             scenario: source.to_string(),
             inner_loop: cfg.inner_loop,

@@ -2,7 +2,7 @@
 //! voltages, distances with the collision limit, and the animated SVG. The N-robot laws:
 //! paths, each robot's tracking error, the smallest clearance, and the animation.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_report::{
     animation_svg, line_plot_svg, stacked_svg, Animation, Body, LinePlot, Marker, ReportError,
     Series, Track,
@@ -13,7 +13,7 @@ use tandem_robot::{FormationConfig, Law};
 type Result<T> = std::result::Result<T, ReportError>;
 
 /// An SVG figure and the file it goes to.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Figure {
     /// File name.
     pub file: String,

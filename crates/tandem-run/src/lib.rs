@@ -170,7 +170,7 @@ pub fn write_run(
         Vec::new()
     };
     let html = report_html(&report, &figures);
-    write("summary.json", &serde_json::to_string_pretty(&report)?)?;
+    write("summary.json", &tandem_json::to_text(&report)?)?;
     for f in &figures {
         write(&f.file, &f.svg)?;
         files.push(f.file.clone());

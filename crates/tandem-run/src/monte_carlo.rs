@@ -12,9 +12,10 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_plant::noise::SplitMix64;
-use tandem_plant::Fopdt;
+use tandem_plant::uncertainty::RelativeWidths;
+use tandem_plant::Uncertainty;
 use tandem_report::{line_plot_svg, LinePlot, ReportError, Series};
 use tandem_robot::engine::Discard;
 use tandem_robot::{FormationConfig, Summary, WheelSetup};
@@ -25,197 +26,30 @@ use crate::RunError;
 /// Most runs of one Monte Carlo study.
 pub const MAX_RUNS: usize = 100_000;
 
-/// Relative half-widths of the uncertainty box, each in `[0, 1)`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Uncertainty {
-    /// δk.
-    pub k: f64,
-    /// δh.
-    pub h: f64,
-    /// δT.
-    #[serde(rename = "T")]
-    pub t: f64,
+/// Robot-steps (runs × robots × integration steps) a study may take unless the user insists
+/// (`--force`): about 75 s for the default pair on 2 cores (1000 runs, 4e8 robot-steps, take
+/// 15 s; see the README's speed section).
+pub const BUDGET_ROBOT_STEPS: f64 = 2e9;
+
+/// A number of runs in `1..=`[`MAX_RUNS`].
+pub fn check_runs(runs: usize) -> Result<(), RunError> {
+    if runs == 0 || runs > MAX_RUNS {
+        return Err(RunError::MonteCarlo(format!(
+            "{runs} runs is out of range: accepted 1..={MAX_RUNS}"
+        )));
+    }
+    Ok(())
 }
 
-impl Uncertainty {
-    /// Check each half-width is finite and in `[0, 1)`, and not all zero.
-    pub fn new(k: f64, h: f64, t: f64) -> Result<Self, RunError> {
-        for (name, v) in [("k", k), ("h", h), ("T", t)] {
-            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-                return Err(RunError::MonteCarlo(format!(
-                    "uncertainty of {name} = {v} is out of range: accepted 0 <= value < 1 \
-                     (a fraction, 0.1 = 10 %)"
-                )));
-            }
-        }
-        if k == 0.0 && h == 0.0 && t == 0.0 {
-            return Err(RunError::MonteCarlo(
-                "the uncertainty box is empty: give at least one non-zero half-width".into(),
-            ));
-        }
-        Ok(Self { k, h, t })
-    }
-
-    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<Fopdt, RunError> {
-        let mut f = |x: f64, d: f64| x * (1.0 + d * (2.0 * rng.uniform() - 1.0));
-        let (k, h, t) = (f(p.k(), self.k), f(p.h(), self.h), f(p.t(), self.t));
-        Fopdt::new(k, h, t)
-            .map_err(|e| RunError::MonteCarlo(format!("a drawn plant is not valid: {e}")))
-    }
-}
-
-/// The relative deviations `ε` of `(k, h, T)` as a Gaussian `N(0, Σ)`, from an
-/// identification's covariance `C` at its estimate `p̂`: `Σᵢⱼ = Cᵢⱼ / (p̂ᵢ p̂ⱼ)`. A run's plant
-/// is `p (1 + ε)` for each actuator's design plant `p`, drawn as `ε = L z` with `Σ = L Lᵀ`
-/// (Cholesky) and `z` standard normal; a draw that leaves the physical set (gain sign kept,
-/// `h >= 0`, `T > 0`, i.e. every `1 + εᵢ > 0`) is drawn again (a truncated Gaussian), and the
-/// report counts those redraws.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct RelativeGaussian {
-    /// `Σ`, rows and columns in the order k, h, T.
-    pub relative_covariance: [[f64; 3]; 3],
-    /// `sqrt(Σᵢᵢ)`: the relative standard deviations.
-    pub relative_std: Uncertainty,
-    #[serde(skip)]
-    chol: [[f64; 3]; 3],
-}
-
-/// Most draws for one plant before a study is refused (the truncation rejects almost all).
-const MAX_REDRAWS: usize = 1000;
-
-impl RelativeGaussian {
-    /// From the covariance `cov` of `(k, h, T, y0)` (rows and columns in that order, as
-    /// `tandem identify --json` writes it) at the estimate `estimate`. Needs `h > 0` (a
-    /// relative spread of a zero delay is undefined), a positive definite `k, h, T` block and
-    /// relative standard deviations below 1.
-    pub fn from_identification(estimate: &Fopdt, cov: &[[f64; 4]; 4]) -> Result<Self, RunError> {
-        let p = [estimate.k(), estimate.h(), estimate.t()];
-        if p.contains(&0.0) {
-            return Err(RunError::MonteCarlo(format!(
-                "the identified plant has k = {}, h = {}, T = {}: a relative spread needs every                  parameter non-zero (use a box, --uncertainty k=..%,h=..%,T=..%)",
-                p[0], p[1], p[2]
-            )));
-        }
-        let rel: [[f64; 3]; 3] =
-            std::array::from_fn(|i| std::array::from_fn(|j| cov[i][j] / (p[i] * p[j])));
-        if !rel.iter().flatten().all(|v| v.is_finite()) {
-            return Err(RunError::MonteCarlo(
-                "the identification's covariance is not finite".into(),
-            ));
-        }
-        let m = nalgebra::Matrix3::from_fn(|i, j| 0.5 * (rel[i][j] + rel[j][i]));
-        let Some(c) = m.cholesky() else {
-            return Err(RunError::MonteCarlo(
-                "the identification's covariance of k, h, T is not positive definite".into(),
-            ));
-        };
-        let l = c.l();
-        let sd = [m[(0, 0)].sqrt(), m[(1, 1)].sqrt(), m[(2, 2)].sqrt()];
-        for (name, v) in [("k", sd[0]), ("h", sd[1]), ("T", sd[2])] {
-            if v >= 1.0 {
-                return Err(RunError::MonteCarlo(format!(
-                    "the identification's relative standard deviation of {name} is {:.1} %:                      accepted < 100 % (the plant is not identified well enough to draw from)",
-                    100.0 * v
-                )));
-            }
-        }
-        Ok(Self {
-            relative_covariance: std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)])),
-            relative_std: Uncertainty::new(sd[0], sd[1], sd[2])?,
-            chol: std::array::from_fn(|i| std::array::from_fn(|j| l[(i, j)])),
-        })
-    }
-
-    /// One plant around `p`, and the number of rejected draws before it.
-    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<(Fopdt, usize), RunError> {
-        let l = &self.chol;
-        for rejected in 0..MAX_REDRAWS {
-            let z = [rng.normal(), rng.normal(), rng.normal()];
-            let e = [
-                l[0][0] * z[0],
-                l[1][0] * z[0] + l[1][1] * z[1],
-                l[2][0] * z[0] + l[2][1] * z[1] + l[2][2] * z[2],
-            ];
-            if e.iter().all(|x| 1.0 + x > 0.0) {
-                if let Ok(q) = Fopdt::new(
-                    p.k() * (1.0 + e[0]),
-                    p.h() * (1.0 + e[1]),
-                    p.t() * (1.0 + e[2]),
-                ) {
-                    return Ok((q, rejected));
-                }
-            }
-        }
-        Err(RunError::MonteCarlo(format!(
-            "{MAX_REDRAWS} draws in a row left the physical plants (h >= 0, T > 0): the \
-             identification's spread is too wide"
-        )))
-    }
-}
-
-/// How each run draws the actual plants.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Spread {
-    /// Uniformly in the box `p (1 ± δ)`.
-    UniformBox(Uncertainty),
-    /// From an identification's covariance ([`RelativeGaussian`]).
-    Gaussian(RelativeGaussian),
-}
-
-impl From<Uncertainty> for Spread {
-    fn from(u: Uncertainty) -> Self {
-        Self::UniformBox(u)
-    }
-}
-
-impl From<RelativeGaussian> for Spread {
-    fn from(g: RelativeGaussian) -> Self {
-        Self::Gaussian(g)
-    }
-}
-
-impl Spread {
-    /// Relative half-widths of the box, or the relative standard deviations.
-    #[must_use]
-    pub fn widths(&self) -> Uncertainty {
-        match self {
-            Self::UniformBox(u) => *u,
-            Self::Gaussian(g) => g.relative_std,
-        }
-    }
-
-    fn draw(&self, p: &Fopdt, rng: &mut SplitMix64) -> Result<(Fopdt, usize), RunError> {
-        match self {
-            Self::UniformBox(u) => Ok((u.draw(p, rng)?, 0)),
-            Self::Gaussian(g) => g.draw(p, rng),
-        }
-    }
-
-    /// The spread in words ("drawn uniformly from k +-10.0 %, ...").
-    #[must_use]
-    pub fn describe(&self) -> String {
-        let u = self.widths();
-        match self {
-            Self::UniformBox(_) => format!(
-                "drawn uniformly from k +-{:.1} %, h +-{:.1} %, T +-{:.1} %",
-                100.0 * u.k,
-                100.0 * u.h,
-                100.0 * u.t
-            ),
-            Self::Gaussian(_) => format!(
-                "drawn from the identification's covariance (relative standard deviations k \
-                 {:.2} %, h {:.2} %, T {:.2} %, truncated to physical plants)",
-                100.0 * u.k,
-                100.0 * u.h,
-                100.0 * u.t
-            ),
-        }
-    }
+/// The cost of a study of `runs` runs of `valid`, in robot-steps (compare with
+/// [`BUDGET_ROBOT_STEPS`]).
+#[must_use]
+pub fn study_cost(valid: &tandem_scenario::ValidScenario, runs: usize) -> f64 {
+    runs as f64 * valid.config().robots.len() as f64 * valid.steps() as f64
 }
 
 /// One run of the study.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct McRun {
     /// Run index.
     pub run: usize,
@@ -238,7 +72,7 @@ pub struct McRun {
 }
 
 /// p50, p95 and the maximum of one metric (nearest-rank percentiles).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Percentiles {
     /// Median.
     pub p50: f64,
@@ -263,18 +97,27 @@ impl Percentiles {
     }
 }
 
+tandem_json::schema!(
+    /// The schema tag of a [`MonteCarloReport`] (`monte_carlo.json`).
+    pub MonteCarloSchema = "tandem.monte_carlo/1"
+);
+
 /// `monte_carlo.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MonteCarloReport {
+    /// `"tandem.monte_carlo/1"`.
+    #[serde(default)]
+    pub schema: tandem_json::Schema<MonteCarloSchema>,
     /// Runs made.
     pub runs: usize,
     /// The study's seed.
     pub seed: u64,
-    /// The relative half-widths of the box, or the relative standard deviations of a
-    /// Gaussian spread.
-    pub uncertainty: Uncertainty,
-    /// How the plants were drawn (`kind`: `uniform_box` or `gaussian`, with its parameters).
-    pub distribution: Spread,
+    /// The relative half-widths of the box around the first actuator's design plant, or the
+    /// relative standard deviations of a Gaussian spread.
+    pub uncertainty: RelativeWidths,
+    /// How the plants were drawn (`kind`: `uniform_box` or `gaussian`, with its parameters;
+    /// see [`tandem_plant::uncertainty`]).
+    pub distribution: Uncertainty,
     /// Gaussian draws rejected for leaving the physical plants (0 for a box).
     pub redrawn: usize,
     /// Fraction of runs whose verdict passed.
@@ -359,19 +202,20 @@ pub fn monte_carlo(
     scenario: &Scenario,
     runs: usize,
     seed: u64,
-    spread: impl Into<Spread>,
+    spread: impl Into<Uncertainty>,
     progress: impl Fn(usize) + Sync,
 ) -> Result<MonteCarloReport, RunError> {
-    let spread: Spread = spread.into();
+    let spread: Uncertainty = spread.into();
     let redrawn = AtomicUsize::new(0);
-    if runs == 0 || runs > MAX_RUNS {
-        return Err(RunError::MonteCarlo(format!(
-            "{runs} runs is out of range: accepted 1..={MAX_RUNS}"
-        )));
-    }
+    check_runs(runs)?;
     // Validated (and so tuned) once: every run keeps the nominal design and only swaps the
     // plants it simulates.
     let nominal = scenario.validate()?;
+    let reference = nominal
+        .config()
+        .robots
+        .first()
+        .map(|r| r.actuators()[0].design);
     let start = Instant::now();
     let done = AtomicUsize::new(0);
     let per_run = (0..runs)
@@ -379,7 +223,9 @@ pub fn monte_carlo(
         .map(|i| {
             let mut rng = run_rng(seed, i);
             let mut perturb = |w: &mut WheelSetup| -> Result<(), RunError> {
-                let (q, rejected) = spread.draw(&w.design, &mut rng)?;
+                let (q, rejected) = spread
+                    .draw(&w.design, &mut rng)
+                    .map_err(|e| RunError::MonteCarlo(format!("a drawn plant: {e}")))?;
                 w.actual = q;
                 redrawn.fetch_add(rejected, Ordering::Relaxed);
                 Ok(())
@@ -413,9 +259,13 @@ pub fn monte_carlo(
     };
     let min_distance = col(|r| r.min_distance_m);
     Ok(MonteCarloReport {
+        schema: tandem_json::Schema::default(),
         runs,
         seed,
-        uncertainty: spread.widths(),
+        uncertainty: match reference {
+            Some(p) => spread.widths(&p),
+            None => spread.widths(&tandem_plant::Fopdt::seed_right()),
+        },
         distribution: spread,
         redrawn: redrawn.into_inner(),
         pass_rate: frac(&|r| r.passed),
@@ -518,13 +368,13 @@ pub fn histogram_svg(r: &MonteCarloReport) -> Result<String, ReportError> {
     pts.push((lo + bins as f64 * width, 0.0));
     let u = r.uncertainty;
     let spread = match r.distribution {
-        Spread::UniformBox(_) => format!(
+        Uncertainty::UniformBox(_) => format!(
             "k +-{:.0} %, h +-{:.0} %, T +-{:.0} %",
             100.0 * u.k,
             100.0 * u.h,
             100.0 * u.t
         ),
-        Spread::Gaussian(_) => format!(
+        Uncertainty::Gaussian(_) => format!(
             "identified covariance, 1 sd k {:.1} %, h {:.1} %, T {:.1} %",
             100.0 * u.k,
             100.0 * u.h,
@@ -546,6 +396,11 @@ pub fn histogram_svg(r: &MonteCarloReport) -> Result<String, ReportError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use tandem_plant::{BoxSpread, Fopdt, RelativeGaussian};
+
+    fn boxed(k: f64, h: f64, t: f64) -> Uncertainty {
+        BoxSpread::relative(k, h, t).unwrap().into()
+    }
 
     #[test]
     fn percentiles_are_nearest_rank() {
@@ -568,7 +423,7 @@ mod tests {
 
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
-        let u = Uncertainty::new(0.1, 0.2, 0.2).unwrap();
+        let u = boxed(0.1, 0.2, 0.2);
         let one = rayon::ThreadPoolBuilder::new()
             .num_threads(1)
             .build()
@@ -591,12 +446,12 @@ mod tests {
 
     #[test]
     fn the_drawn_plants_stay_in_the_box() {
-        let u = Uncertainty::new(0.1, 0.2, 0.3).unwrap();
+        let u = boxed(0.1, 0.2, 0.3);
         let p = Fopdt::seed_right();
         let mut rng = run_rng(1, 0);
         let (mut kmin, mut kmax) = (f64::INFINITY, 0.0f64);
         for _ in 0..2000 {
-            let q = u.draw(&p, &mut rng).unwrap();
+            let (q, _) = u.draw(&p, &mut rng).unwrap();
             assert!((q.k() / p.k() - 1.0).abs() <= 0.1);
             assert!((q.h() / p.h() - 1.0).abs() <= 0.2);
             assert!((q.t() / p.t() - 1.0).abs() <= 0.3);
@@ -605,16 +460,16 @@ mod tests {
         }
         // The draws fill the box (uniform: 2000 draws come within 1 % of both ends).
         assert!(kmin < 0.901 && kmax > 1.099, "{kmin} {kmax}");
-        assert!(Uncertainty::new(0.0, 0.0, 0.0).is_err());
-        assert!(Uncertainty::new(1.0, 0.0, 0.0).is_err());
-        assert!(Uncertainty::new(-0.1, 0.0, 0.0).is_err());
+        assert!(BoxSpread::relative(0.0, 0.0, 0.0).is_err());
+        assert!(BoxSpread::relative(1.0, 0.0, 0.0).is_err());
+        assert!(BoxSpread::relative(-0.1, 0.0, 0.0).is_err());
     }
 
     #[test]
     fn a_vanishing_box_reproduces_the_nominal_run() {
         // An independent route to run 0: the nominal scenario simulated on its own.
         let scn = short();
-        let u = Uncertainty::new(1e-12, 1e-12, 1e-12).unwrap();
+        let u = boxed(1e-12, 1e-12, 1e-12);
         let mc = monte_carlo(&scn, 1, 3, u, |_| {}).unwrap();
         let v = scn.validate().unwrap();
         let s = tandem_robot::simulate(v.formation(), &mut Discard, |_| {}).unwrap();
@@ -639,10 +494,10 @@ mod tests {
         assert!(kinds.contains(&"ackermann"), "{kinds:?}");
         let n = actuators(&mut cfg).count();
         assert_eq!(n, 2 * cfg.robots.len());
-        let u = Uncertainty::new(0.1, 0.2, 0.2).unwrap();
+        let u = boxed(0.1, 0.2, 0.2);
         let mut rng = run_rng(4, 0);
         for w in actuators(&mut cfg) {
-            w.actual = u.draw(&w.design, &mut rng).unwrap();
+            w.actual = u.draw(&w.design, &mut rng).unwrap().0;
         }
         for r in &cfg.robots {
             for w in r.actuators() {
@@ -685,7 +540,9 @@ mod tests {
     fn gaussian_draws_have_the_identified_covariance() {
         let p = Fopdt::seed_right();
         let (sd, r) = ([0.02, 0.05, 0.04], [-0.3, 0.5, -0.6]);
-        let g = RelativeGaussian::from_identification(&p, &covariance(&p, sd, r)).unwrap();
+        let g: Uncertainty = RelativeGaussian::from_covariance(&p, &covariance(&p, sd, r))
+            .unwrap()
+            .into();
         // The design plant of a draw need not be the identified one: the spread is relative.
         let design = Fopdt::seed_left();
         let mut rng = run_rng(9, 0);
@@ -725,9 +582,10 @@ mod tests {
     #[test]
     fn wide_gaussians_are_truncated_to_physical_plants() {
         let p = Fopdt::seed_right();
-        let g =
-            RelativeGaussian::from_identification(&p, &covariance(&p, [0.1, 0.6, 0.1], [0.0; 3]))
-                .unwrap();
+        let g: Uncertainty =
+            RelativeGaussian::from_covariance(&p, &covariance(&p, [0.1, 0.6, 0.1], [0.0; 3]))
+                .unwrap()
+                .into();
         let mut rng = run_rng(2, 0);
         let mut rejected = 0;
         for _ in 0..2000 {
@@ -745,25 +603,24 @@ mod tests {
         let mut c = covariance(&p, [0.02, 0.05, 0.04], [0.0; 3]);
         c[0][1] = 10.0 * (c[0][0] * c[1][1]).sqrt(); // |correlation| > 1
         c[1][0] = c[0][1];
-        let e = RelativeGaussian::from_identification(&p, &c).unwrap_err();
+        let e = RelativeGaussian::from_covariance(&p, &c).unwrap_err();
         assert!(e.to_string().contains("positive definite"), "{e}");
-        let e =
-            RelativeGaussian::from_identification(&p, &covariance(&p, [0.02, 1.5, 0.04], [0.0; 3]))
-                .unwrap_err();
+        let e = RelativeGaussian::from_covariance(&p, &covariance(&p, [0.02, 1.5, 0.04], [0.0; 3]))
+            .unwrap_err();
         assert!(e.to_string().contains("of h"), "{e}");
         let no_delay = Fopdt::new(1.0, 0.0, 0.05).unwrap();
-        let e = RelativeGaussian::from_identification(
+        let e = RelativeGaussian::from_covariance(
             &no_delay,
             &covariance(&p, [0.02, 0.05, 0.04], [0.0; 3]),
         )
         .unwrap_err();
-        assert!(e.to_string().contains("non-zero"), "{e}");
+        assert!(e.to_string().contains("the estimate is 0"), "{e}");
     }
 
     #[test]
     fn gaussian_studies_do_not_depend_on_the_thread_count() {
         let p = Fopdt::seed_right();
-        let g = RelativeGaussian::from_identification(
+        let g = RelativeGaussian::from_covariance(
             &p,
             &covariance(&p, [0.05, 0.1, 0.1], [0.2, 0.0, -0.4]),
         )

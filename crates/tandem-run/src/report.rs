@@ -3,18 +3,26 @@
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_robot::engine::{Sample, SampleSink};
 use tandem_robot::{InnerLoop, RobotError, Summary};
 use tandem_scenario::{ValidScenario, WheelDesign};
 
 use crate::RunError;
 
+tandem_json::schema!(
+    /// The schema tag of a [`RunReport`] (`summary.json`).
+    pub RunSchema = "tandem.run/1"
+);
+
 /// Everything `summary.json` holds: the engine's [`Summary`] (flattened: `law`, `robots`,
 /// the law's `errors`, `min_distance_m`, `collision`, `safety`, `stall`, `checks`,
 /// `verdict`, ...), what was run and how long it took.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunReport {
+    /// `"tandem.run/1"`.
+    #[serde(default)]
+    pub schema: tandem_json::Schema<RunSchema>,
     /// What the engine measured, and the verdict.
     #[serde(flatten)]
     pub summary: Summary,
@@ -123,6 +131,7 @@ pub fn run_until(
     let sink_time_s = timed.spent.as_secs_f64();
     let compute_time_s = total.saturating_sub(timed.spent).as_secs_f64();
     Ok(RunReport {
+        schema: tandem_json::Schema::default(),
         summary,
         scenario: source.to_string(),
         inner_loop: cfg.inner_loop,

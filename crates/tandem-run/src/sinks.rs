@@ -10,7 +10,7 @@
 
 use std::io::Write;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_robot::engine::{OwnedSample, RobotSample, Sample, SampleSink};
 use tandem_robot::kinds::Kind;
 use tandem_robot::{FormationConfig, Law, RobotError};
@@ -92,7 +92,7 @@ pub fn fleet_header(cfg: &FormationConfig) -> Vec<String> {
 }
 
 /// One robot's part of a pair row, in [`ROBOT_COLUMNS`] order.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct PairRobotRow {
     x: f64,
     y: f64,
@@ -128,14 +128,14 @@ impl From<&RobotSample> for PairRobotRow {
 }
 
 /// A pair row of `timeseries.csv`, in [`timeseries_header`] order.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct PairRow {
     formation: [f64; 13],
     robots: [PairRobotRow; 2],
 }
 
 /// One robot's part of an N-robot row.
-#[derive(Serialize)]
+#[derive(Serialize, Deserialize)]
 struct FleetRobotRow {
     x: f64,
     y: f64,

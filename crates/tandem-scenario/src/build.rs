@@ -1,7 +1,7 @@
 //! From a parsed [`Scenario`] to a [`ValidScenario`]: every actuator's PI designed, every
 //! value checked once, errors named by their scenario key.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::AntiWindup;
 use tandem_plant::Fopdt;
 use tandem_robot::law::{Law, LawName};
@@ -21,17 +21,50 @@ use crate::{
 /// Longest robot name \[characters\].
 pub const MAX_NAME_CHARS: usize = 64;
 
+/// Which of a robot's actuators a PI drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Actuator {
+    /// A differential robot's right wheel.
+    Right,
+    /// A differential robot's left wheel.
+    Left,
+    /// A steered robot's drive (speed) actuator.
+    Drive,
+    /// A steered robot's steering actuator.
+    Steering,
+}
+
+impl Actuator {
+    /// The name used in reports and messages.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Right => "right",
+            Self::Left => "left",
+            Self::Drive => "drive",
+            Self::Steering => "steering",
+        }
+    }
+}
+
+impl std::fmt::Display for Actuator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// An actuator's PI design, as reported next to a simulation.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WheelDesign {
     /// Robot name.
     pub robot: String,
     /// `right`, `left`, `drive` or `steering`.
-    pub wheel: &'static str,
+    pub wheel: Actuator,
     /// Design plant.
     pub plant: Fopdt,
     /// Tuning method.
-    pub method: &'static str,
+    pub method: MethodName,
     /// Proportional gain \[V/(rad/s)\].
     pub kp: f64,
     /// Integral gain \[V/rad\].
@@ -198,6 +231,8 @@ impl Scenario {
         };
         let f = &self.formation;
         let n = self.robots.len();
+        // Before any per-robot (and pairwise) work: the fleet-size cap.
+        tandem_robot::engine::check_work(n, 0)?;
         let law_name = match (f.kind, f.law) {
             (FormationKind::Pair, None | Some(LawName::Pair)) => LawName::Pair,
             (FormationKind::Pair, Some(l)) => {
@@ -277,6 +312,15 @@ impl Scenario {
                         .into(),
                 ));
             }
+            if r.tuning == MethodName::SigmaMs {
+                return Err(inv(
+                    &format!("{key}.tuning"),
+                    "= \"sigma_ms\" needs an Ms limit, which scenarios do not take; use \
+                     \"sigma\", or design with `tandem tune --method sigma --max-ms X` and give \
+                     the gains with tuning = \"manual\""
+                        .into(),
+                ));
+            }
             for (k, given, used) in [
                 ("lambda", r.lambda.is_some(), r.tuning == MethodName::Lambda),
                 ("tau_c", r.tau_c.is_some(), r.tuning == MethodName::Simc),
@@ -310,12 +354,13 @@ impl Scenario {
                     finite_positive(&format!("{key}.{k}"), v, inv)?;
                 }
             }
-            let mut actuator = |name: &'static str,
+            let mut actuator = |which: Actuator,
                                 field: String,
                                 design: Fopdt,
                                 actual: Option<Fopdt>,
                                 gains: Option<[f64; 2]>|
              -> Result<WheelSetup, ScenarioError> {
+                let name = which.name();
                 for (k, p) in [
                     (field.clone(), Some(design)),
                     (format!("{field}_actual"), actual),
@@ -349,7 +394,7 @@ impl Scenario {
                 }
                 designs.push(WheelDesign {
                     robot: r.name.clone(),
-                    wheel: name,
+                    wheel: which,
                     plant: design,
                     method: d.method,
                     kp: d.gains.kp(),
@@ -375,14 +420,14 @@ impl Scenario {
                     let drive = DiffDrive::new(d.wheel_radius, d.half_track, d.point_offset)
                         .map_err(|e| e.rename(|n| format!("{key}.{n}")))?;
                     let right = actuator(
-                        "right",
+                        Actuator::Right,
                         format!("{key}.right_wheel"),
                         d.right_wheel,
                         d.right_wheel_actual,
                         d.right_gains,
                     )?;
                     let left = actuator(
-                        "left",
+                        Actuator::Left,
                         format!("{key}.left_wheel"),
                         d.left_wheel,
                         d.left_wheel_actual,
@@ -402,14 +447,14 @@ impl Scenario {
                 }
                 RobotKind::Ackermann(k) | RobotKind::Tricycle(k) => {
                     let drive = actuator(
-                        "drive",
+                        Actuator::Drive,
                         format!("{key}.drive"),
                         k.drive,
                         k.drive_actual,
                         None,
                     )?;
                     let steering = actuator(
-                        "steering",
+                        Actuator::Steering,
                         format!("{key}.steering"),
                         k.steering,
                         k.steering_actual,

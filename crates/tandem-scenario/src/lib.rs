@@ -38,7 +38,7 @@ use tandem_robot::{InnerLoop, PlanarPath, Scalar};
 use tandem_tuning::rules::MethodName;
 use thiserror::Error;
 
-pub use build::{ValidScenario, WheelDesign};
+pub use build::{Actuator, ValidScenario, WheelDesign};
 
 /// The built-in default scenario (the paper's two-robot formation).
 pub const DEFAULT_TOML: &str = include_str!("default.toml");
@@ -201,16 +201,8 @@ pub enum DeadlockRule {
     None,
 }
 
-/// `[formation] kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FormationKind {
-    /// The paper's two-robot law, eq. (7): `distance` and `bearing` (the default).
-    #[default]
-    Pair,
-    /// N ≥ 2 robots holding their `offset`s in the formation frame.
-    Shape,
-}
+/// `[formation] kind`: the formation family, [`tandem_robot::FormationKind`].
+pub use tandem_robot::FormationKind;
 
 /// Formation gains: one number for every coordinate, or a list.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -387,7 +379,7 @@ pub struct Robot {
 }
 
 /// `[[robots]] kind` and that kind's own keys.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum RobotKind {
     /// Differential drive, controlled at an off-axle point (the default).
@@ -799,6 +791,54 @@ mod tests {
             Ok(()) => panic!("accepted:\n{text}"),
             Err(e) => e.to_string(),
         }
+    }
+
+    /// A shape of `n` differential robots on a 1 m lattice.
+    fn fleet(n: usize, duration: f64) -> String {
+        let sp = duration / 10.0;
+        let mut t = format!(
+            "[simulation]\nduration = {duration}\nstep = 0.001\ncontrol_period = 0.001\n\
+             [output]\nsample_period = {sp}\n[evaluation]\nsettling_time = 1.0\n\
+             [trajectory]\nkind = \"line\"\nstart = [0.0, 0.0]\nvelocity = [0.1, 0.0]\n\
+             [formation]\nkind = \"shape\"\ngains = 0.5\n"
+        );
+        for i in 0..n {
+            let (x, y) = ((i % 20) as f64, (i / 20) as f64);
+            t += &format!(
+                "[[robots]]\nname = \"r{i}\"\npose = [{x}, {y}, 0.0]\noffset = [{x}, {y}]\n\
+                 wheel_radius = 0.035\nhalf_track = 0.1\npoint_offset = 0.1\nvoltage_limit = 12.0\nradius = 0.13\n\
+                 right_wheel = {{ k = 1.0646, h = 0.084, T = 0.056 }}\n\
+                 left_wheel = {{ k = 1.0646, h = 0.084, T = 0.056 }}\n"
+            );
+        }
+        t
+    }
+
+    #[test]
+    fn regression_fleet_size_and_work_are_capped_naming_the_cap() {
+        // 1000 robots took 22.5 s before the cap; now refused before any design is made.
+        let e = err(&fleet(1000, 1.0));
+        assert!(e.contains("robots: 1000 robots; at most 256"), "{e}");
+        // 10 robots for 3e5 s at 1 ms: 3e8 steps (under the step cap) but 3e9 robot-steps.
+        let e = err(&fleet(10, 3e5));
+        assert!(
+            e.contains("simulation.step") && e.contains("at most 2e9 are supported"),
+            "{e}"
+        );
+        // The cap itself is accepted.
+        Scenario::parse(&fleet(256, 1.0))
+            .unwrap()
+            .validate()
+            .unwrap();
+    }
+
+    #[test]
+    fn regression_sigma_ms_is_refused_in_scenarios_with_the_way_out() {
+        let e = err(&DEFAULT_TOML.replacen("tuning = \"sigma\"", "tuning = \"sigma_ms\"", 1));
+        assert!(
+            e.contains("needs an Ms limit") && e.contains("--max-ms"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! detection and an argument-principle check.
 
 use num_complex::Complex64;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::argument::count_roots_in_rectangle;
 use crate::igd::generator_eigenvalues;
@@ -39,7 +39,7 @@ impl RootOptions {
 }
 
 /// One characteristic root.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Root {
     /// Real part \[1/s\] (decay rate if negative).
     pub re: f64,
@@ -60,7 +60,7 @@ impl Root {
 }
 
 /// How the completeness of the root list was established.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Verification {
     /// Delay-free: all roots of the polynomial are its companion eigenvalues.
@@ -81,7 +81,7 @@ pub enum Verification {
 }
 
 /// Roots right of `re_min`, sorted by decreasing real part (then decreasing imaginary part).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Spectrum {
     /// The roots, conjugate pairs both listed.
     pub roots: Vec<Root>,

@@ -1,7 +1,7 @@
 //! Full, exact-delay analysis of one PI design: roots, step and disturbance responses, margins,
 //! position in the stability region.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use tandem_pi::PiGains;
 use tandem_plant::{
@@ -12,7 +12,7 @@ use tandem_spectrum::Root;
 
 use crate::closed_loop::closed_loop_spectrum;
 use crate::region::{stability_region, StabilityRegion};
-use crate::rules::{pi_sigma, tune, Method, SigmaDesign};
+use crate::rules::{pi_sigma, tune, Method, MethodName, SigmaDesign};
 use crate::{margins, Margins, TuningError};
 
 /// Simulation settings for the responses.
@@ -58,11 +58,33 @@ impl AnalysisOptions {
     }
 }
 
+/// Which PI the responses simulate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Controller {
+    /// The continuous PI of the analysis, `C(s) = Kp + Ki/s`.
+    Continuous,
+    /// The sampled PI with a zero-order hold at a control period.
+    Digital,
+}
+
+impl Controller {
+    /// `Digital` when a control period is given.
+    #[must_use]
+    pub fn for_period(control_period: Option<f64>) -> Self {
+        if control_period.is_some() {
+            Self::Digital
+        } else {
+            Self::Continuous
+        }
+    }
+}
+
 /// Which loop the metrics describe, and how their accuracy was established.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Numerics {
     /// `"continuous"` (the PI of the analysis) or `"digital"` (sampled PI, zero-order hold).
-    pub controller: &'static str,
+    pub controller: Controller,
     /// Control period of the digital PI \[s\].
     pub control_period_s: Option<f64>,
     /// Simulated horizon \[s\].
@@ -74,7 +96,7 @@ pub struct Numerics {
 }
 
 /// Where a design sits relative to the stability region and the PI-sigma optimum.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RegionPosition {
     /// Inside the σ = 0 stability region (D-partition polygon).
     pub inside_stability_region: bool,
@@ -85,10 +107,10 @@ pub struct RegionPosition {
 }
 
 /// Everything tandem reports about one design; field names are a JSON contract.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DesignReport {
     /// Method name.
-    pub method: &'static str,
+    pub method: MethodName,
     /// Proportional gain \[V/(rad/s)\].
     pub kp: f64,
     /// Integral gain \[V/rad\].
@@ -98,7 +120,7 @@ pub struct DesignReport {
     /// Standard-form gain `Kc = Kp`.
     pub kc: f64,
     /// Rule parameters (e.g. `lambda_s`, `tau_c_s`).
-    pub parameters: BTreeMap<&'static str, f64>,
+    pub parameters: BTreeMap<String, f64>,
     /// Largest real part of the closed-loop roots \[1/s\].
     pub spectral_abscissa: Option<f64>,
     /// `−spectral_abscissa`, the exponential decay rate \[1/s\].
@@ -207,7 +229,7 @@ pub fn analyse(
 pub fn analyse_gains(
     ctx: &PlantContext,
     gains: &PiGains,
-    method: &'static str,
+    method: MethodName,
     opts: &AnalysisOptions,
 ) -> Result<Analysis, TuningError> {
     let plant = &ctx.plant;
@@ -307,11 +329,7 @@ pub fn responses(
         servo: sv.response,
         regulator: rg.response,
         numerics: Numerics {
-            controller: if opts.control_period.is_some() {
-                "digital"
-            } else {
-                "continuous"
-            },
+            controller: Controller::for_period(opts.control_period),
             control_period_s: opts.control_period,
             duration_s: duration,
             step: csv,

@@ -1,6 +1,6 @@
 //! The closed PI–FOPDT loop as a quasi-polynomial.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 use tandem_spectrum::{rightmost_roots, QuasiPolynomial, RootOptions, Spectrum};
@@ -48,7 +48,7 @@ pub fn is_sigma_stable(plant: &Fopdt, gains: &PiGains, sigma: f64) -> Result<boo
 }
 
 /// What the spectrum says about stability, honestly.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Stability {
     /// Every root has `Re s ≤ −decay_rate < 0`, verified complete.

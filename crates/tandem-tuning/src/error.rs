@@ -49,16 +49,6 @@ pub enum TuningError {
         /// Details.
         detail: String,
     },
-    /// A bad plant uncertainty.
-    #[error("uncertainty of {parameter}: {why} (got {value})")]
-    BadUncertainty {
-        /// `k`, `h` or `T`.
-        parameter: &'static str,
-        /// Offending value.
-        value: f64,
-        /// Why, in words.
-        why: &'static str,
-    },
     /// A method of a single-method request failed.
     #[error("method '{method}': {source}")]
     Method {

@@ -21,7 +21,7 @@
 //! Settling times are jump-discontinuous in the gains, so no gradient method is used.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::{
     continuous_metrics_until, continuous_response, Accuracy, EarlyStop, Fopdt, LoopSpec,
@@ -48,7 +48,7 @@ const ZOOM_LEVELS: usize = 6;
 const STARTS: usize = 6;
 
 /// The `fastest` problem.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FastestSpec {
     /// Largest overshoot allowed \[%\], ≥ 0 (default 0).
     pub max_overshoot_pct: f64,
@@ -76,7 +76,7 @@ impl Default for FastestSpec {
 }
 
 /// How a `fastest` design was found and checked.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FastestInfo {
     /// The problem solved.
     pub spec: FastestSpec,

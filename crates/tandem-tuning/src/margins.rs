@@ -14,7 +14,7 @@
 //! * maximum sensitivity `Ms = max_ω |1/(1 + L(jω))|` (grid, then golden-section refinement).
 
 use num_complex::Complex64;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
@@ -22,7 +22,7 @@ use tandem_plant::Fopdt;
 use crate::TuningError;
 
 /// Classical margins of one loop. `None` where the crossover does not exist.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Margins {
     /// Gain margin (factor) at the worst phase crossover.
     pub gain_margin: Option<f64>,

@@ -4,20 +4,41 @@
 
 use std::io::Write;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_plant::{DisturbanceMetrics, Fopdt, StepMetrics};
 
-use crate::analysis::{analyse, Analysis, AnalysisOptions, DesignReport, Numerics, PlantContext};
+use crate::analysis::{
+    analyse, Analysis, AnalysisOptions, Controller, DesignReport, Numerics, PlantContext,
+};
 use crate::region::{largest_feasible_sigma, stability_region_with, RegionOptions};
 use crate::robust::{worst_case, PlantBox, RobustReport};
+use crate::rules::MethodName;
 use crate::rules::{pi_sigma, tune};
 use crate::{Method, StabilityRegion, TuningError};
+use tandem_json::Schema;
+
+tandem_json::schema!(
+    /// The schema tag of a [`TuneReport`].
+    pub TuneSchema = "tandem.tune/1"
+);
+tandem_json::schema!(
+    /// The schema tag of a [`StepReport`].
+    pub StepSchema = "tandem.step/1"
+);
+tandem_json::schema!(
+    /// The schema tag of a [`RootsReport`].
+    pub RootsSchema = "tandem.roots/1"
+);
+tandem_json::schema!(
+    /// The schema tag of a [`RegionReport`].
+    pub RegionSchema = "tandem.region/1"
+);
 
 /// A method that could not be applied to this plant, and why.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Skipped {
     /// Method name.
-    pub method: &'static str,
+    pub method: MethodName,
     /// The reason, as the library put it.
     pub reason: String,
 }
@@ -69,7 +90,7 @@ pub fn analyse_methods(
             }),
             Err(e) => {
                 return Err(TuningError::Method {
-                    method: m.name(),
+                    method: m.name().name(),
                     source: Box::new(e),
                 })
             }
@@ -179,7 +200,7 @@ pub fn responses_csv<W: Write>(
 }
 
 /// The plant as the JSON reports name it: `{name, k, h, T}` (k in (rad/s)/V, h and T in s).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlantInfo {
     /// Display name: a built-in plant's name, `custom`, or where it came from.
     pub name: String,
@@ -206,7 +227,7 @@ impl PlantInfo {
 }
 
 /// How the responses of a [`TuneReport`] were simulated.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimulationInfo {
     /// Simulated horizon \[s\].
     pub duration_s: f64,
@@ -215,13 +236,13 @@ pub struct SimulationInfo {
     /// Settling band, a fraction of the step.
     pub settling_band: f64,
     /// `"continuous"` or `"digital"` (sampled PI, zero-order hold).
-    pub controller: &'static str,
+    pub controller: Controller,
     /// Control period of the digital PI \[s\].
     pub control_period_s: Option<f64>,
 }
 
 /// Two independent routes to the PI-sigma optimum σ*.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SigmaChecks {
     /// σ* from the triple-root formula \[1/s\].
     pub sigma_star_formula: Option<f64>,
@@ -232,8 +253,11 @@ pub struct SigmaChecks {
 
 /// What `tandem tune --json` prints and `POST /api/tune` returns; field names are a JSON
 /// contract.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TuneReport {
+    /// `"tandem.tune/1"`.
+    #[serde(default)]
+    pub schema: Schema<TuneSchema>,
     /// The plant.
     pub plant: PlantInfo,
     /// One report per applicable method, in the order given.
@@ -266,6 +290,7 @@ impl TuneReport {
         };
         let (duration_s, dt_s) = opts.effective(plant);
         Ok(Self {
+            schema: Schema::default(),
             plant: PlantInfo::new(name, plant),
             designs: m.analyses.iter().map(|x| x.report.clone()).collect(),
             skipped: m.skipped.clone(),
@@ -273,11 +298,7 @@ impl TuneReport {
                 duration_s,
                 dt_s,
                 settling_band: opts.settling_band,
-                controller: if opts.control_period.is_some() {
-                    "digital"
-                } else {
-                    "continuous"
-                },
+                controller: Controller::for_period(opts.control_period),
                 control_period_s: opts.control_period,
             },
             checks: SigmaChecks {
@@ -289,10 +310,10 @@ impl TuneReport {
 }
 
 /// The metrics of one design in a [`StepReport`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepRow {
     /// Method name.
-    pub method: &'static str,
+    pub method: MethodName,
     /// Proportional gain \[V/(rad/s)\].
     pub kp: f64,
     /// Integral gain \[V/rad\].
@@ -309,8 +330,11 @@ pub struct StepRow {
 
 /// What `tandem step --json` prints (and the metrics part of `POST /api/step`); field names
 /// are a JSON contract.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepReport {
+    /// `"tandem.step/1"`.
+    #[serde(default)]
+    pub schema: Schema<StepSchema>,
     /// The plant.
     pub plant: PlantInfo,
     /// One row per applicable method.
@@ -324,6 +348,7 @@ impl StepReport {
     #[must_use]
     pub fn new(name: &str, plant: &Fopdt, m: &MethodsAnalysis) -> Self {
         Self {
+            schema: Schema::default(),
             plant: PlantInfo::new(name, plant),
             responses: m
                 .analyses
@@ -343,12 +368,63 @@ impl StepReport {
     }
 }
 
+/// What `tandem roots --json` prints: the rightmost closed-loop roots of given gains and what
+/// they say about stability; field names are a JSON contract.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RootsReport {
+    /// `"tandem.roots/1"`.
+    #[serde(default)]
+    pub schema: Schema<RootsSchema>,
+    /// The plant.
+    pub plant: PlantInfo,
+    /// Proportional gain \[V/(rad/s)\].
+    pub kp: f64,
+    /// Integral gain \[V/rad\].
+    pub ki: f64,
+    /// Asymptotically stable (`stability` is `stable` or `stable_beyond`).
+    pub stable: bool,
+    /// The classification of [`crate::closed_loop::classify`].
+    pub stability: crate::closed_loop::Stability,
+    /// The roots right of `spectrum.re_min`, verified complete or not.
+    pub spectrum: tandem_spectrum::Spectrum,
+}
+
+impl RootsReport {
+    /// The roots of `1 + C(s) G(s) = 0` for `gains` around `plant` (named `name`) right of
+    /// `re_min` \[1/s\] (`None`: `-2/h`, see [`crate::closed_loop::closed_loop_spectrum`]).
+    pub fn new(
+        name: &str,
+        plant: &Fopdt,
+        gains: &tandem_pi::PiGains,
+        re_min: Option<f64>,
+    ) -> Result<Self, TuningError> {
+        if let Some(r) = re_min.filter(|r| !r.is_finite()) {
+            return Err(TuningError::BadParameter {
+                name: "re_min",
+                value: r,
+                accepted: "a finite real part [1/s]",
+            });
+        }
+        let spectrum = crate::closed_loop::closed_loop_spectrum(plant, gains, re_min)?;
+        let stability = crate::closed_loop::classify(plant, gains, &spectrum);
+        Ok(Self {
+            schema: Schema::default(),
+            plant: PlantInfo::new(name, plant),
+            kp: gains.kp(),
+            ki: gains.ki(),
+            stable: stability.is_stable(),
+            stability,
+            spectrum,
+        })
+    }
+}
+
 /// Fewest and most points on each boundary arc of a [`RegionReport`] (the most bounds the
 /// memory: each level then holds at most 1.6 MB of polygon).
 pub const REGION_POINTS: std::ops::RangeInclusive<usize> = 8..=100_000;
 
 /// One decay level of a [`RegionReport`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegionLevel {
     /// Decay level σ \[1/s\].
     pub sigma: f64,
@@ -357,10 +433,10 @@ pub struct RegionLevel {
 }
 
 /// A design marked in a [`RegionReport`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegionDesign {
     /// Method name.
-    pub method: &'static str,
+    pub method: MethodName,
     /// Proportional gain \[V/(rad/s)\].
     pub kp: f64,
     /// Integral gain \[V/rad\].
@@ -371,8 +447,11 @@ pub struct RegionDesign {
 
 /// What `tandem region --json` prints and `POST /api/region` returns; field names are a JSON
 /// contract.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RegionReport {
+    /// `"tandem.region/1"`.
+    #[serde(default)]
+    pub schema: Schema<RegionSchema>,
     /// The plant.
     pub plant: PlantInfo,
     /// The PI-sigma optimum σ* \[1/s\], when it exists.
@@ -447,7 +526,7 @@ impl RegionReport {
                 }
                 Err(e) if strict => {
                     return Err(TuningError::Method {
-                        method: m.name(),
+                        method: m.name().name(),
                         source: Box::new(e),
                     })
                 }
@@ -455,6 +534,7 @@ impl RegionReport {
             }
         }
         Ok(Self {
+            schema: Schema::default(),
             plant: PlantInfo::new(name, plant),
             sigma_star: pi_sigma(plant).ok().map(|d| d.sigma_star),
             levels,
@@ -479,7 +559,10 @@ mod tests {
             method: m,
             reason: "same".into(),
         };
-        assert_eq!(no_method_reasons(&[s("a"), s("b")]), "same (every method)");
+        assert_eq!(
+            no_method_reasons(&[s(MethodName::Sigma), s(MethodName::Lambda)]),
+            "same (every method)"
+        );
     }
 
     #[test]

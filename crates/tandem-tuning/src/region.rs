@@ -12,7 +12,7 @@
 //! argument-principle root count; it is selected by that check, never assumed.
 
 use num_complex::Complex64;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 
@@ -39,7 +39,7 @@ impl Default for RegionOptions {
 
 /// The σ-stable set of PI gains: every `(Kp, Ki)` inside gives closed-loop roots with
 /// `Re s < −σ`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StabilityRegion {
     /// Decay level σ \[1/s\].
     pub sigma: f64,
@@ -354,7 +354,10 @@ mod tests {
             let r = stability_region(&p, 0.999 * d.sigma_star).unwrap().unwrap();
             let c = r.centroid();
             let size = r0.area.sqrt();
-            assert!(((c[0] - d.kp).powi(2) + (c[1] - d.ki).powi(2)).sqrt() < 0.01 * size);
+            assert!(
+                ((c[0] - d.gains().kp()).powi(2) + (c[1] - d.gains().ki()).powi(2)).sqrt()
+                    < 0.01 * size
+            );
             assert!(r.area < 1e-4 * r0.area);
             assert!(stability_region(&p, 1.001 * d.sigma_star)
                 .unwrap()

@@ -1,4 +1,5 @@
-//! Plant uncertainty boxes and the worst case of a PI design over them.
+//! The worst case of a PI design over a plant uncertainty box ([`PlantBox`], from
+//! `tandem_plant::uncertainty`).
 //!
 //! A box is `k ∈ [k_lo, k_hi]`, `h ∈ [h_lo, h_hi]`, `T ∈ [T_lo, T_hi]`. The worst overshoot and
 //! the worst settling time of the continuous loop are searched over a 5×5×5 grid of the box
@@ -7,27 +8,16 @@
 //! argument-principle root count ([`crate::closed_loop::is_sigma_stable`]), not by simulation.
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
+pub use tandem_plant::PlantBox;
 use tandem_plant::{continuous_metrics, Fopdt, ResponseSpec};
 
 use crate::closed_loop::is_sigma_stable;
 use crate::TuningError;
 
-/// A box of FOPDT plants.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct PlantBox {
-    /// Gain range `[lo, hi]` \[(rad/s)/V\].
-    pub k: [f64; 2],
-    /// Dead-time range \[s\].
-    pub h: [f64; 2],
-    /// Time-constant range \[s\].
-    #[serde(rename = "T")]
-    pub t: [f64; 2],
-}
-
 /// A plant of a box, for reports.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlantPoint {
     /// Gain \[(rad/s)/V\].
     pub k: f64,
@@ -38,105 +28,8 @@ pub struct PlantPoint {
     pub t: f64,
 }
 
-impl PlantBox {
-    /// The box `x (1 ± rel_x)` around `plant` for each parameter (`rel` as fractions, ≥ 0).
-    pub fn relative(
-        plant: &Fopdt,
-        rel_k: f64,
-        rel_h: f64,
-        rel_t: f64,
-    ) -> Result<Self, TuningError> {
-        for (name, v) in [("k", rel_k), ("h", rel_h), ("T", rel_t)] {
-            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-                return Err(TuningError::BadUncertainty {
-                    parameter: name,
-                    value: v,
-                    why: "a relative uncertainty must be finite, >= 0 and < 100 %",
-                });
-            }
-        }
-        let span = |x: f64, r: f64| {
-            let (a, b) = (x * (1.0 - r), x * (1.0 + r));
-            [a.min(b), a.max(b)]
-        };
-        Self::new(
-            span(plant.k(), rel_k),
-            span(plant.h(), rel_h),
-            span(plant.t(), rel_t),
-        )
-    }
-
-    /// A box from ranges; refused when empty, unordered, or containing an invalid plant
-    /// (`k = 0`, `h < 0`, `T = 0`).
-    pub fn new(k: [f64; 2], h: [f64; 2], t: [f64; 2]) -> Result<Self, TuningError> {
-        for (name, r) in [("k", k), ("h", h), ("T", t)] {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) {
-                return Err(TuningError::BadUncertainty {
-                    parameter: name,
-                    value: r[0],
-                    why: "the range is empty or not finite",
-                });
-            }
-        }
-        if k[0] <= 0.0 && k[1] >= 0.0 {
-            return Err(TuningError::BadUncertainty {
-                parameter: "k",
-                value: k[0],
-                why: "the range contains k = 0",
-            });
-        }
-        if h[0] < 0.0 {
-            return Err(TuningError::BadUncertainty {
-                parameter: "h",
-                value: h[0],
-                why: "the range contains h < 0",
-            });
-        }
-        if t[0] <= 0.0 && t[1] >= 0.0 {
-            return Err(TuningError::BadUncertainty {
-                parameter: "T",
-                value: t[0],
-                why: "the range contains T = 0",
-            });
-        }
-        Ok(Self { k, h, t })
-    }
-
-    /// Plant at fractions `(a, b, c) ∈ [0, 1]³` of the box.
-    fn at(&self, a: f64, b: f64, c: f64) -> Result<Fopdt, TuningError> {
-        let l = |r: [f64; 2], f: f64| r[0] + f * (r[1] - r[0]);
-        Ok(Fopdt::new(l(self.k, a), l(self.h, b), l(self.t, c))?)
-    }
-
-    /// `n³` plants on a uniform grid of the box (corners included; `n = 1`: the centre).
-    pub fn grid(&self, n: usize) -> Result<Vec<Fopdt>, TuningError> {
-        let f = |i: usize| {
-            if n > 1 {
-                i as f64 / (n - 1) as f64
-            } else {
-                0.5
-            }
-        };
-        let mut out = Vec::with_capacity(n * n * n);
-        for i in 0..n {
-            for j in 0..n {
-                for l in 0..n {
-                    out.push(self.at(f(i), f(j), f(l))?);
-                }
-            }
-        }
-        Ok(out)
-    }
-
-    /// The horizon used for every plant of the box: `20 (h_hi + max|T|)` \[s\].
-    #[must_use]
-    pub fn duration(&self) -> f64 {
-        20.0 * (self.h[1] + self.t[0].abs().max(self.t[1].abs()))
-    }
-}
-
 /// Worst case of one design over a box; JSON keys are a contract.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobustReport {
     /// Largest overshoot over the box \[%\]; `None` when some plant of the box is unstable.
     pub worst_overshoot_pct: Option<f64>,

@@ -51,10 +51,10 @@ proptest! {
         let (k, h, t) = (p.k(), p.h(), p.t());
         let s = Complex64::new(d.s0, 0.0);
         let e = (-h * s).exp();
-        let n = d.kp * s + d.ki;
+        let n = d.gains().kp() * s + d.gains().ki();
         let f0 = t * s * s + s + k * e * n;
-        let f1 = 2.0 * t * s + 1.0 + k * e * (d.kp - h * n);
-        let f2 = 2.0 * t + k * e * (h * h * n - 2.0 * h * d.kp);
+        let f1 = 2.0 * t * s + 1.0 + k * e * (d.gains().kp() - h * n);
+        let f2 = 2.0 * t + k * e * (h * h * n - 2.0 * h * d.gains().kp());
         // Scales of the terms in each expression.
         let s0 = (t * s * s).norm() + s.norm();
         let s1 = (2.0 * t * s).norm() + 1.0;

@@ -310,7 +310,7 @@ pub fn tune(body: &[u8]) -> Result<String, ApiError> {
 #[derive(Debug, Clone, Serialize)]
 pub struct Series {
     /// Method name.
-    pub method: &'static str,
+    pub method: tandem_tuning::rules::MethodName,
     /// Sample times \[s\] (a subset of the CLI's `step --csv` rows).
     pub t: Vec<f64>,
     /// Unit reference step: wheel speed \[rad/s\].

@@ -162,7 +162,8 @@ impl Cdp {
             if self.eval(&format!("!!({cond})")) == json!(true) {
                 return;
             }
-            let status = self.eval("document.getElementById('status').textContent");
+            // The page may still be loading: no status element yet is not an error.
+            let status = self.eval("(document.getElementById('status') || {}).textContent || ''");
             assert!(
                 Instant::now() < deadline,
                 "timed out waiting for {what}; status: {status}"

@@ -199,13 +199,13 @@ pub fn run(a: &Args) -> Result<()> {
              "Response to a unit step load disturbance at the plant input."),
             (format!("region_{n}.svg"), {
                 let marks: Vec<(&str, f64, f64)> =
-                    r.analyses.iter().map(|x| (x.report.method, x.report.kp, x.report.ki)).collect();
+                    r.analyses.iter().map(|x| (x.report.method.name(), x.report.kp, x.report.ki)).collect();
                 line_plot_svg(&region_plot(&format!("Stability regions and decay levels, {n}"), &r.regions, &marks))?
             }, "Stability regions in the (Kp, Ki) plane for decay levels 0, 25, 50, 75, 95 % of sigma*; \
                 the PI-sigma gains sit where the regions shrink to a point (paper Fig. 2)."),
             (format!("region_zoom_{n}.svg"), {
                 let marks: Vec<(&str, f64, f64)> =
-                    r.analyses.iter().map(|x| (x.report.method, x.report.kp, x.report.ki)).collect();
+                    r.analyses.iter().map(|x| (x.report.method.name(), x.report.kp, x.report.ki)).collect();
                 line_plot_svg(&region_zoom_plot(&format!("Decay levels around the designs, {n}"), &r.regions, &marks))?
             }, "The same regions zoomed onto the designs: only PI-sigma lies in the innermost (95 %) level."),
         ];
@@ -333,8 +333,8 @@ pub fn run(a: &Args) -> Result<()> {
     formation_section(&mut html, &pair, &formation.figures, &ideal);
     write_file(
         &out.join("designs.json"),
-        &serde_json::to_string_pretty(
-            &json!({"plants": json_plants, "identification": json_ident,
+        &super::json_text(
+            &json!({"schema": "tandem.demo/1", "plants": json_plants, "identification": json_ident,
                     "formation": formation.report, "formation_ideal_inner_loop": ideal}),
         )?,
     )?;

@@ -282,7 +282,7 @@ fn print_identification(src: &str, id: &Identification) {
     let se = id.std_errors;
     let ci = id.ci95;
     let row = |name: &str, v: f64, s: Option<f64>, c: Option<[f64; 2]>, unit: &str| {
-        let clipped = id.ci95_clipped.contains(&name);
+        let clipped = id.ci95_clipped.iter().any(|p| p.symbol() == name);
         vec![
             name.to_string(),
             format!("{v:.6}"),

@@ -30,12 +30,10 @@ pub fn analyse_methods(
     Ok((m.analyses, m.skipped))
 }
 
-/// A JSON report as the CLI prints it (and `tandem serve` answers): pretty-printed, keys
-/// sorted at every level.
+/// A JSON report as the CLI prints it (and `tandem serve` answers): [`tandem_json::to_text`],
+/// pretty-printed, keys sorted at every level, a final newline.
 pub fn json_text<T: serde::Serialize>(report: &T) -> Result<String> {
-    Ok(serde_json::to_string_pretty(&serde_json::to_value(
-        report,
-    )?)?)
+    Ok(tandem_json::to_text(report)?)
 }
 
 /// Write `bytes` to `path` atomically: into a temporary file in the same directory, then
@@ -52,7 +50,16 @@ pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     if path.is_dir() {
         anyhow::bail!("cannot write {}: it is a directory", path.display());
     }
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir)
+    // 0666 minus the umask, as `std::fs::write` would create it (a bare temporary file is
+    // 0600, and the report could then not be served or shared without a chmod).
+    let mut builder = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder
+        .tempfile_in(&dir)
         .with_context(|| format!("cannot write in {}", dir.display()))?;
     tmp.write_all(bytes)
         .and_then(|()| tmp.flush())

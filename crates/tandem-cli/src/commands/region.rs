@@ -105,7 +105,7 @@ pub fn run(a: &Args) -> Result<()> {
     let marks: Vec<(&str, f64, f64)> = report
         .designs
         .iter()
-        .map(|d| (d.method, d.kp, d.ki))
+        .map(|d| (d.method.name(), d.kp, d.ki))
         .collect();
     let found: Vec<StabilityRegion> = report.regions().cloned().collect();
     if let Some(path) = &a.svg {
@@ -124,7 +124,7 @@ pub fn run(a: &Args) -> Result<()> {
         write_file(path, &svg)?;
     }
     if a.json {
-        println!("{}", super::json_text(&report)?);
+        print!("{}", super::json_text(&report)?);
         return Ok(());
     }
     let star = report.sigma_star;

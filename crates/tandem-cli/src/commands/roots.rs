@@ -1,10 +1,10 @@
 //! `tandem roots`: rightmost closed-loop roots for given gains.
 
 use anyhow::{bail, Result};
-use serde_json::json;
 use tandem_pi::PiGains;
 use tandem_spectrum::Verification;
-use tandem_tuning::closed_loop::{classify, closed_loop_spectrum, Stability};
+use tandem_tuning::closed_loop::Stability;
+use tandem_tuning::pipeline::RootsReport;
 
 use crate::plant_args::PlantArgs;
 use crate::table::{fixed_or_sci, render, sig};
@@ -36,17 +36,12 @@ pub fn run(a: &Args) -> Result<()> {
             bail!("--re-min must be a finite number (1/s), got {r}");
         }
     }
-    let sp = closed_loop_spectrum(&plant, &gains, a.re_min)?;
-    let stability = classify(&plant, &gains, &sp);
+    let report = RootsReport::new(&name, &plant, &gains, a.re_min)?;
     if a.json {
-        let v = json!({"plant": {"name": name, "k": plant.k(), "h": plant.h(), "T": plant.t()},
-                       "kp": a.kp, "ki": a.ki,
-                       "stable": stability.is_stable(),
-                       "stability": stability,
-                       "spectrum": sp});
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        print!("{}", super::json_text(&report)?);
         return Ok(());
     }
+    let (sp, stability) = (&report.spectrum, &report.stability);
     println!(
         "Delta(s) = {} s^2 + s + {} e^(-{} s) ({} s + {}), roots with Re s > {}\n",
         sig(plant.t()),
@@ -75,7 +70,7 @@ pub fn run(a: &Args) -> Result<()> {
     let fx = |v: f64| fixed_or_sci(v, 6);
     println!(
         "\n{}",
-        match &stability {
+        match stability {
             Stability::Stable { decay_rate } => format!(
                 "spectral abscissa {} 1/s: stable, decay rate {} 1/s",
                 fx(-decay_rate),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use tandem_run::monte_carlo::{MonteCarloReport, RelativeGaussian, Spread, Uncertainty};
+use tandem_run::monte_carlo::MonteCarloReport;
 use tandem_run::{design_rows, inner_loop_words, OutputDir, RunReport};
 use tandem_scenario::{Scenario, ValidScenario, DEFAULT_TOML};
 
@@ -32,8 +32,9 @@ pub struct Args {
     #[arg(long = "monte-carlo", value_name = "N")]
     monte_carlo: Option<usize>,
     /// How --monte-carlo draws the plants: a box, e.g. k=10%,h=20%,T=20% (uniform, relative to
-    /// each actuator's design plant); or, with --from ident.json, `cov` (a Gaussian with the
-    /// identification's relative covariance) or `ci95` (the box of its 95 % intervals).
+    /// each actuator's design plant; h=0.07:0.1 is an absolute range); or, with --from
+    /// ident.json, `cov` (a Gaussian with the identification's relative covariance) or `ci95`
+    /// (the box of its 95 % intervals, as ratios to the estimate).
     #[arg(long, requires = "monte_carlo", allow_hyphen_values = true)]
     uncertainty: Option<String>,
     /// An identification (`tandem identify --json` output) for --uncertainty cov or ci95.
@@ -42,6 +43,10 @@ pub struct Args {
     /// Seed of the Monte Carlo draws.
     #[arg(long, default_value_t = 1, requires = "monte_carlo")]
     seed: u64,
+    /// Run a --monte-carlo study above the budget of 2e9 robot-steps (runs x robots x
+    /// integration steps; about 75 s for the default pair on 2 cores).
+    #[arg(long, requires = "monte_carlo")]
+    force: bool,
 }
 
 /// Arguments of `tandem scenario`.
@@ -287,92 +292,32 @@ fn fleet_text(r: &RunReport) -> String {
     out
 }
 
-/// The draw of `--uncertainty SPEC [--from FILE]`.
-fn spread(spec: &str, from: Option<&Path>) -> Result<Spread> {
-    let ident = |what: &str| -> Result<(&Path, serde_json::Value)> {
-        let p = from.with_context(|| {
-            format!("--uncertainty {what} needs --from ident.json (from tandem identify --json)")
-        })?;
-        Ok((p, crate::plant_args::read_from_json(p)?))
-    };
-    match spec {
-        "cov" => {
-            let (p, v) = ident("cov")?;
-            let (_, plant) = crate::plant_args::plant_from_json(p)?;
-            let order: Vec<&str> = v["covariance"]["order"]
-                .as_array()
-                .map(|a| a.iter().filter_map(|x| x.as_str()).collect())
-                .unwrap_or_default();
-            if order != ["k", "h", "T", "y0"] {
-                bail!(
-                    "--from {}: no covariance (covariance.order = [k, h, T, y0]); re-run \
-                     tandem identify --json, or use a box",
-                    p.display()
-                );
-            }
-            let mut cov = [[0.0; 4]; 4];
-            for (i, row) in cov.iter_mut().enumerate() {
-                for (j, c) in row.iter_mut().enumerate() {
-                    *c = v["covariance"]["matrix"][i][j].as_f64().with_context(|| {
-                        format!(
-                            "--from {}: no number at covariance.matrix[{i}][{j}]",
-                            p.display()
-                        )
-                    })?;
-                }
-            }
-            Ok(RelativeGaussian::from_identification(&plant, &cov)
-                .with_context(|| format!("--uncertainty cov --from {}", p.display()))?
-                .into())
-        }
-        "ci95" => {
-            let (p, v) = ident("ci95")?;
-            let (_, plant) = crate::plant_args::plant_from_json(p)?;
-            let mut d = [0.0; 3];
-            for (i, (key, value)) in [("k", plant.k()), ("h", plant.h()), ("T", plant.t())]
-                .into_iter()
-                .enumerate()
-            {
-                let lo = v["ci95"][key][0].as_f64();
-                let hi = v["ci95"][key][1].as_f64();
-                let (Some(lo), Some(hi)) = (lo, hi) else {
-                    bail!("--from {}: no 95 % interval ci95.{key}", p.display());
-                };
-                if value == 0.0 {
-                    bail!(
-                        "--uncertainty ci95: the identified {key} is 0, so its interval has no \
-                         relative width; use a box"
-                    );
-                }
-                // The box is symmetric about each design plant: the wider side of the interval.
-                d[i] = ((value - lo).abs().max((hi - value).abs()) / value.abs()).max(0.0);
-            }
-            Ok(Uncertainty::new(d[0], d[1], d[2])
-                .with_context(|| format!("--uncertainty ci95 --from {}", p.display()))?
-                .into())
-        }
-        _ => {
-            if from.is_some() {
-                bail!("--from is used only with --uncertainty cov or ci95");
-            }
-            let [k, h, t] = crate::plant_args::parse_uncertainty(spec)?;
-            Ok(Uncertainty::new(k, h, t).context("--uncertainty")?.into())
-        }
-    }
-}
-
 /// The Monte Carlo study of `simulate --monte-carlo`, before anything is written.
 fn monte_carlo(a: &Args, n: usize) -> Result<MonteCarloReport> {
     let spec = a.uncertainty.as_deref().context(
         "--monte-carlo needs --uncertainty, e.g. --uncertainty k=10%,h=20%,T=20% (or cov or ci95 \
          with --from ident.json)",
     )?;
-    let spread = spread(spec.trim(), a.from.as_deref())?;
+    if a.from.is_some() && !matches!(spec.trim(), "ci95" | "cov") {
+        bail!("--from is used only with --uncertainty cov or ci95");
+    }
+    let spread = crate::plant_args::uncertainty(spec.trim(), a.from.as_deref())?;
     let text = match &a.scenario {
         Some(p) => tandem_run::read_scenario(p).with_context(|| p.display().to_string())?,
         None => DEFAULT_TOML.to_string(),
     };
     let scn = Scenario::parse_with_overrides(&text, &a.sets)?;
+    tandem_run::monte_carlo::check_runs(n).context("--monte-carlo")?;
+    let cost = tandem_run::monte_carlo::study_cost(&scn.validate()?, n);
+    let budget = tandem_run::monte_carlo::BUDGET_ROBOT_STEPS;
+    if cost > budget && !a.force {
+        bail!(
+            "--monte-carlo {n}: {n} runs x {} robot-steps = {cost:.2e} robot-steps, above the \
+             budget of {budget:.0e} (about 75 s for the default pair on 2 cores); pass --force to \
+             run it anyway, or use fewer runs",
+            tandem_run::monte_carlo::study_cost(&scn.validate()?, 1)
+        );
+    }
     let bar = std::io::stderr().is_terminal().then(|| {
         let b = ProgressBar::new(n as u64);
         b.set_style(
@@ -410,10 +355,7 @@ pub fn run(a: &Args) -> Result<()> {
     if let Some(mc) = &mc {
         let svg = tandem_run::monte_carlo::histogram_svg(mc)?;
         let dir = out.path();
-        write_file(
-            &dir.join("monte_carlo.json"),
-            &serde_json::to_string_pretty(mc)?,
-        )?;
+        write_file(&dir.join("monte_carlo.json"), &super::json_text(mc)?)?;
         write_file(&dir.join("monte_carlo.svg"), &svg)?;
         let html = tandem_run::report_html_with(&written.report, &written.figures, |h| {
             tandem_run::monte_carlo::html_section(h, mc, &svg)
@@ -424,7 +366,7 @@ pub fn run(a: &Args) -> Result<()> {
     }
     out.commit()?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&written.report)?);
+        print!("{}", super::json_text(&written.report)?);
     } else {
         print!("{}", summary_text(&written.report));
         if let Some(m) = &mc {

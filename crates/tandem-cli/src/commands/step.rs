@@ -44,7 +44,7 @@ pub fn run(a: &Args) -> Result<()> {
     let record = a.svg.is_some() || a.disturbance_svg.is_some() || a.csv.is_some();
     let mut opts = a.sim.options_for(&plant, record)?;
     opts.round_digits = a.rules.round_digits;
-    let pbox = a.rules.plant_box(&plant, a.plant.ci95()?)?;
+    let pbox = a.rules.plant_box(&plant, a.plant.from.as_deref())?;
     let methods = a.rules.methods_for(&a.methods, opts.settling_band, pbox)?;
     if let Some(p) = a.csv_period {
         if !(p.is_finite() && p > 0.0) {
@@ -79,7 +79,7 @@ pub fn run(a: &Args) -> Result<()> {
     }
     if a.json {
         let report = tandem_tuning::pipeline::StepReport::new(&name, &plant, &m);
-        println!("{}", super::json_text(&report)?);
+        print!("{}", super::json_text(&report)?);
     } else {
         print!("{}", super::tune::design_table(analyses));
         if analyses.iter().any(|x| x.report.robust.is_some()) {

@@ -29,14 +29,14 @@ pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
     let mut opts = a.sim.options_for(&plant, false)?;
     opts.round_digits = a.rules.round_digits;
-    let pbox = a.rules.plant_box(&plant, a.plant.ci95()?)?;
+    let pbox = a.rules.plant_box(&plant, a.plant.from.as_deref())?;
     let methods = a.rules.methods_for(&a.method, opts.settling_band, pbox)?;
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
     let report = tandem_tuning::pipeline::TuneReport::new(&name, &ctx, &m, &opts)?;
     if a.json {
-        println!("{}", super::json_text(&report)?);
+        print!("{}", super::json_text(&report)?);
         return Ok(());
     }
     let (analyses, skipped) = (m.analyses, m.skipped);

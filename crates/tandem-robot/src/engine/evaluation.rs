@@ -18,13 +18,13 @@
 //!
 //! plus the pair law's singular check and each optional threshold the configuration sets.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{ValidFormation, SINGULAR_DISTANCE};
 use crate::controller::FormationController;
 use crate::kinds::{Kind, Kinematics};
 use crate::kinematics::CachedPose;
-use crate::law::{Law, LawName};
+use crate::law::{FormationKind, Law, LawName};
 use crate::neighbours::NeighbourGrid;
 use crate::safety::QpStatus;
 
@@ -35,7 +35,7 @@ pub const PROGRESS: f64 = 0.005;
 pub const MOTION: f64 = 0.05;
 
 /// RMS and max |error| of one variable.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ErrorStats {
     /// RMS over the whole run.
     pub rms: f64,
@@ -48,7 +48,7 @@ pub struct ErrorStats {
 }
 
 /// The pair law's four formation variables' error statistics.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct FormationErrors {
     /// x_C \[m\].
     pub xc: ErrorStats,
@@ -61,7 +61,7 @@ pub struct FormationErrors {
 }
 
 /// Centroid errors of the N-robot laws.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct CentroidErrors {
     /// x_C \[m\].
     pub xc: ErrorStats,
@@ -70,7 +70,7 @@ pub struct CentroidErrors {
 }
 
 /// The pair law's part of the summary.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PairErrors {
     /// Error statistics of `(x_C, y_C, D, Φ_C)`.
     pub errors: FormationErrors,
@@ -83,7 +83,7 @@ pub struct PairErrors {
 }
 
 /// The N-robot laws' part of the summary.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShapeErrors {
     /// The centroid's errors.
     pub errors: CentroidErrors,
@@ -93,7 +93,7 @@ pub struct ShapeErrors {
 }
 
 /// The per-law part of the summary (flattened into it).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum LawErrors {
     /// [`Law::Pair`].
@@ -103,7 +103,7 @@ pub enum LawErrors {
 }
 
 /// One robot's tracking of `|P_i − P_i,d|`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RobotStats {
     /// Name.
     pub name: String,
@@ -131,7 +131,7 @@ pub struct RobotStats {
 }
 
 /// How many control periods ended in each QP status.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct QpCounts {
     /// No barrier violated: the nominal commands passed.
     pub inactive: usize,
@@ -144,7 +144,7 @@ pub struct QpCounts {
 }
 
 /// What the safety filter did over the run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SafetyStats {
     /// Margin \[m\].
     pub margin_m: f64,
@@ -167,7 +167,7 @@ pub struct SafetyStats {
 }
 
 /// Robots that stalled.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StallStats {
     /// The stall time of the check \[s\].
     pub stall_time_s: f64,
@@ -178,7 +178,7 @@ pub struct StallStats {
 }
 
 /// What a check is about (its JSON value is the snake-case name).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CheckCode {
     /// No two bodies overlapped.
@@ -204,7 +204,7 @@ pub enum CheckCode {
 }
 
 /// One verdict check.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Check {
     /// What is checked, in words.
     pub name: String,
@@ -219,7 +219,7 @@ pub struct Check {
 }
 
 /// The verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
     /// Every check passed.
@@ -240,12 +240,12 @@ impl Verdict {
 }
 
 /// What a run measured, evaluated at every control update, and its verdict.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// The law.
     pub law: LawName,
     /// `"pair"` or `"shape"` (either N-robot law).
-    pub formation: &'static str,
+    pub formation: FormationKind,
     /// Each robot's tracking, in scenario order.
     pub robots: Vec<RobotStats>,
     /// The law's own errors.
@@ -896,11 +896,7 @@ impl Evaluator {
         let passed = checks.iter().all(|c| c.pass);
         Summary {
             law: self.law,
-            formation: if self.law == LawName::Pair {
-                "pair"
-            } else {
-                "shape"
-            },
+            formation: self.law.kind(),
             robots,
             law_errors,
             min_distance_m: min_body,

@@ -24,7 +24,9 @@ pub use evaluation::{
     Check, CheckCode, ErrorStats, Evaluator, FormationErrors, LawErrors, PairErrors, QpCounts,
     RobotStats, SafetyStats, ShapeErrors, StallStats, Summary, Verdict,
 };
-pub use validate::{ValidFormation, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE};
+pub use validate::{
+    check_work, ValidFormation, MAX_ROBOTS, MAX_ROBOT_STEPS, MAX_ROWS, MAX_STEPS, SINGULAR_DISTANCE,
+};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -52,7 +54,7 @@ pub enum InnerLoop {
 }
 
 /// The verdict's limits.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Thresholds {
     /// Pair law: max |error| of x_C and y_C after settling \[m\].
     pub max_position_error: Option<f64>,
@@ -117,7 +119,7 @@ pub struct FormationConfig {
 }
 
 /// One robot in a recorded row.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct RobotSample {
     /// Point P x \[m\].
     pub x: f64,

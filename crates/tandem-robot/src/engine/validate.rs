@@ -17,6 +17,14 @@ pub const MAX_ROWS: u64 = 10_000_000;
 /// Most integration steps of one run (about 10 minutes of compute at 2 µs a step).
 pub const MAX_STEPS: f64 = 1e9;
 
+/// Most robots in one formation (the 200-robot bench fleet takes about 4.5 s for 30 s of
+/// motion with the safety filter; see the README's fleet cost table).
+pub const MAX_ROBOTS: usize = 256;
+
+/// Most robot-steps (robots × integration steps) of one run: twice [`MAX_STEPS`], so a pair
+/// keeps the whole step bound and larger fleets get proportionally fewer steps.
+pub const MAX_ROBOT_STEPS: f64 = 2.0 * MAX_STEPS;
+
 /// Distance of two points P below which a bearing between them is undefined \[m\].
 pub const SINGULAR_DISTANCE: f64 = 1e-3;
 
@@ -197,6 +205,28 @@ fn check_steered(p: &str, r: &SteeredSetup) -> Result<(), RobotError> {
     Ok(())
 }
 
+/// The caps on fleet size and work: at most [`MAX_ROBOTS`] robots and [`MAX_ROBOT_STEPS`]
+/// robot-steps.
+pub fn check_work(robots: usize, steps: usize) -> Result<(), RobotError> {
+    if robots > MAX_ROBOTS {
+        return Err(RobotError::TooManyRobots {
+            name: "robots".into(),
+            count: robots,
+            max: MAX_ROBOTS,
+        });
+    }
+    let work = robots as f64 * steps as f64;
+    if work > MAX_ROBOT_STEPS {
+        return Err(RobotError::TooMuchWork {
+            name: "step".into(),
+            robots,
+            steps: steps as f64,
+            max: MAX_ROBOT_STEPS,
+        });
+    }
+    Ok(())
+}
+
 impl FormationConfig {
     /// Check every field once; the result is what the engine runs.
     pub fn validate(self) -> Result<ValidFormation, RobotError> {
@@ -221,6 +251,7 @@ impl FormationConfig {
             .validate()
             .map_err(|e| e.rename(|n| format!("trajectory.{n}")))?;
         let n = self.robots.len();
+        check_work(n, steps)?;
         match &self.law {
             Law::Pair {
                 distance, bearing, ..

@@ -9,7 +9,7 @@ use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 
 pub use classic::{amigo, haalman, lambda, simc};
-pub use sigma::{pi_sigma, SigmaDesign};
+pub use sigma::{pi_sigma, Branch, SigmaDesign};
 pub use sigma_ms::{round_significant, rounding_cost, sigma_max_ms, Rounding, SigmaMsDesign};
 
 use crate::TuningError;
@@ -19,7 +19,8 @@ use crate::TuningError;
 pub enum Method {
     /// PI-sigma: maximum exponential decay (triple dominant root), [`pi_sigma`].
     Sigma,
-    /// The largest decay rate with `Ms ≤ max_ms`, [`sigma_max_ms`] (named `sigma`).
+    /// The largest decay rate with `Ms ≤ max_ms`, [`sigma_max_ms`] (named `sigma_ms`; the
+    /// command line asks for it as `--method sigma --max-ms X`).
     SigmaMs {
         /// The Ms limit, > 1.
         max_ms: f64,
@@ -50,17 +51,18 @@ pub enum Method {
 }
 
 impl Method {
-    /// The method's name as used on the command line and in JSON.
+    /// The method's name, as reports spell it.
     #[must_use]
-    pub fn name(&self) -> &'static str {
+    pub fn name(&self) -> MethodName {
         match self {
-            Method::Sigma | Method::SigmaMs { .. } => "sigma",
-            Method::Lambda { .. } => "lambda",
-            Method::Haalman => "haalman",
-            Method::Simc { .. } => "simc",
-            Method::Amigo => "amigo",
-            Method::Fastest(_) => "fastest",
-            Method::Manual { .. } => "manual",
+            Method::Sigma => MethodName::Sigma,
+            Method::SigmaMs { .. } => MethodName::SigmaMs,
+            Method::Lambda { .. } => MethodName::Lambda,
+            Method::Haalman => MethodName::Haalman,
+            Method::Simc { .. } => MethodName::Simc,
+            Method::Amigo => MethodName::Amigo,
+            Method::Fastest(_) => MethodName::Fastest,
+            Method::Manual { .. } => MethodName::Manual,
         }
     }
 
@@ -98,6 +100,9 @@ pub enum MethodName {
     /// [`Method::Sigma`] (the default).
     #[default]
     Sigma,
+    /// [`Method::SigmaMs`]: PI-sigma under an Ms limit (needs the limit, so
+    /// [`MethodName::method`] gives `None`).
+    SigmaMs,
     /// [`Method::Lambda`].
     Lambda,
     /// [`Method::Haalman`].
@@ -119,6 +124,7 @@ impl MethodName {
     pub fn name(self) -> &'static str {
         match self {
             Self::Sigma => "sigma",
+            Self::SigmaMs => "sigma_ms",
             Self::Lambda => "lambda",
             Self::Haalman => "haalman",
             Self::Simc => "simc",
@@ -130,7 +136,8 @@ impl MethodName {
 
     /// The method with its parameters: `lambda` for lambda tuning, `tau_c` for SIMC (each
     /// `None` for the rule's default), `gains = [Kp, Ki]` for manual (`None`: the method
-    /// needs gains, and this is `None`).
+    /// needs gains, and this is `None`). `None` for [`MethodName::SigmaMs`], which needs an
+    /// Ms limit ([`Method::SigmaMs`]).
     #[must_use]
     pub fn method(
         self,
@@ -140,6 +147,7 @@ impl MethodName {
     ) -> Option<Method> {
         Some(match self {
             Self::Sigma => Method::Sigma,
+            Self::SigmaMs => return None,
             Self::Lambda => Method::Lambda { lambda },
             Self::Haalman => Method::Haalman,
             Self::Simc => Method::Simc { tau_c },
@@ -153,16 +161,29 @@ impl MethodName {
     }
 }
 
+impl PartialEq<&str> for MethodName {
+    fn eq(&self, other: &&str) -> bool {
+        self.name() == *other
+    }
+}
+
+impl std::fmt::Display for MethodName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// A tuned controller with what the rule used to get it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Design {
     /// Method name.
-    pub method: &'static str,
-    /// The gains.
-    #[serde(skip)]
+    pub method: MethodName,
+    /// The gains, serialised as `kp` \[V/(rad/s)\] and `ki` \[V/rad\].
+    #[serde(flatten)]
     pub gains: PiGains,
-    /// The rule's free parameter, when it has one (λ or τc \[s\]).
-    pub parameter: Option<(&'static str, f64)>,
+    /// The rule's free parameter, when it has one (`max_ms`, or λ as `lambda_s` or τc as
+    /// `tau_c_s` \[s\]).
+    pub parameter: Option<(String, f64)>,
     /// PI-sigma details.
     pub sigma: Option<SigmaDesign>,
     /// How a `fastest` design was found.
@@ -190,19 +211,19 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
         Method::SigmaMs { max_ms } => {
             let (g, info) = sigma_max_ms(plant, max_ms)?;
             d.gains = g;
-            d.parameter = Some(("max_ms", max_ms));
+            d.parameter = Some(("max_ms".into(), max_ms));
             d.sigma_ms = Some(info);
         }
         Method::Lambda { lambda: l } => {
             let l = l.unwrap_or(3.0 * plant.t());
             d.gains = lambda(plant, l)?;
-            d.parameter = Some(("lambda_s", l));
+            d.parameter = Some(("lambda_s".into(), l));
         }
         Method::Haalman => d.gains = haalman(plant)?,
         Method::Simc { tau_c } => {
             let tc = tau_c.unwrap_or(plant.h());
             d.gains = simc(plant, tc)?;
-            d.parameter = Some(("tau_c_s", tc));
+            d.parameter = Some(("tau_c_s".into(), tc));
         }
         Method::Amigo => d.gains = amigo(plant)?,
         Method::Fastest(spec) => {

@@ -13,7 +13,7 @@
 //! The formula alone is not trusted: every design is checked with the root finder (root of
 //! multiplicity 3 at `s0`, verified-complete spectrum, nothing to its right).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 
@@ -21,20 +21,17 @@ use crate::closed_loop::closed_loop_spectrum;
 use crate::TuningError;
 
 /// A verified PI-sigma design.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SigmaDesign {
-    #[serde(skip)]
+    /// The gains, serialised as `kp` \[V/(rad/s)\] and `ki` \[V/rad\].
+    #[serde(flatten)]
     gains: PiGains,
-    /// Proportional gain \[V/(rad/s)\].
-    pub kp: f64,
-    /// Integral gain \[V/rad\].
-    pub ki: f64,
     /// The triple root `s0` \[1/s\].
     pub s0: f64,
     /// Maximal decay rate `σ* = −s0` \[1/s\].
     pub sigma_star: f64,
     /// Which root of the quadratic was used: `"+"` or `"−"` in `(−(4T+h) ± √(8T²+h²))/(2hT)`.
-    pub branch: &'static str,
+    pub branch: Branch,
     /// Multiplicity of the rightmost root found numerically (3 when the design is right).
     pub numerical_multiplicity: usize,
     /// `|Re(s0) − Re(root found)|` \[1/s\].
@@ -43,6 +40,26 @@ pub struct SigmaDesign {
     pub next_root_re: Option<f64>,
     /// Left edge of the region searched for the dominance check, `s0 − 2/h` \[1/s\].
     pub search_re_min: f64,
+}
+
+/// A root of the quadratic `Q''(s) = 0` whose solution is the triple root.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Branch {
+    /// `(−(4T+h) + √(8T²+h²))/(2hT)`, the one a stable plant uses.
+    #[serde(rename = "+")]
+    Plus,
+    /// `(−(4T+h) − √(8T²+h²))/(2hT)`, tried for unstable plants.
+    #[serde(rename = "−")]
+    Minus,
+}
+
+impl std::fmt::Display for Branch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Plus => "+",
+            Self::Minus => "−",
+        })
+    }
 }
 
 impl SigmaDesign {
@@ -96,7 +113,7 @@ pub fn pi_sigma(plant: &Fopdt) -> Result<SigmaDesign, TuningError> {
     let mut why = Vec::new();
     for &b in branches {
         let s0 = cands[b];
-        let branch = if b == 0 { "+" } else { "−" };
+        let branch = if b == 0 { Branch::Plus } else { Branch::Minus };
         if !s0.is_finite() || s0 >= 0.0 {
             why.push(format!(
                 "branch {branch}: s0 = {s0:.6} is not in the left half-plane"
@@ -123,8 +140,6 @@ pub fn pi_sigma(plant: &Fopdt) -> Result<SigmaDesign, TuningError> {
         if dominant {
             return Ok(SigmaDesign {
                 gains,
-                kp,
-                ki,
                 s0,
                 sigma_star: -s0,
                 branch,
@@ -170,10 +185,10 @@ mod tests {
             let (k, h, t) = (p.k(), p.h(), p.t());
             let s = Complex64::new(d.s0, 0.0);
             let e = (-h * s).exp();
-            let n = d.kp * s + d.ki;
+            let n = d.gains.kp() * s + d.gains.ki();
             let f0 = t * s * s + s + k * e * n;
-            let f1 = 2.0 * t * s + 1.0 + k * e * (d.kp - h * n);
-            let f2 = 2.0 * t + k * e * (h * h * n - 2.0 * h * d.kp);
+            let f1 = 2.0 * t * s + 1.0 + k * e * (d.gains.kp() - h * n);
+            let f2 = 2.0 * t + k * e * (h * h * n - 2.0 * h * d.gains.kp());
             let scale = (t * s * s).norm() + s.norm();
             assert!(f0.norm() < 1e-12 * scale && f1.norm() < 1e-12 * scale / h);
             assert!(f2.norm() < 1e-10 * scale / (h * h));

@@ -7,7 +7,7 @@
 //! bounding box (points inside only) refined by a compass search. The gains reported are the
 //! minimum-Ms point of `R_{σ_M}`; their decay rate is measured by the root finder.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 
@@ -18,7 +18,7 @@ use crate::rules::pi_sigma;
 use crate::TuningError;
 
 /// A decay-maximising design under `Ms ≤ max_ms`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SigmaMsDesign {
     /// The Ms limit.
     pub max_ms: f64,
@@ -163,7 +163,7 @@ pub fn sigma_max_ms(plant: &Fopdt, max_ms: f64) -> Result<(PiGains, SigmaMsDesig
 }
 
 /// The decay lost by rounding gains to a number of significant digits.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Rounding {
     /// Significant digits kept.
     pub digits: u32,
@@ -267,7 +267,11 @@ mod tests {
         // A loose limit returns PI-sigma itself.
         let (g2, d2) = sigma_max_ms(&p, 2.0).unwrap();
         assert_relative_eq!(d2.sigma_level, d2.sigma_star, max_relative = 1e-12);
-        assert_relative_eq!(g2.kp(), pi_sigma(&p).unwrap().kp, max_relative = 1e-12);
+        assert_relative_eq!(
+            g2.kp(),
+            pi_sigma(&p).unwrap().gains().kp(),
+            max_relative = 1e-12
+        );
         assert!(matches!(
             sigma_max_ms(&p, 1.0),
             Err(TuningError::BadParameter { .. })
