@@ -255,7 +255,8 @@ impl RuleArgs {
     }
 
     /// Methods named in a comma-separated list; `all` means every rule, plus `manual` when
-    /// gains were given (`fastest` must be named).
+    /// gains were given (`fastest` must be named). A method named twice, directly or through
+    /// `all`, is designed once, where it first appears.
     pub fn methods(&self, list: &str) -> Result<Vec<Method>> {
         let mut out = Vec::new();
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
@@ -282,8 +283,8 @@ impl RuleArgs {
                 "no method given: accepted sigma, lambda, haalman, simc, amigo, fastest, manual, all"
             );
         }
-        out.dedup_by(|a, b| a.name() == b.name());
-        Ok(out)
+        // Repeats anywhere in the list, after `all` is expanded, are one design each.
+        Ok(tandem_tuning::dedup_methods(out))
     }
 
     fn with_params(&self, m: Method) -> Method {

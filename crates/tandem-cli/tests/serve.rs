@@ -1,12 +1,16 @@
 //! `tandem serve`: the JSON API answers what the CLI's `--json` prints (the CLI run as a
 //! separate process is the independent route), bad requests get one-line 400s, oversized
 //! ones 413, 50 concurrent clients all get the right answer, and Ctrl-C stops the server.
-//! Every server here binds 127.0.0.1 on a free port.
+//! The guards of a server on a shared machine (issue 17): foreign `Host`s and `Origin`s,
+//! undeclared bodies, work over the caps, a client that disconnects, the compute budget,
+//! half-sent requests, the connection cap and SIGTERM during a long request. Every server
+//! here binds 127.0.0.1 on a free port; the only wall-clock bounds are the features' own
+//! (a timeout, "within 2 s"), with margin.
 
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
@@ -22,8 +26,14 @@ struct Server {
 
 impl Server {
     fn start() -> Self {
+        Self::start_with(&[])
+    }
+
+    /// `tandem serve --port 0 ARGS..`.
+    fn start_with(args: &[&str]) -> Self {
         let mut child = tandem()
             .args(["serve", "--port", "0"])
+            .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -65,7 +75,8 @@ fn exchange(addr: SocketAddr, method: &str, path: &str, body: &[u8], send: bool)
     s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
     write!(
         s,
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        content_type(path),
         body.len()
     )
     .unwrap();
@@ -78,6 +89,17 @@ fn exchange(addr: SocketAddr, method: &str, path: &str, body: &[u8], send: bool)
     let (head, body) = text.split_once("\r\n\r\n").unwrap();
     let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
     (status, body.to_string())
+}
+
+/// The documented `Content-Type` of a route's body.
+fn content_type(path: &str) -> &'static str {
+    if path.starts_with("/api/identify") {
+        "text/csv"
+    } else if path.starts_with("/api/simulate") {
+        "application/toml"
+    } else {
+        "application/json"
+    }
 }
 
 fn post(addr: SocketAddr, path: &str, body: &str) -> (u16, String) {
@@ -581,4 +603,549 @@ fn binding_beyond_loopback_warns_and_a_bind_failure_is_one_line() {
     assert_eq!(err.lines().count(), 2, "{err}");
     let out = tandem().args(["serve", "--bind", "nope"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// A request written as given (`head` without the final blank line), the answer read to
+/// its end: (status, body).
+fn raw(addr: SocketAddr, head: &str, body: &[u8]) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
+    write!(
+        s,
+        "{head}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        body.len()
+    )
+    .unwrap();
+    s.write_all(body).unwrap();
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).unwrap();
+    parse_answer(&raw)
+}
+
+fn parse_answer(raw: &[u8]) -> (u16, String) {
+    let text = String::from_utf8_lossy(raw);
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let status = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no status in {text:?}"));
+    (status, body.to_string())
+}
+
+/// The one-line `{"error"}` of a refusal, checked to be one line of JSON.
+fn error_of(text: &str) -> String {
+    assert_eq!(text.trim_end().lines().count(), 1, "{text}");
+    let v: Value = serde_json::from_str(text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    v["error"]
+        .as_str()
+        .unwrap_or_else(|| panic!("{text}"))
+        .to_string()
+}
+
+/// A shape formation of `n` differential robots on a 0.7 m lattice, each on its slot,
+/// simulated for `duration` s at 1 ms (so `duration × 1000 × n` robot-steps), 1000 rows.
+fn fleet_toml(n: usize, duration: f64) -> String {
+    let side = (n as f64).sqrt().ceil() as usize;
+    let mut t = format!(
+        "[simulation]\nduration = {duration:?}\nstep = 0.001\ncontrol_period = 0.001\n\
+         inner_loop = \"pi\"\n\n[output]\nsample_period = {:?}\n\n[evaluation]\n\
+         settling_time = {:?}\n\n[trajectory]\nkind = \"line\"\nstart = [0.0, 0.0]\n\
+         velocity = [0.1, 0.0]\n\n[formation]\nkind = \"shape\"\nlaw = \"slots\"\n\
+         orientation = 0.0\ngains = 0.5\n\n[safety]\nenabled = true\n",
+        (duration / 1000.0).max(0.01),
+        duration / 2.0
+    );
+    for i in 0..n {
+        let (x, y) = (0.7 * (i % side) as f64, 0.7 * (i / side) as f64);
+        t += &format!(
+            "\n[[robots]]\nname = \"r{i}\"\npose = [{x:?}, {y:?}, 0.0]\noffset = [{x:?}, {y:?}]\n\
+             wheel_radius = 0.035\nhalf_track = 0.1\npoint_offset = 0.1\nvoltage_limit = 12.0\n\
+             radius = 0.13\nright_wheel = {{ k = 1.0646, h = 0.084, T = 0.056 }}\n\
+             left_wheel = {{ k = 1.1257, h = 0.0954, T = 0.0333 }}\n"
+        );
+    }
+    t
+}
+
+/// A pair run of 1e8 robot-steps (5e7 steps, 50,000 s at 1 ms): under the default cap of
+/// 2e8, and many seconds of work at any engine speed measured (100-450 ns a robot-step).
+fn long_run() -> String {
+    fleet_toml(2, 50_000.0)
+}
+
+/// Send a long `/api/simulate` and return the open connection (its answer unread).
+fn start_long_run(addr: SocketAddr) -> TcpStream {
+    let body = long_run();
+    let mut s = TcpStream::connect(addr).unwrap();
+    write!(
+        s,
+        "POST /api/simulate HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/toml\r\n\
+         Content-Length: {}\r\n\r\n{body}",
+        body.len()
+    )
+    .unwrap();
+    s
+}
+
+const TUNE_SIGMA: &str = r#"{"plant": {"name": "seed-right"}, "methods": ["sigma"]}"#;
+
+#[test]
+fn foreign_origins_rebinding_hosts_and_undeclared_bodies_are_refused() {
+    let s = Server::start();
+    let a = s.addr;
+    let port = a.port();
+    let json = "Content-Type: application/json";
+    let (status, own) = post(a, "/api/tune", TUNE_SIGMA);
+    assert_eq!(status, 200, "{own}");
+    // DNS rebinding: the attacker's name resolved to 127.0.0.1, the browser sends it as Host.
+    for host in [
+        "evil.example",
+        &format!("evil.example:{port}"),
+        "127.0.0.1.nip.io",
+    ] {
+        let (status, text) = raw(a, &format!("GET / HTTP/1.1\r\nHost: {host}"), b"");
+        assert_eq!(status, 403, "{host}: {text}");
+        let e = error_of(&text);
+        assert!(e.contains("Host") && e.contains("not served"), "{e}");
+        let (status, text) = raw(
+            a,
+            &format!("POST /api/tune HTTP/1.1\r\nHost: {host}\r\n{json}"),
+            TUNE_SIGMA.as_bytes(),
+        );
+        assert_eq!(status, 403, "{host}: {text}");
+    }
+    // Loopback names and addresses are served, with the same answer.
+    for host in [
+        format!("localhost:{port}"),
+        format!("127.0.0.1:{port}"),
+        "localhost".to_string(),
+    ] {
+        let (status, text) = raw(
+            a,
+            &format!("POST /api/tune HTTP/1.1\r\nHost: {host}\r\n{json}"),
+            TUNE_SIGMA.as_bytes(),
+        );
+        assert_eq!((status, &text), (200, &own), "{host}");
+    }
+    // A cross-site request (another page's script) and an opaque origin are refused; the
+    // page's own origin, as the browser sends it on its POSTs, is served.
+    for origin in [
+        "http://evil.example",
+        "null",
+        &format!("http://localhost:{port}"),
+    ] {
+        let (status, text) = raw(
+            a,
+            &format!("POST /api/tune HTTP/1.1\r\nHost: {a}\r\nOrigin: {origin}\r\n{json}"),
+            TUNE_SIGMA.as_bytes(),
+        );
+        assert_eq!(status, 403, "{origin}: {text}");
+        assert!(error_of(&text).contains("Origin"), "{text}");
+    }
+    let (status, text) = raw(
+        a,
+        &format!("POST /api/tune HTTP/1.1\r\nHost: {a}\r\nOrigin: http://{a}\r\n{json}"),
+        TUNE_SIGMA.as_bytes(),
+    );
+    assert_eq!((status, &text), (200, &own));
+    // A CORS preflight from another site gets no permission either.
+    let (status, _) = raw(
+        a,
+        &format!(
+            "OPTIONS /api/tune HTTP/1.1\r\nHost: {a}\r\nOrigin: http://evil.example\r\n\
+             Access-Control-Request-Method: POST"
+        ),
+        b"",
+    );
+    assert_eq!(status, 403);
+    // Bodies a page may send anywhere without a preflight (text/plain, forms), none, or
+    // another route's type: 415, naming the type wanted.
+    let toml = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/issue4_example.toml"),
+    )
+    .unwrap();
+    let cases: [(&str, &str, &str, &str); 6] = [
+        ("/api/tune", "text/plain", TUNE_SIGMA, "application/json"),
+        (
+            "/api/tune",
+            "application/x-www-form-urlencoded",
+            TUNE_SIGMA,
+            "application/json",
+        ),
+        ("/api/tune", "", TUNE_SIGMA, "application/json"),
+        ("/api/simulate", "text/plain", &toml, "application/toml"),
+        ("/api/identify", "application/json", "t,u,y\n", "text/csv"),
+        (
+            "/api/region",
+            "multipart/form-data; boundary=x",
+            "{}",
+            "application/json",
+        ),
+    ];
+    for (path, ty, body, want) in cases {
+        let ct = if ty.is_empty() {
+            String::new()
+        } else {
+            format!("\r\nContent-Type: {ty}")
+        };
+        let (status, text) = raw(
+            a,
+            &format!("POST {path} HTTP/1.1\r\nHost: {a}{ct}"),
+            body.as_bytes(),
+        );
+        assert_eq!(status, 415, "{path} {ty}: {text}");
+        let e = error_of(&text);
+        assert!(e.contains(want), "{e}");
+    }
+    // Parameters are fine.
+    let (status, text) = raw(
+        a,
+        &format!(
+            "POST /api/tune HTTP/1.1\r\nHost: {a}\r\nContent-Type: application/json; charset=utf-8"
+        ),
+        TUNE_SIGMA.as_bytes(),
+    );
+    assert_eq!((status, &text), (200, &own));
+}
+
+/// The methods of a tune (`designs`) or step (`responses`) answer, in order.
+fn designs(text: &str) -> Vec<String> {
+    let v: Value = serde_json::from_str(text).unwrap();
+    let key = if v.get("designs").is_some() {
+        "designs"
+    } else {
+        "responses"
+    };
+    v[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("{text}"))
+        .iter()
+        .map(|d| d["method"].as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn method_lists_are_deduplicated_after_expansion_in_the_api_and_the_cli() {
+    let s = Server::start();
+    // The issue's 200-byte body that expanded to 80 designs.
+    let all16 = format!(
+        r#"{{"plant": {{"name": "seed-right"}}, "methods": [{}]}}"#,
+        [r#""all""#; 16].join(", ")
+    );
+    let (status, text) = post(s.addr, "/api/tune", &all16);
+    assert_eq!(status, 200, "{text}");
+    assert_eq!(
+        designs(&text),
+        ["sigma", "lambda", "haalman", "simc", "amigo"]
+    );
+    let cli_all = cli(&["tune", "--plant", "seed-right", "--method", "all", "--json"]);
+    assert_eq!(text, cli_all);
+    // The CLI's list, with repeats after expansion, is the same.
+    let cli_rep = cli(&[
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "all,sigma,all,amigo,lambda",
+        "--json",
+    ]);
+    assert_eq!(cli_rep, cli_all);
+    // ["fastest", "sigma"] x 8 is one search.
+    let pair8 = format!(
+        r#"{{"plant": {{"name": "seed-right"}}, "methods": [{}]}}"#,
+        [r#""fastest", "sigma""#; 8].join(", ")
+    );
+    let (status, text) = post(s.addr, "/api/step", &pair8);
+    assert_eq!(status, 200, "{text}");
+    assert_eq!(designs(&text), ["fastest", "sigma"]);
+    let v: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["series"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn work_over_the_caps_is_refused_with_the_cap_named() {
+    let s = Server::start();
+    // 10^9 steps of a pair (the fuzzer's body): 2e9 robot-steps.
+    let (status, text) = post(s.addr, "/api/simulate", &fleet_toml(2, 1e6));
+    assert_eq!(status, 422, "{text}");
+    let e = error_of(&text);
+    assert!(
+        e.contains("2000000000 robot-steps")
+            && e.contains("200000000")
+            && e.contains("--max-robot-steps"),
+        "{e}"
+    );
+    // 101 robots for 10 ms: few robot-steps, too many robots.
+    let (status, text) = post(s.addr, "/api/simulate", &fleet_toml(101, 0.01));
+    assert_eq!(status, 422, "{text}");
+    let e = error_of(&text);
+    assert!(
+        e.contains("101 robots") && e.contains("--max-robots"),
+        "{e}"
+    );
+    // At the caps: 100 robots are admitted (and run).
+    let (status, text) = post(s.addr, "/api/simulate", &fleet_toml(100, 0.01));
+    assert_eq!(status, 200, "{text}");
+    drop(s);
+
+    // Lower caps, set by the flags.
+    let s = Server::start_with(&["--max-design-cost", "10", "--max-robot-steps", "1000"]);
+    let body = r#"{"plant": {"name": "seed-right"}, "methods": ["sigma", "fastest"]}"#;
+    for route in ["/api/tune", "/api/step", "/api/region"] {
+        let (status, text) = post(s.addr, route, body);
+        assert_eq!(status, 422, "{route}: {text}");
+        let e = error_of(&text);
+        assert!(
+            e.contains("costs 31") && e.contains("cap of 10") && e.contains("--max-design-cost"),
+            "{e}"
+        );
+    }
+    let (status, text) = post(
+        s.addr,
+        "/api/tune",
+        r#"{"plant": {"name": "seed-right"}, "methods": ["all", "all"]}"#,
+    );
+    assert_eq!(status, 200, "{text}");
+    // 1 s of a pair at 1 ms: 1000 steps x 2 robots.
+    let (status, text) = post(s.addr, "/api/simulate", &fleet_toml(2, 1.0));
+    assert_eq!(status, 422, "{text}");
+    assert!(error_of(&text).contains("2000 robot-steps"), "{text}");
+    // A bad request is still a 400, not a cap.
+    let (status, _) = post(s.addr, "/api/tune", r#"{"plant": {"name": "nope"}}"#);
+    assert_eq!(status, 400);
+}
+
+#[test]
+fn a_request_past_its_budget_gets_503_and_frees_its_slot() {
+    let s = Server::start_with(&["--max-request-seconds", "1", "--max-computations", "1"]);
+    let t0 = Instant::now();
+    let (status, text) = post(s.addr, "/api/simulate", &long_run());
+    let took = t0.elapsed();
+    assert_eq!(status, 503, "{text}");
+    let e = error_of(&text);
+    assert!(
+        e.contains("budget of 1 s") && e.contains("--max-request-seconds"),
+        "{e}"
+    );
+    assert!(took < Duration::from_secs(10), "answered after {took:?}");
+    // The one compute slot is free again: the run stopped, it does not go on in the
+    // background (a tune waiting for it past its own 1 s budget would get 503 "busy").
+    let (status, text) = post(s.addr, "/api/tune", TUNE_SIGMA);
+    assert_eq!(status, 200, "{text}");
+}
+
+#[test]
+fn a_client_that_disconnects_frees_its_compute_slot() {
+    // Two slots, a budget that does not interfere.
+    let s = Server::start_with(&["--max-computations", "2", "--max-request-seconds", "600"]);
+    let runs = [start_long_run(s.addr), start_long_run(s.addr)];
+    std::thread::sleep(Duration::from_millis(1000));
+    // Both slots are held: a tune waits (it is not answered within 1 s) ...
+    let mut waiting = TcpStream::connect(s.addr).unwrap();
+    write!(
+        waiting,
+        "POST /api/tune HTTP/1.1\r\nHost: {}\r\nContent-Type: application/json\r\n\
+         Content-Length: {}\r\n\r\n{TUNE_SIGMA}",
+        s.addr,
+        TUNE_SIGMA.len()
+    )
+    .unwrap();
+    waiting
+        .set_read_timeout(Some(Duration::from_millis(1000)))
+        .unwrap();
+    let mut buf = [0u8; 64];
+    let r = waiting.read(&mut buf);
+    assert!(
+        matches!(&r, Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut)),
+        "answered while both slots should be busy: {r:?}"
+    );
+    // ... until the two clients go away (and the waiting one too): their runs are stopped.
+    drop(runs);
+    drop(waiting);
+    let t0 = Instant::now();
+    let (status, text) = post(s.addr, "/api/tune", TUNE_SIGMA);
+    assert_eq!(status, 200, "{text}");
+    // Each run alone is many seconds of work; the slots came back at once.
+    assert!(t0.elapsed() < Duration::from_secs(5), "{:?}", t0.elapsed());
+}
+
+/// Read until the server closes; the bytes read, or `None` if it did not within 20 s.
+fn read_until_closed(s: &mut TcpStream) -> Option<Vec<u8>> {
+    s.set_read_timeout(Some(Duration::from_secs(20))).unwrap();
+    let mut out = Vec::new();
+    let mut buf = [0u8; 4096];
+    loop {
+        match s.read(&mut buf) {
+            Ok(0) => return Some(out),
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => return Some(out),
+            Err(_) => return None,
+        }
+    }
+}
+
+#[test]
+fn half_sent_headers_and_bodies_are_closed_within_their_timeouts() {
+    let s = Server::start_with(&[
+        "--header-timeout-seconds",
+        "1",
+        "--body-timeout-seconds",
+        "1",
+    ]);
+    let bound = Duration::from_secs(3);
+    // Half a header; then a connection that sends nothing.
+    let mut half = TcpStream::connect(s.addr).unwrap();
+    write!(
+        half,
+        "POST /api/tune HTTP/1.1\r\nHost: {}\r\nContent-Le",
+        s.addr
+    )
+    .unwrap();
+    let mut idle = TcpStream::connect(s.addr).unwrap();
+    let t0 = Instant::now();
+    assert!(
+        read_until_closed(&mut half).is_some(),
+        "half header still open after 20 s"
+    );
+    let took = t0.elapsed();
+    assert!(
+        took < bound && took >= Duration::from_millis(900),
+        "{took:?}"
+    );
+    assert!(read_until_closed(&mut idle).is_some());
+    assert!(t0.elapsed() < bound, "{:?}", t0.elapsed());
+    // Half a body: 408 with the flag named, and the connection closed.
+    let mut body = TcpStream::connect(s.addr).unwrap();
+    write!(
+        body,
+        "POST /api/tune HTTP/1.1\r\nHost: {}\r\nContent-Type: application/json\r\n\
+         Content-Length: 100\r\n\r\n{{\"plant\": ",
+        s.addr
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    let answer = read_until_closed(&mut body).expect("half body still open after 20 s");
+    let took = t0.elapsed();
+    assert!(
+        took < bound && took >= Duration::from_millis(900),
+        "{took:?}"
+    );
+    let (status, text) = parse_answer(&answer);
+    assert_eq!(status, 408, "{text}");
+    assert!(error_of(&text).contains("--body-timeout-seconds"), "{text}");
+    // Whole requests are still served.
+    assert_eq!(post(s.addr, "/api/tune", TUNE_SIGMA).0, 200);
+}
+
+#[cfg(target_os = "linux")]
+fn open_fds(pid: u32) -> usize {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .count()
+}
+
+#[test]
+fn connections_beyond_the_cap_wait_unaccepted() {
+    let s = Server::start_with(&["--max-connections", "4", "--header-timeout-seconds", "60"]);
+    #[cfg(target_os = "linux")]
+    let base = open_fds(s.child.id());
+    let held: Vec<TcpStream> = (0..4)
+        .map(|_| TcpStream::connect(s.addr).unwrap())
+        .collect();
+    std::thread::sleep(Duration::from_millis(300));
+    // 30 more idle connections: the kernel completes them, the server does not take them.
+    let extra: Vec<TcpStream> = (0..30)
+        .map(|_| TcpStream::connect(s.addr).unwrap())
+        .collect();
+    let mut req = TcpStream::connect(s.addr).unwrap();
+    write!(
+        req,
+        "POST /api/tune HTTP/1.1\r\nHost: {}\r\nContent-Type: application/json\r\n\
+         Content-Length: {}\r\nConnection: close\r\n\r\n{TUNE_SIGMA}",
+        s.addr,
+        TUNE_SIGMA.len()
+    )
+    .unwrap();
+    req.set_read_timeout(Some(Duration::from_millis(1000)))
+        .unwrap();
+    let mut buf = [0u8; 64];
+    let r = req.read(&mut buf);
+    assert!(
+        matches!(&r, Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut)),
+        "served beyond the cap of 4 connections: {r:?}"
+    );
+    // 35 connections open, the server holds a file descriptor for 4 of them.
+    #[cfg(target_os = "linux")]
+    {
+        let now = open_fds(s.child.id());
+        assert!(
+            now <= base + 4 + 1,
+            "{now} descriptors, {base} before 35 connections"
+        );
+    }
+    // Once the others close, the waiting request is served.
+    drop(held);
+    drop(extra);
+    let answer = read_until_closed(&mut req).expect("not served after the others closed");
+    let (status, text) = parse_answer(&answer);
+    assert_eq!(status, 200, "{text}");
+}
+
+#[test]
+fn sigterm_stops_the_server_within_2_s_during_a_long_request() {
+    let mut s = Server::start_with(&["--max-request-seconds", "600"]);
+    let mut run = start_long_run(s.addr);
+    std::thread::sleep(Duration::from_millis(1000));
+    let pid = s.child.id().to_string();
+    let t0 = Instant::now();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let code = loop {
+        if let Some(c) = s.child.try_wait().unwrap() {
+            break c;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(2),
+            "still running 2 s after SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(code.success(), "{code:?}");
+    let mut out = String::new();
+    s.child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut out)
+        .unwrap();
+    assert!(out.contains("stopped"), "{out}");
+    // The request in flight was answered (503), not left hanging.
+    let answer = read_until_closed(&mut run).expect("the request in flight got no end");
+    let (status, text) = parse_answer(&answer);
+    assert_eq!(status, 503, "{text}");
+    assert!(error_of(&text).contains("shutting down"), "{text}");
+}
+
+#[test]
+fn serve_flags_out_of_range_are_one_line_errors() {
+    for (flag, value, range) in [
+        ("--max-request-seconds", "0", "0.1 to 3600 s"),
+        ("--max-request-seconds", "-1", "0.1 to 3600 s"),
+        ("--header-timeout-seconds", "inf", "0.1 to 600 s"),
+        ("--max-connections", "0", "1 to 10000"),
+        ("--max-robots", "1", "2 to 100000"),
+    ] {
+        let out = tandem()
+            .args(["serve", "--port", "0", flag, value])
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(flag) && err.contains(range), "{err}");
+    }
 }

@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
 use tandem_pi::PiGains;
 use tandem_plant::{
     continuous_response, digital_response, Accuracy, Convergence, DisturbanceMetrics, Fopdt,
@@ -12,7 +13,7 @@ use tandem_spectrum::Root;
 
 use crate::closed_loop::closed_loop_spectrum;
 use crate::region::{stability_region, StabilityRegion};
-use crate::rules::{pi_sigma, tune, Method, SigmaDesign};
+use crate::rules::{pi_sigma, tune_until, Method, SigmaDesign};
 use crate::{margins, Margins, TuningError};
 
 /// Simulation settings for the responses.
@@ -184,7 +185,18 @@ pub fn analyse(
     method: &Method,
     opts: &AnalysisOptions,
 ) -> Result<Analysis, TuningError> {
-    let design = tune(&ctx.plant, method)?;
+    analyse_until(ctx, method, opts, &AtomicBool::new(false))
+}
+
+/// [`analyse`] whose design stops with [`TuningError::Cancelled`] soon after `stop` is set
+/// ([`crate::rules::tune_until`]).
+pub fn analyse_until(
+    ctx: &PlantContext,
+    method: &Method,
+    opts: &AnalysisOptions,
+    stop: &AtomicBool,
+) -> Result<Analysis, TuningError> {
+    let design = tune_until(&ctx.plant, method, stop)?;
     let mut a = analyse_gains(ctx, &design.gains, design.method, opts)?;
     if let Some((name, v)) = design.parameter {
         a.report.parameters.insert(name, v);

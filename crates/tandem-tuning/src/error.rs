@@ -76,6 +76,13 @@ pub enum TuningError {
     /// Responses were asked for but every loop is unstable.
     #[error("no stable design to write: every closed loop is unstable")]
     NothingToWrite,
+    /// The search was stopped by its caller (a `*_until` entry point's flag was set) before it
+    /// finished; nothing it found is returned.
+    #[error("{what} stopped before it finished (cancelled)")]
+    Cancelled {
+        /// What was stopped, e.g. `the fastest search`.
+        what: &'static str,
+    },
     /// Writing output failed.
     #[error("write error: {0}")]
     Io(String),

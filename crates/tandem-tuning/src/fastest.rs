@@ -19,6 +19,12 @@
 //!    ([`tandem_plant::continuous_response`]); the first that passes is the design.
 //!
 //! Settling times are jump-discontinuous in the gains, so no gradient method is used.
+//!
+//! [`fastest_until`] is the same search with a stop flag (a server drops the search of a
+//! client that went away): it is read before every gain pair evaluated, so the search ends
+//! within one evaluation per worker thread of the flag being set.
+
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -150,6 +156,9 @@ struct Problem<'a> {
     duration: f64,
     /// Search horizon \[s\].
     search_duration: f64,
+    /// Set by the caller to stop the search: every evaluation then reads as infeasible, and
+    /// [`fastest_until`] returns [`TuningError::Cancelled`] at its next phase boundary.
+    stop: &'a AtomicBool,
 }
 
 impl Problem<'_> {
@@ -180,8 +189,11 @@ impl Problem<'_> {
         }
     }
 
-    /// Search settling time of `(kp, ki)` when feasible.
+    /// Search settling time of `(kp, ki)` when feasible (`None` too once stopped).
     fn eval(&self, kp: f64, ki: f64) -> Option<f64> {
+        if self.stopped() {
+            return None;
+        }
         let limit = self.spec.max_overshoot_pct + OVERSHOOT_SLACK_PP;
         let stop = EarlyStop {
             overshoot_above_pct: Some(limit),
@@ -219,6 +231,25 @@ impl Problem<'_> {
         }
         Some(ts)
     }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+
+    /// `Err(Cancelled)` once the stop flag is set.
+    fn check(&self) -> Result<(), TuningError> {
+        if self.stopped() {
+            Err(cancelled())
+        } else {
+            Ok(())
+        }
+    }
+}
+
+fn cancelled() -> TuningError {
+    TuningError::Cancelled {
+        what: "the fastest search",
+    }
 }
 
 /// The `fastest` design for `plant` (see the module docs).
@@ -227,6 +258,18 @@ impl Problem<'_> {
 /// no gain pair meets the constraints ([`TuningError::Infeasible`], naming the constraint that
 /// bites: with it relaxed the search finds designs).
 pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInfo), TuningError> {
+    fastest_until(plant, spec, &AtomicBool::new(false))
+}
+
+/// [`fastest`] that stops with [`TuningError::Cancelled`] soon after `stop` is set: the flag
+/// is read before each gain pair is evaluated (the grid, the edge bisections, the zooms), at
+/// the end of each phase and before each converged re-check. With `stop` never set, the
+/// result is [`fastest`]'s, bit for bit.
+pub fn fastest_until(
+    plant: &Fopdt,
+    spec: &FastestSpec,
+    stop: &AtomicBool,
+) -> Result<(PiGains, FastestInfo), TuningError> {
     spec.validate()?;
     if plant.h() <= 0.0 {
         return Err(TuningError::NeedsDelay {
@@ -259,6 +302,7 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
         plants,
         duration,
         search_duration: duration * SEARCH_HORIZON / 20.0,
+        stop,
     };
     let ncol = if spec.uncertainty.is_some() {
         COLUMNS * 3 / 4
@@ -280,8 +324,12 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
         .iter()
         .flat_map(|c| c.found.iter().copied())
         .collect();
+    prob.check()?;
     if feasible.is_empty() {
-        return Err(infeasible(plant, spec, &prob, &pts));
+        let e = infeasible(plant, spec, &prob, &pts);
+        // Stopped evaluations read as infeasible: never report a cancelled search as one.
+        prob.check()?;
+        return Err(e);
     }
     feasible.sort_by(|x, y| x.0.total_cmp(&y.0));
     let starts: Vec<(f64, f64, f64)> = feasible.iter().take(STARTS).copied().collect();
@@ -289,6 +337,7 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
         .par_iter()
         .map(|&s| zoom(&prob, s, dkp, 0.02 * s.2))
         .collect();
+    prob.check()?;
     let mut cands: Vec<(f64, f64, f64)> = zoomed.iter().map(|(c, _)| *c).collect();
     evaluations += zoomed.iter().map(|(_, n)| n).sum::<usize>();
     cands.extend(feasible.iter().take(3 * STARTS).copied());
@@ -299,6 +348,7 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
     let rspec = prob.spec_for(false);
     let mut rejected = 0;
     for &(ts, kp, ki) in &cands {
+        prob.check()?;
         let mut worst_os: f64 = 0.0;
         let mut ok = true;
         'check: for p in std::iter::once(plant).chain(prob.plants.iter()) {
@@ -329,6 +379,7 @@ pub fn fastest(plant: &Fopdt, spec: &FastestSpec) -> Result<(PiGains, FastestInf
             .fold(0.0, f64::max);
         let robust = match &spec.uncertainty {
             Some(b) => {
+                prob.check()?;
                 let r =
                     crate::robust::worst_case(&PiGains::new(kp, ki)?, b, spec.settling_band, 32)?;
                 let ok = r.worst_overshoot_pct.is_some_and(|o| o <= limit)
@@ -487,6 +538,7 @@ fn infeasible(
             },
             duration: prob.duration,
             search_duration: prob.search_duration,
+            stop: prob.stop,
         };
         pts.par_iter().any(|&(a, b)| p.eval(a, b).is_some())
     };
@@ -555,6 +607,7 @@ pub fn dense_best(
         },
         duration: LoopSpec::default_for(plant).0,
         search_duration: LoopSpec::default_for(plant).0 * SEARCH_HORIZON / 20.0,
+        stop: &AtomicBool::new(false),
     };
     let [[kp0, kp1], [ki0, ki1]] = search_box;
     let rspec = prob.spec_for(true);
@@ -708,5 +761,42 @@ mod tests {
             fastest(&Fopdt::seed_right(), &bad),
             Err(TuningError::BadParameter { .. })
         ));
+    }
+
+    #[test]
+    fn a_stop_flag_never_set_changes_nothing_and_a_set_one_cancels() {
+        let p = Fopdt::seed_left();
+        let spec = FastestSpec::default();
+        let (g, info) = fastest(&p, &spec).unwrap();
+        let (g2, info2) = fastest_until(&p, &spec, &AtomicBool::new(false)).unwrap();
+        assert_eq!(g.kp().to_bits(), g2.kp().to_bits());
+        assert_eq!(g.ki().to_bits(), g2.ki().to_bits());
+        assert_eq!(info, info2);
+        // Set before the call: no evaluation result is trusted, nominal or robust, and an
+        // infeasible problem is reported as cancelled, not as infeasible.
+        let robust = FastestSpec {
+            uncertainty: Some(PlantBox::relative(&p, 0.1, 0.2, 0.2).unwrap()),
+            ..spec
+        };
+        let impossible = FastestSpec {
+            max_ms: Some(1.01),
+            ..spec
+        };
+        for s in [spec, robust, impossible] {
+            match fastest_until(&p, &s, &AtomicBool::new(true)) {
+                Err(TuningError::Cancelled { what }) => assert_eq!(what, "the fastest search"),
+                other => panic!("{other:?}"),
+            }
+        }
+        // Set while the (robust, hundreds of evaluations) search runs.
+        let stop = AtomicBool::new(false);
+        let r = std::thread::scope(|sc| {
+            sc.spawn(|| {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                stop.store(true, Ordering::Relaxed);
+            });
+            fastest_until(&p, &robust, &stop)
+        });
+        assert!(matches!(r, Err(TuningError::Cancelled { .. })), "{r:?}");
     }
 }

@@ -30,8 +30,8 @@ pub mod rules;
 
 pub use analysis::{analyse, AnalysisOptions, DesignReport};
 pub use error::TuningError;
-pub use fastest::{fastest, FastestInfo, FastestSpec};
+pub use fastest::{fastest, fastest_until, FastestInfo, FastestSpec};
 pub use margins::{margins, Margins};
 pub use region::{stability_region, StabilityRegion};
 pub use robust::{worst_case, PlantBox, RobustReport};
-pub use rules::{tune, Design, Method};
+pub use rules::{dedup_methods, tune, tune_until, Design, Method};

@@ -3,14 +3,17 @@
 //! these and only parse and print.
 
 use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
 use tandem_plant::{DisturbanceMetrics, Fopdt, StepMetrics};
 
-use crate::analysis::{analyse, Analysis, AnalysisOptions, DesignReport, Numerics, PlantContext};
+use crate::analysis::{
+    analyse_until, Analysis, AnalysisOptions, DesignReport, Numerics, PlantContext,
+};
 use crate::region::{largest_feasible_sigma, stability_region_with, RegionOptions};
 use crate::robust::{worst_case, PlantBox, RobustReport};
-use crate::rules::{pi_sigma, tune};
+use crate::rules::{pi_sigma, tune_until};
 use crate::{Method, StabilityRegion, TuningError};
 
 /// A method that could not be applied to this plant, and why.
@@ -41,10 +44,26 @@ pub fn analyse_methods(
     opts: &AnalysisOptions,
     uncertainty: Option<&PlantBox>,
 ) -> Result<MethodsAnalysis, TuningError> {
+    analyse_methods_until(ctx, methods, opts, uncertainty, &AtomicBool::new(false))
+}
+
+/// [`analyse_methods`] that stops with [`TuningError::Cancelled`] soon after `stop` is set:
+/// between methods and inside a `fastest` search. A cancellation is never skipped as one
+/// method's failure.
+pub fn analyse_methods_until(
+    ctx: &PlantContext,
+    methods: &[Method],
+    opts: &AnalysisOptions,
+    uncertainty: Option<&PlantBox>,
+    stop: &AtomicBool,
+) -> Result<MethodsAnalysis, TuningError> {
     let mut analyses = Vec::new();
     let mut skipped = Vec::new();
     for m in methods {
-        let res = analyse(ctx, m, opts).and_then(|mut a| {
+        if stop.load(Ordering::Relaxed) {
+            return Err(cancelled());
+        }
+        let res = analyse_until(ctx, m, opts, stop).and_then(|mut a| {
             if let Some(b) = uncertainty {
                 let done = a
                     .report
@@ -63,6 +82,7 @@ pub fn analyse_methods(
         });
         match res {
             Ok(a) => analyses.push(a),
+            Err(e @ TuningError::Cancelled { .. }) => return Err(e),
             Err(e) if methods.len() > 1 => skipped.push(Skipped {
                 method: m.name(),
                 reason: e.to_string(),
@@ -81,6 +101,12 @@ pub fn analyse_methods(
         });
     }
     Ok(MethodsAnalysis { analyses, skipped })
+}
+
+fn cancelled() -> TuningError {
+    TuningError::Cancelled {
+        what: "the analysis",
+    }
 }
 
 /// The reasons of a failed list, said once when every method failed for the same one.
@@ -408,6 +434,36 @@ impl RegionReport {
         methods: &[Method],
         strict: bool,
     ) -> Result<Self, TuningError> {
+        Self::new_until(
+            name,
+            plant,
+            levels,
+            points,
+            methods,
+            strict,
+            &AtomicBool::new(false),
+        )
+    }
+
+    /// [`RegionReport::new`] that stops with [`TuningError::Cancelled`] soon after `stop` is
+    /// set: between levels, between designs and inside a `fastest` search (a cancellation is
+    /// returned even when not `strict`).
+    pub fn new_until(
+        name: &str,
+        plant: &Fopdt,
+        levels: &[f64],
+        points: usize,
+        methods: &[Method],
+        strict: bool,
+        stop: &AtomicBool,
+    ) -> Result<Self, TuningError> {
+        let check = || {
+            if stop.load(Ordering::Relaxed) {
+                Err(cancelled())
+            } else {
+                Ok(())
+            }
+        };
         if !REGION_POINTS.contains(&points) {
             return Err(TuningError::BadParameter {
                 name: "points",
@@ -422,6 +478,7 @@ impl RegionReport {
         let levels = levels
             .iter()
             .map(|&sigma| {
+                check()?;
                 Ok(RegionLevel {
                     sigma,
                     region: stability_region_with(plant, sigma, &opts)?,
@@ -430,7 +487,8 @@ impl RegionReport {
             .collect::<Result<Vec<_>, TuningError>>()?;
         let mut designs = Vec::new();
         for m in methods {
-            match tune(plant, m) {
+            check()?;
+            match tune_until(plant, m, stop) {
                 Ok(d) => {
                     let (kp, ki) = (d.gains.kp(), d.gains.ki());
                     designs.push(RegionDesign {
@@ -445,6 +503,7 @@ impl RegionReport {
                             .collect(),
                     });
                 }
+                Err(e @ TuningError::Cancelled { .. }) => return Err(e),
                 Err(e) if strict => {
                     return Err(TuningError::Method {
                         method: m.name(),
@@ -472,6 +531,28 @@ impl RegionReport {
 mod tests {
     use super::*;
     use tandem_plant::Fopdt;
+
+    #[test]
+    fn a_cancellation_is_returned_not_skipped() {
+        let p = Fopdt::seed_right();
+        let ctx = PlantContext::new(&p);
+        let stop = AtomicBool::new(true);
+        let methods = [Method::Sigma, Method::Fastest(Default::default())];
+        let r = analyse_methods_until(&ctx, &methods, &AnalysisOptions::default(), None, &stop);
+        assert!(matches!(r, Err(TuningError::Cancelled { .. })), "{r:?}");
+        let r = RegionReport::new_until("p", &p, &[0.0], 64, &methods, false, &stop);
+        assert!(matches!(r, Err(TuningError::Cancelled { .. })), "{r:?}");
+        // Unset: the list is analysed as before.
+        let m = analyse_methods_until(
+            &ctx,
+            &methods[..1],
+            &AnalysisOptions::default(),
+            None,
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        assert_eq!(m.analyses.len(), 1);
+    }
 
     #[test]
     fn one_reason_said_once() {

@@ -503,7 +503,7 @@ async function runSimulation() {
   setStatus('simulating the formation…');
   stopAnimation();
   try {
-    const { json } = await api('/api/simulate', $('scenario').value, 'text/plain');
+    const { json } = await api('/api/simulate', $('scenario').value, 'application/toml');
     state.sim = json;
     renderSimulation();
     setStatus(`formation run: ${json.summary.verdict}`);

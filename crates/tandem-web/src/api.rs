@@ -6,6 +6,7 @@
 //! V/rad, σ in 1/s).
 
 use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -15,10 +16,11 @@ use tandem_ident::{identify, Bounds, Columns, Dataset, IdentOptions, Identificat
 use tandem_plant::Fopdt;
 use tandem_robot::engine::{OwnedSample, RobotSample};
 use tandem_run::{Decimated, RunReport};
-use tandem_scenario::Scenario;
+use tandem_scenario::{Scenario, ValidScenario};
 use tandem_tuning::analysis::{Analysis, PlantContext};
 use tandem_tuning::pipeline::{
-    analyse_methods, default_region_levels, MethodsAnalysis, RegionReport, StepReport, TuneReport,
+    analyse_methods_until, default_region_levels, MethodsAnalysis, RegionReport, StepReport,
+    TuneReport,
 };
 use tandem_tuning::{AnalysisOptions, FastestSpec, Method, TuningError};
 
@@ -144,7 +146,8 @@ pub struct Rules {
 
 impl Rules {
     /// The methods named, as the CLI's `--method` list: `all` is the five rules (plus manual
-    /// when gains are given), `fastest` must be named, duplicates are dropped.
+    /// when gains are given), `fastest` must be named, and repeats anywhere in the list
+    /// (after `all` is expanded) are dropped, the first kept.
     pub fn methods(&self, names: &[String], band: f64) -> Result<Vec<Method>, ApiError> {
         if names.len() > MAX_METHODS {
             return Err(bad(format!(
@@ -195,8 +198,8 @@ impl Rules {
                 "methods: none given: accepted sigma, lambda, haalman, simc, amigo, fastest, manual, all",
             ));
         }
-        out.dedup_by(|a, b| a.name() == b.name());
-        Ok(out)
+        // Repeats anywhere in the list, after `all` is expanded, are one design each.
+        Ok(tandem_tuning::dedup_methods(out))
     }
 
     fn fastest_spec(&self, band: f64) -> Result<FastestSpec, ApiError> {
@@ -254,7 +257,11 @@ struct Analysed {
     m: MethodsAnalysis,
 }
 
-fn analyse_request(req: &TuneRequest, record: bool) -> Result<Analysed, ApiError> {
+fn analyse_request(
+    req: &TuneRequest,
+    record: bool,
+    stop: &AtomicBool,
+) -> Result<Analysed, ApiError> {
     let (name, plant) = req.plant.resolve()?;
     let band = req.settling_band.unwrap_or(0.02);
     if !(band > 0.0 && band < 1.0) {
@@ -269,7 +276,7 @@ fn analyse_request(req: &TuneRequest, record: bool) -> Result<Analysed, ApiError
     };
     opts.duration = Some(opts.effective(&plant).0);
     let ctx = PlantContext::new(&plant);
-    let m = analyse_methods(&ctx, &methods, &opts, None).map_err(tuning_error)?;
+    let m = analyse_methods_until(&ctx, &methods, &opts, None, stop).map_err(tuning_error)?;
     Ok(Analysed { name, ctx, opts, m })
 }
 
@@ -293,15 +300,27 @@ fn tuning_error(e: TuningError) -> ApiError {
             "no stable PI meets the constraint {}: {detail}",
             field(constraint)
         ),
+        e @ TuningError::Cancelled { .. } => return cancelled(e),
         other => other.to_string(),
     };
     bad(msg)
 }
 
+/// A computation stopped by its flag (client gone, budget spent, server stopping): `503`.
+/// The HTTP layer has usually answered already; this is for a direct caller.
+fn cancelled(e: impl std::fmt::Display) -> ApiError {
+    ApiError::new(503, format!("stopped before the end: {e}"))
+}
+
 /// `POST /api/tune`: what `tandem tune --json` prints for the same plant and methods.
 pub fn tune(body: &[u8]) -> Result<String, ApiError> {
+    tune_until(body, &AtomicBool::new(false))
+}
+
+/// [`tune`] that stops with `503` soon after `stop` is set.
+pub fn tune_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
     let req: TuneRequest = parse_json(body, &["plant", "methods", "settling_band"])?;
-    let a = analyse_request(&req, false)?;
+    let a = analyse_request(&req, false, stop)?;
     let report = TuneReport::new(&a.name, &a.ctx, &a.m, &a.opts).map_err(tuning_error)?;
     json_text(&report).map_err(internal)
 }
@@ -356,8 +375,13 @@ struct StepAnswer {
 /// `POST /api/step`: what `tandem step --json` prints, plus `series`: each stable design's
 /// responses, at most [`MAX_CURVE_POINTS`] points per curve.
 pub fn step(body: &[u8]) -> Result<String, ApiError> {
+    step_until(body, &AtomicBool::new(false))
+}
+
+/// [`step`] that stops with `503` soon after `stop` is set.
+pub fn step_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
     let req: TuneRequest = parse_json(body, &["plant", "methods", "settling_band"])?;
-    let a = analyse_request(&req, true)?;
+    let a = analyse_request(&req, true, stop)?;
     let report = StepReport::new(&a.name, &a.ctx.plant, &a.m);
     let series = a.m.analyses.iter().filter_map(series).collect();
     json_text(&StepAnswer { report, series }).map_err(internal)
@@ -382,6 +406,11 @@ pub struct RegionRequest {
 
 /// `POST /api/region`: what `tandem region --json` prints.
 pub fn region(body: &[u8]) -> Result<String, ApiError> {
+    region_until(body, &AtomicBool::new(false))
+}
+
+/// [`region`] that stops with `503` soon after `stop` is set.
+pub fn region_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
     let req: RegionRequest = parse_json(body, &["plant", "sigma", "methods", "points"])?;
     let (name, plant) = req.plant.resolve()?;
     let levels = match &req.sigma {
@@ -422,7 +451,7 @@ pub fn region(body: &[u8]) -> Result<String, ApiError> {
         req.rules.methods(&names, 0.02)?
     };
     let strict = names.len() == 1 && names[0].trim() != "all";
-    let report = RegionReport::new(&name, &plant, &levels, points, &methods, strict)
+    let report = RegionReport::new_until(&name, &plant, &levels, points, &methods, strict, stop)
         .map_err(tuning_error)?;
     json_text(&report).map_err(internal)
 }
@@ -723,15 +752,32 @@ pub const SCENARIO_SOURCE: &str = "request body";
 /// (`summary`: the same report, `scenario` = [`SCENARIO_SOURCE`]), plus `timeseries`, at most
 /// [`MAX_CURVE_POINTS`] samples. Nothing is written anywhere.
 pub fn simulate(body: &[u8]) -> Result<String, ApiError> {
+    simulate_until(body, |_| Ok(()), &AtomicBool::new(false))
+}
+
+/// [`simulate`] that first asks `admit` whether the validated scenario may run (the server's
+/// cost caps, [`crate::guard`]) and stops with `503` soon after `stop` is set.
+pub fn simulate_until(
+    body: &[u8],
+    admit: impl FnOnce(&ValidScenario) -> Result<(), ApiError>,
+    stop: &AtomicBool,
+) -> Result<String, ApiError> {
     let text = std::str::from_utf8(body).map_err(|_| bad("the scenario is not UTF-8 text"))?;
     let valid = Scenario::parse(text)
         .and_then(|s| s.validate())
         .map_err(|e| bad(format!("scenario: {e}")))?;
-    let sim_err = |e: tandem_run::RunError| bad(format!("simulation failed: {e}"));
+    admit(&valid)?;
+    let sim_err = |e: tandem_run::RunError| match e {
+        tandem_run::RunError::Simulation(tandem_robot::RobotError::Cancelled { .. }) => {
+            cancelled(e)
+        }
+        e => bad(format!("simulation failed: {e}")),
+    };
     // Thinned keeps `capacity` rows plus the last.
     let cap = MAX_CURVE_POINTS - 1;
     let mut plot = Decimated::new(cap);
-    let summary = tandem_run::run(&valid, SCENARIO_SOURCE, &mut plot, |_| {}).map_err(sim_err)?;
+    let summary =
+        tandem_run::run_until(&valid, SCENARIO_SOURCE, &mut plot, |_| {}, stop).map_err(sim_err)?;
     let names: Vec<String> = summary
         .summary
         .robots

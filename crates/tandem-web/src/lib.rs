@@ -15,8 +15,14 @@
 //!
 //! Every body is parsed here (never from the file system); a bad one gets `400` with
 //! `{"error": "<one line>"}`, one larger than its route's limit ([`BodyLimits`]) `413`. The
-//! compute of a request is bounded by the CLI's caps (the same validators), runs on a
-//! blocking thread, and at most [`max_concurrent_computations`] run at once (others wait).
+//! compute of a request is bounded by the CLI's caps (the same validators) and by the
+//! server's admission caps ([`guard`]: `422`), runs on a blocking thread, and at most
+//! [`Limits::max_computations`] run at once (others wait). It is stopped, through the
+//! library's `*_until` entry points, when its client disconnects, when its budget
+//! ([`Limits::max_request_seconds`]) is spent (the client then gets `503`) and when the
+//! server stops. Only loopback `Host`s and the page's own `Origin` are served, with the
+//! route's `Content-Type` ([`guard`]: `403`, `415`); headers and bodies must arrive within
+//! their timeouts (`408` for a body) and open connections are capped.
 //! The numbers are the CLI's: both serialise the same report structs of the library crates
 //! with the same [`api::json_text`].
 //!
@@ -24,20 +30,26 @@
 #![warn(missing_docs)]
 
 pub mod api;
+pub mod guard;
 
 use std::future::Future;
 use std::net::{IpAddr, SocketAddr};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::body::Body;
-use axum::extract::{RawQuery, State};
+use axum::extract::{RawQuery, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::Router;
 use http_body_util::{BodyExt, LengthLimitError, Limited};
 use thiserror::Error;
-use tokio::sync::Semaphore;
+use tokio::sync::{watch, Semaphore};
+
+pub use guard::{BadLimit, Limits};
 
 /// The page.
 const INDEX_HTML: &str = include_str!("../assets/index.html");
@@ -84,12 +96,15 @@ pub enum WebError {
     /// The server thread ended before it told its address.
     #[error("server thread ended before it started listening")]
     NotStarted,
+    /// A cap or timeout out of its range.
+    #[error(transparent)]
+    Limit(#[from] BadLimit),
 }
 
 /// A refused or failed request: its status and one line for `{"error": ...}`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ApiError {
-    /// HTTP status (400, 404, 413 or 500).
+    /// HTTP status (400, 403, 404, 408, 413, 415, 422, 500 or 503).
     pub status: u16,
     /// What went wrong, one line.
     pub message: String,
@@ -165,15 +180,40 @@ pub fn max_concurrent_computations() -> usize {
 #[derive(Clone)]
 struct AppState {
     compute: Arc<Semaphore>,
+    limits: Limits,
+    /// Turns `true` when the server stops: computations in flight are cancelled.
+    shutdown: watch::Receiver<bool>,
 }
 
-/// The body, refused with 413 past `limit` bytes.
-async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Vec<u8>, ApiError> {
+/// Resolves once `rx` says the server stops (never, if the sender is gone without saying).
+async fn stopping(rx: &mut watch::Receiver<bool>) {
+    if rx.wait_for(|stop| *stop).await.is_err() {
+        std::future::pending::<()>().await;
+    }
+}
+
+/// `e` with `Connection: close`: the connection is not reused after it.
+fn closing(e: ApiError) -> Response {
+    let mut r = e.into_response();
+    r.headers_mut()
+        .insert(header::CONNECTION, HeaderValue::from_static("close"));
+    r
+}
+
+/// The body, refused with 413 past `limit` bytes and with 408 (closing the connection) if
+/// it has not all arrived within `timeout`.
+async fn read_body(
+    headers: &HeaderMap,
+    body: Body,
+    limit: usize,
+    timeout: Duration,
+) -> Result<Vec<u8>, Response> {
     let too_large = || {
         ApiError::new(
             413,
             format!("request body larger than the limit of {limit} bytes for this route"),
         )
+        .into_response()
     };
     let declared = headers
         .get(header::CONTENT_LENGTH)
@@ -182,28 +222,93 @@ async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Vec<
     if declared.is_some_and(|n| n > limit as u64) {
         return Err(too_large());
     }
-    match Limited::new(body, limit).collect().await {
-        Ok(c) => Ok(c.to_bytes().to_vec()),
-        Err(e) if e.downcast_ref::<LengthLimitError>().is_some() => Err(too_large()),
-        Err(e) => Err(ApiError::bad_request(format!(
-            "cannot read the request body: {e}"
+    match tokio::time::timeout(timeout, Limited::new(body, limit).collect()).await {
+        Ok(Ok(c)) => Ok(c.to_bytes().to_vec()),
+        Ok(Err(e)) if e.downcast_ref::<LengthLimitError>().is_some() => Err(too_large()),
+        Ok(Err(e)) => {
+            Err(ApiError::bad_request(format!("cannot read the request body: {e}")).into_response())
+        }
+        Err(_) => Err(closing(ApiError::new(
+            408,
+            format!(
+                "the request body did not arrive within {} s (--body-timeout-seconds)",
+                timeout.as_secs_f64()
+            ),
         ))),
     }
 }
 
-/// Run `f` on a blocking thread once a compute permit is free.
+/// Sets the flag when dropped: a handler whose client went away is dropped by the
+/// connection, and its computation stops.
+struct StopOnDrop(Arc<AtomicBool>);
+
+impl Drop for StopOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+fn shutting_down() -> Response {
+    closing(ApiError::new(
+        503,
+        "the server is shutting down: the request was stopped".into(),
+    ))
+}
+
+/// Run `f` on a blocking thread once a compute permit is free, within the request's budget.
+/// `f` gets the flag that stops it: set when the client disconnects (this future is dropped),
+/// when the budget is spent (the answer is then `503`) and when the server stops. The permit
+/// is held until `f` returns, so a stopped computation frees its slot only once it has
+/// really stopped.
 async fn compute(
     state: &AppState,
-    f: impl FnOnce() -> Result<String, ApiError> + Send + 'static,
+    f: impl FnOnce(&AtomicBool) -> Result<String, ApiError> + Send + 'static,
 ) -> Response {
-    let Ok(permit) = state.compute.clone().acquire_owned().await else {
-        return ApiError::internal("server shutting down".into()).into_response();
+    let budget = state.limits.max_request_seconds;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(budget);
+    let stop = Arc::new(AtomicBool::new(false));
+    let _stop_on_drop = StopOnDrop(stop.clone());
+    let mut shutdown = state.shutdown.clone();
+    let permit = tokio::select! {
+        p = state.compute.clone().acquire_owned() => match p {
+            Ok(p) => p,
+            Err(_) => return shutting_down(),
+        },
+        () = tokio::time::sleep_until(deadline) => {
+            return ApiError::new(
+                503,
+                format!(
+                    "the server is busy: no compute slot was free within this request's \
+                     budget of {budget} s (--max-request-seconds); try again"
+                ),
+            )
+            .into_response();
+        }
+        () = stopping(&mut shutdown) => return shutting_down(),
     };
-    let res = tokio::task::spawn_blocking(move || {
+    let flag = stop.clone();
+    let mut task = tokio::task::spawn_blocking(move || {
         let _permit = permit;
-        f()
-    })
-    .await;
+        f(&flag)
+    });
+    let res = tokio::select! {
+        r = &mut task => r,
+        () = tokio::time::sleep_until(deadline) => {
+            stop.store(true, Ordering::Relaxed);
+            return ApiError::new(
+                503,
+                format!(
+                    "the request needed more than this server's compute budget of {budget} s \
+                     per request (--max-request-seconds) and was stopped: ask for less work"
+                ),
+            )
+            .into_response();
+        }
+        () = stopping(&mut shutdown) => {
+            stop.store(true, Ordering::Relaxed);
+            return shutting_down();
+        }
+    };
     match res {
         Ok(Ok(text)) => json_ok(text),
         Ok(Err(e)) => e.into_response(),
@@ -213,20 +318,29 @@ async fn compute(
     }
 }
 
+fn body_timeout(s: &AppState) -> Duration {
+    Duration::from_secs_f64(s.limits.body_timeout_seconds)
+}
+
+/// A JSON route: read the body, admit it by cost (`$admit`), compute (`$f`, stoppable).
 macro_rules! json_route {
-    ($name:ident, $f:path) => {
+    ($name:ident, $admit:path, $f:path) => {
         async fn $name(State(s): State<AppState>, headers: HeaderMap, body: Body) -> Response {
-            match read_body(&headers, body, BodyLimits::JSON).await {
-                Ok(b) => compute(&s, move || $f(&b)).await,
-                Err(e) => e.into_response(),
+            let b = match read_body(&headers, body, BodyLimits::JSON, body_timeout(&s)).await {
+                Ok(b) => b,
+                Err(r) => return r,
+            };
+            if let Err(e) = $admit(&b, &s.limits) {
+                return e.into_response();
             }
+            compute(&s, move |stop| $f(&b, stop)).await
         }
     };
 }
 
-json_route!(tune_route, api::tune);
-json_route!(step_route, api::step);
-json_route!(region_route, api::region);
+json_route!(tune_route, guard::admit_tune, api::tune_until);
+json_route!(step_route, guard::admit_tune, api::step_until);
+json_route!(region_route, guard::admit_region, api::region_until);
 
 async fn identify_route(
     State(s): State<AppState>,
@@ -234,23 +348,55 @@ async fn identify_route(
     headers: HeaderMap,
     body: Body,
 ) -> Response {
-    match read_body(&headers, body, BodyLimits::CSV).await {
-        Ok(b) => compute(&s, move || api::identify_csv(&b, q.as_deref())).await,
-        Err(e) => e.into_response(),
+    match read_body(&headers, body, BodyLimits::CSV, body_timeout(&s)).await {
+        // The identification has no stop flag: its work is bounded by the CLI's caps.
+        Ok(b) => compute(&s, move |_| api::identify_csv(&b, q.as_deref())).await,
+        Err(r) => r,
     }
 }
 
 async fn simulate_route(State(s): State<AppState>, headers: HeaderMap, body: Body) -> Response {
-    match read_body(&headers, body, BodyLimits::SCENARIO).await {
-        Ok(b) => compute(&s, move || api::simulate(&b)).await,
-        Err(e) => e.into_response(),
+    match read_body(&headers, body, BodyLimits::SCENARIO, body_timeout(&s)).await {
+        Ok(b) => {
+            let limits = s.limits;
+            compute(&s, move |stop| {
+                api::simulate_until(&b, |v| guard::admit_scenario(v, &limits), stop)
+            })
+            .await
+        }
+        Err(r) => r,
     }
 }
 
-/// The HTTP routes: the page, its assets and the API.
+/// The `Host`, `Origin` and `Content-Type` rules of [`guard`], before any route.
+async fn check_request(State(bind): State<IpAddr>, req: Request, next: Next) -> Response {
+    let checked = guard::check_origin(req.headers(), req.uri(), bind)
+        .and_then(|()| guard::check_content_type(req.method(), req.uri().path(), req.headers()));
+    match checked {
+        Ok(()) => next.run(req).await,
+        Err(e) => closing(e),
+    }
+}
+
+/// The HTTP routes: the page, its assets and the API, with the default [`Limits`] and only
+/// loopback `Host`s served.
 pub fn router() -> Router {
+    router_with(&Limits::default(), IpAddr::from([127, 0, 0, 1]))
+}
+
+/// [`router`] with these limits; `bind` is the address, besides loopback ones, whose `Host`
+/// is served.
+pub fn router_with(limits: &Limits, bind: IpAddr) -> Router {
+    // No sender: never told to stop (the server's own loop uses `app` with its channel).
+    let (_, rx) = watch::channel(false);
+    app(limits, bind, rx)
+}
+
+fn app(limits: &Limits, bind: IpAddr, shutdown: watch::Receiver<bool>) -> Router {
     let state = AppState {
-        compute: Arc::new(Semaphore::new(max_concurrent_computations())),
+        compute: Arc::new(Semaphore::new(limits.max_computations)),
+        limits: *limits,
+        shutdown,
     };
     let asset = |text: &'static str, ty: &'static str| {
         move || async move { with_headers(text.into_response(), ty) }
@@ -282,6 +428,7 @@ pub fn router() -> Router {
             )
         })
         .with_state(state)
+        .layer(axum::middleware::from_fn_with_state(bind, check_request))
 }
 
 /// Where to listen.
@@ -317,20 +464,88 @@ fn runtime() -> Result<tokio::runtime::Runtime, WebError> {
         .build()?)
 }
 
+/// How long connections get to finish once the server stops (their computations are
+/// cancelled at once, so they answer `503` within milliseconds).
+const SHUTDOWN_GRACE: Duration = Duration::from_millis(1000);
+/// How long the runtime then waits for blocking threads (a computation without a stop flag
+/// is abandoned to the process's exit).
+const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+/// Pause after a failed `accept` (out of file descriptors, say) before the next.
+const ACCEPT_BACKOFF: Duration = Duration::from_millis(100);
+
+/// The accept loop: at most `max_connections` connections (more wait in the kernel's
+/// queue), each with hyper's header timeout; when `shutdown` resolves, stop accepting,
+/// cancel every computation, and give connections [`SHUTDOWN_GRACE`] to close.
 async fn run(
     opts: ServeOptions,
+    limits: Limits,
     ready: impl FnOnce(SocketAddr),
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), WebError> {
+    use hyper_util::rt::{TokioIo, TokioTimer};
+    use hyper_util::service::TowerToHyperService;
+
     let addr = SocketAddr::new(opts.bind, opts.port);
     let listener = tokio::net::TcpListener::bind(addr)
         .await
         .map_err(|source| WebError::Bind { addr, source })?;
     ready(listener.local_addr()?);
-    axum::serve(listener, router())
-        .with_graceful_shutdown(shutdown)
-        .await?;
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let app = app(&limits, opts.bind, stop_rx.clone());
+    let slots = u32::try_from(limits.max_connections).unwrap_or(u32::MAX);
+    let conns = Arc::new(Semaphore::new(slots as usize));
+    let mut http = hyper::server::conn::http1::Builder::new();
+    http.timer(TokioTimer::new())
+        .header_read_timeout(Duration::from_secs_f64(limits.header_timeout_seconds));
+    let mut shutdown = std::pin::pin!(shutdown);
+    loop {
+        let permit = tokio::select! {
+            () = &mut shutdown => break,
+            p = conns.clone().acquire_owned() => match p {
+                Ok(p) => p,
+                Err(_) => break,
+            },
+        };
+        let stream = tokio::select! {
+            () = &mut shutdown => break,
+            r = listener.accept() => match r {
+                Ok((s, _)) => s,
+                Err(_) => {
+                    tokio::time::sleep(ACCEPT_BACKOFF).await;
+                    continue;
+                }
+            },
+        };
+        let _ = stream.set_nodelay(true);
+        let svc = TowerToHyperService::new(app.clone());
+        let http = http.clone();
+        let mut stop = stop_rx.clone();
+        tokio::spawn(async move {
+            let _permit = permit;
+            let conn = http.serve_connection(TokioIo::new(stream), svc);
+            let mut conn = std::pin::pin!(conn);
+            // A client that disconnects mid-request ends `conn` with an error: the handler is
+            // dropped and its computation stopped.
+            let stopped = tokio::select! {
+                _ = conn.as_mut() => false,
+                () = stopping(&mut stop) => true,
+            };
+            if stopped {
+                conn.as_mut().graceful_shutdown();
+                let _ = conn.as_mut().await;
+            }
+        });
+    }
+    drop(listener);
+    let _ = stop_tx.send(true);
+    // Every connection has ended once all their permits are back.
+    let _ = tokio::time::timeout(SHUTDOWN_GRACE, conns.acquire_many(slots)).await;
     Ok(())
+}
+
+fn finish(rt: tokio::runtime::Runtime, r: Result<(), WebError>) -> Result<(), WebError> {
+    rt.shutdown_timeout(SHUTDOWN_LINGER);
+    r
 }
 
 /// Ctrl-C (SIGINT) or, on Unix, SIGTERM.
@@ -362,10 +577,23 @@ async fn interrupted() {
     }
 }
 
-/// Serve until Ctrl-C (or SIGTERM), then finish the requests in flight and return.
-/// `ready` is called with the bound address once the server listens (the CLI prints it).
+/// Serve with the default [`Limits`] until Ctrl-C (or SIGTERM), see [`serve_with`].
 pub fn serve(opts: &ServeOptions, ready: impl FnOnce(SocketAddr)) -> Result<(), WebError> {
-    runtime()?.block_on(run(*opts, ready, interrupted()))
+    serve_with(opts, &Limits::default(), ready)
+}
+
+/// Serve until Ctrl-C (or SIGTERM), then stop within about 1.3 s: computations in flight
+/// are cancelled (their clients get `503`), connections get [`SHUTDOWN_GRACE`] to close.
+/// `ready` is called with the bound address once the server listens (the CLI prints it).
+pub fn serve_with(
+    opts: &ServeOptions,
+    limits: &Limits,
+    ready: impl FnOnce(SocketAddr),
+) -> Result<(), WebError> {
+    limits.validate()?;
+    let rt = runtime()?;
+    let r = rt.block_on(run(*opts, *limits, ready, interrupted()));
+    finish(rt, r)
 }
 
 /// A server on a thread of its own, stopped and joined when dropped (for tests, benches and
@@ -390,7 +618,8 @@ impl RunningServer {
         format!("http://{}", self.addr)
     }
 
-    /// Stop, finish the requests in flight, and return how the server ended.
+    /// Stop (computations in flight are cancelled, as on SIGTERM) and return how the server
+    /// ended.
     pub fn stop(mut self) -> Result<(), WebError> {
         self.shutdown()
     }
@@ -413,23 +642,32 @@ impl Drop for RunningServer {
     }
 }
 
-/// Start a server on its own thread (port 0 picks a free one) and return once it listens.
+/// Start a server with the default [`Limits`] on its own thread (port 0 picks a free one)
+/// and return once it listens.
 pub fn spawn(opts: &ServeOptions) -> Result<RunningServer, WebError> {
+    spawn_with(opts, &Limits::default())
+}
+
+/// [`spawn`] with these limits.
+pub fn spawn_with(opts: &ServeOptions, limits: &Limits) -> Result<RunningServer, WebError> {
+    limits.validate()?;
     let (tx, rx) = tokio::sync::oneshot::channel::<()>();
     let (addr_tx, addr_rx) = std::sync::mpsc::channel();
-    let opts = *opts;
+    let (opts, limits) = (*opts, *limits);
     let thread = std::thread::spawn(move || {
         let err_tx = addr_tx.clone();
         let r = runtime().and_then(|rt| {
-            rt.block_on(run(
+            let r = rt.block_on(run(
                 opts,
+                limits,
                 move |a| {
                     let _ = addr_tx.send(Ok(a));
                 },
                 async move {
                     let _ = rx.await;
                 },
-            ))
+            ));
+            finish(rt, r)
         });
         if let Err(e) = &r {
             let _ = err_tx.send(Err(e.to_string()));

@@ -294,7 +294,14 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> (u16, String
     s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
     write!(
         s,
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: {}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        if path.starts_with("/api/identify") {
+            "text/csv"
+        } else if path.starts_with("/api/simulate") {
+            "application/toml"
+        } else {
+            "application/json"
+        },
         body.len()
     )
     .unwrap();

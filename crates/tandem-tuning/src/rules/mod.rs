@@ -4,6 +4,8 @@ mod classic;
 mod sigma;
 mod sigma_ms;
 
+use std::sync::atomic::AtomicBool;
+
 use serde::{Deserialize, Serialize};
 use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
@@ -171,8 +173,37 @@ pub struct Design {
     pub sigma_ms: Option<SigmaMsDesign>,
 }
 
+/// The methods of a list without repeats: the first of each name is kept, in order (`all`
+/// named twice, or `sigma` next to `all`, is one design each). The CLI's `--method` and the
+/// server's `methods` both use it, after `all` is expanded.
+#[must_use]
+pub fn dedup_methods(methods: Vec<Method>) -> Vec<Method> {
+    let mut seen: Vec<&'static str> = Vec::with_capacity(methods.len());
+    methods
+        .into_iter()
+        .filter(|m| {
+            let fresh = !seen.contains(&m.name());
+            if fresh {
+                seen.push(m.name());
+            }
+            fresh
+        })
+        .collect()
+}
+
 /// Tune `plant` with `method`.
 pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
+    tune_until(plant, method, &AtomicBool::new(false))
+}
+
+/// [`tune`] that stops a `fastest` search with [`TuningError::Cancelled`] soon after `stop`
+/// is set ([`crate::fastest::fastest_until`]); the closed-form rules take microseconds and
+/// are not interrupted.
+pub fn tune_until(
+    plant: &Fopdt,
+    method: &Method,
+    stop: &AtomicBool,
+) -> Result<Design, TuningError> {
     let mut d = Design {
         method: method.name(),
         gains: PiGains::new(0.0, 0.0)?,
@@ -206,11 +237,39 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
         }
         Method::Amigo => d.gains = amigo(plant)?,
         Method::Fastest(spec) => {
-            let (g, info) = crate::fastest::fastest(plant, &spec)?;
+            let (g, info) = crate::fastest::fastest_until(plant, &spec, stop)?;
             d.gains = g;
             d.fastest = Some(info);
         }
         Method::Manual { kp, ki } => d.gains = PiGains::new(kp, ki)?,
     }
     Ok(d)
+}
+
+#[cfg(test)]
+mod dedup_tests {
+    use super::*;
+
+    #[test]
+    fn repeats_are_dropped_after_expansion_keeping_the_first() {
+        let all = Method::all_rules();
+        let mut list: Vec<Method> = Vec::new();
+        for _ in 0..16 {
+            list.extend(all);
+        }
+        list.push(Method::Manual { kp: 1.0, ki: 2.0 });
+        list.push(Method::Fastest(Default::default()));
+        list.push(Method::Sigma);
+        list.push(Method::Manual { kp: 3.0, ki: 4.0 });
+        let names: Vec<&str> = dedup_methods(list.clone())
+            .iter()
+            .map(Method::name)
+            .collect();
+        assert_eq!(
+            names,
+            ["sigma", "lambda", "haalman", "simc", "amigo", "manual", "fastest"]
+        );
+        // The first manual gains are the ones kept.
+        assert!(dedup_methods(list).contains(&Method::Manual { kp: 1.0, ki: 2.0 }));
+    }
 }
