@@ -466,10 +466,10 @@ fn runtime() -> Result<tokio::runtime::Runtime, WebError> {
 
 /// How long connections get to finish once the server stops (their computations are
 /// cancelled at once, so they answer `503` within milliseconds).
-const SHUTDOWN_GRACE: Duration = Duration::from_millis(1000);
+pub const SHUTDOWN_GRACE: Duration = Duration::from_millis(1000);
 /// How long the runtime then waits for blocking threads (a computation without a stop flag
 /// is abandoned to the process's exit).
-const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+pub const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
 /// Pause after a failed `accept` (out of file descriptors, say) before the next.
 const ACCEPT_BACKOFF: Duration = Duration::from_millis(100);
 
