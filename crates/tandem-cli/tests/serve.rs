@@ -897,7 +897,7 @@ fn work_over_the_caps_is_refused_with_the_cap_named() {
         assert_eq!(status, 422, "{route}: {text}");
         let e = error_of(&text);
         assert!(
-            e.contains("costs 31") && e.contains("cap of 10") && e.contains("--max-design-cost"),
+            e.contains("costs 51") && e.contains("cap of 10") && e.contains("--max-design-cost"),
             "{e}"
         );
     }

@@ -30,8 +30,10 @@ use crate::ApiError;
 
 /// Cost of one `fastest` design in [`design_cost`] units (a closed-form rule's analysis is
 /// 1): `fastest` searches a 64 × 40 grid, its edges and six zooms before its converged
-/// re-check (see the README for the measurement behind the ratio).
-pub const FASTEST_COST: u64 = 30;
+/// re-check. Measured through `/api/tune` on `seed-right` (release build, 2 cores under
+/// load, `bench/serve_guards.py server`, two runs): `["fastest"]` 389 to 557 ms, `["all"]`
+/// (five rules) 38 to 44 ms, one request's overhead about 5 ms: 49 to 85 rules to a search.
+pub const FASTEST_COST: u64 = 50;
 
 /// The server's caps and timeouts (the flags of `tandem serve`; [`Limits::default`] holds
 /// their defaults).
@@ -52,12 +54,15 @@ pub struct Limits {
     /// Requests computing at once (`--max-computations`, default
     /// [`crate::max_concurrent_computations`]); others wait for a slot within their budget.
     pub max_computations: usize,
-    /// Largest `steps × robots` of one `/api/simulate` (`--max-robot-steps`, default 2e8).
+    /// Largest `steps × robots` of one `/api/simulate` (`--max-robot-steps`, default 2e8:
+    /// 10 s at 50 ns a robot-step, a third of the engine's fastest rate measured, so a run
+    /// over it cannot finish within the default budget).
     pub max_robot_steps: u64,
     /// Most robots in one `/api/simulate` scenario (`--max-robots`, default 100).
     pub max_robots: usize,
     /// Largest [`design_cost`] of one `/api/tune`, `/api/step` or `/api/region`
-    /// (`--max-design-cost`, default 64: every de-duplicated method list fits).
+    /// (`--max-design-cost`, default 64: every de-duplicated method list fits, the largest,
+    /// five rules, manual and fastest, costing 56; a lower cap refuses `fastest`).
     pub max_design_cost: u64,
 }
 

@@ -39,7 +39,7 @@ pub struct Args {
     /// Most robots in one /api/simulate scenario; past it 422 (2 to 100000).
     #[arg(long, default_value_t = 100)]
     max_robots: usize,
-    /// Largest design cost of one /api/tune, /api/step or /api/region: fastest counts 30,
+    /// Largest design cost of one /api/tune, /api/step or /api/region: fastest counts 50,
     /// any other method 1, after repeats are dropped; past it 422 (1 to 1000000).
     #[arg(long, default_value_t = 64)]
     max_design_cost: u64,
