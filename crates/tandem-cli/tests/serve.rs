@@ -760,7 +760,7 @@ fn foreign_origins_rebinding_hosts_and_undeclared_bodies_are_refused() {
     );
     assert_eq!(status, 403);
     // Bodies a page may send anywhere without a preflight (text/plain, forms), none, or
-    // another route's type: 415, naming the type wanted.
+    // a type the API does not take: 415, naming the route's type.
     let toml = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/issue4_example.toml"),
     )
@@ -775,7 +775,7 @@ fn foreign_origins_rebinding_hosts_and_undeclared_bodies_are_refused() {
         ),
         ("/api/tune", "", TUNE_SIGMA, "application/json"),
         ("/api/simulate", "text/plain", &toml, "application/toml"),
-        ("/api/identify", "application/json", "t,u,y\n", "text/csv"),
+        ("/api/identify", "text/html", "t,u,y\n", "text/csv"),
         (
             "/api/region",
             "multipart/form-data; boundary=x",

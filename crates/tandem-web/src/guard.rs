@@ -10,11 +10,13 @@
 //!   (`http://` + the request's `Host`) gets `403`: another site's script can send requests
 //!   here, and this check refuses them (and any `Origin: null`). Clients that send no
 //!   `Origin` (curl, the CLI's tests, a browser opening the page) are served.
-//! * **Content-Type.** `POST` bodies must be declared as their route's type: `application/json`
-//!   (`/api/tune`, `/api/step`, `/api/region`), `text/csv` (`/api/identify`),
-//!   `application/toml` (`/api/simulate`), parameters such as `; charset=utf-8` allowed;
-//!   anything else (notably `text/plain` and form encodings, which a page may send to any
-//!   host without a CORS preflight) gets `415`.
+//! * **Content-Type.** `POST` bodies must be declared as one of the API's types, each
+//!   route documenting its own: `application/json` (`/api/tune`, `/api/step`,
+//!   `/api/region`), `text/csv` (`/api/identify`), `application/toml` (`/api/simulate`);
+//!   parameters such as `; charset=utf-8` are allowed. Anything else, notably `text/plain`
+//!   and the form encodings, which a page may send to any host without a CORS preflight, gets
+//!   `415`. (None of the three may be sent cross-site without a preflight, which the `Origin`
+//!   rule refuses, so a route does not insist on its own.)
 //! * **Cost.** A formation run costs `steps × robots` robot-steps ([`admit_scenario`]); a
 //!   tuning request costs its de-duplicated designs, `fastest` weighted
 //!   ([`design_cost`]). Past a cap: `422`, naming the cap and its flag.
@@ -265,7 +267,10 @@ pub fn check_origin(headers: &HeaderMap, uri: &Uri, bind: IpAddr) -> Result<(), 
     Ok(())
 }
 
-/// The `Content-Type` a `POST` to `path` must declare, for the API's routes.
+/// The body types of the API: `POST` bodies must be declared as one of them.
+pub const BODY_TYPES: [&str; 3] = ["application/json", "text/csv", "application/toml"];
+
+/// The `Content-Type` documented for a `POST` to `path`, for the API's routes.
 #[must_use]
 pub fn content_type_for(path: &str) -> Option<&'static str> {
     match path {
@@ -293,7 +298,7 @@ pub fn check_content_type(
         .and_then(|v| v.to_str().ok())
         .unwrap_or("");
     let media = got.split(';').next().unwrap_or("").trim();
-    if media.eq_ignore_ascii_case(want) {
+    if BODY_TYPES.iter().any(|t| media.eq_ignore_ascii_case(t)) {
         return Ok(());
     }
     let got: String = if got.is_empty() {
@@ -303,7 +308,10 @@ pub fn check_content_type(
     };
     Err(ApiError::new(
         415,
-        format!("POST {path} needs Content-Type: {want}, got {got}"),
+        format!(
+            "POST {path} needs Content-Type: {want} (the API takes {}), got {got}",
+            BODY_TYPES.join(", ")
+        ),
     ))
 }
 
@@ -452,7 +460,8 @@ mod tests {
             "application/json; charset=utf-8".parse().unwrap(),
         );
         assert!(check_content_type(&post, "/api/tune", &h).is_ok());
-        assert!(check_content_type(&post, "/api/simulate", &h).is_err());
+        h.insert(header::CONTENT_TYPE, "Application/TOML".parse().unwrap());
+        assert!(check_content_type(&post, "/api/simulate", &h).is_ok());
         assert!(check_content_type(&HttpMethod::GET, "/api/simulate", &h).is_ok());
         h.insert(header::CONTENT_TYPE, "text/plain".parse().unwrap());
         let e = check_content_type(&post, "/api/identify", &h).unwrap_err();

@@ -168,7 +168,7 @@ fn json_ok(text: String) -> Response {
     with_headers((StatusCode::OK, text).into_response(), "application/json")
 }
 
-/// Requests computing at once, at most: the machine's cores (at least 2).
+/// The default of [`Limits::max_computations`]: the machine's cores (at least 2).
 #[must_use]
 pub fn max_concurrent_computations() -> usize {
     std::thread::available_parallelism()
@@ -183,6 +183,20 @@ struct AppState {
     limits: Limits,
     /// Turns `true` when the server stops: computations in flight are cancelled.
     shutdown: watch::Receiver<bool>,
+}
+
+/// `v` seconds as a duration, never panicking: NaN and negatives are zero, too large a value
+/// is [`Duration::MAX`] (the servers' own entry points validate [`Limits`] first; this is for
+/// a [`router_with`] given unchecked ones).
+fn secs(v: f64) -> Duration {
+    Duration::try_from_secs_f64(v.max(0.0)).unwrap_or(Duration::MAX)
+}
+
+/// `d` from now, or a year from now if that overflows.
+fn deadline_after(d: Duration) -> tokio::time::Instant {
+    let now = tokio::time::Instant::now();
+    now.checked_add(d)
+        .unwrap_or_else(|| now + Duration::from_secs(365 * 86_400))
 }
 
 /// Resolves once `rx` says the server stops (never, if the sender is gone without saying).
@@ -265,7 +279,7 @@ async fn compute(
     f: impl FnOnce(&AtomicBool) -> Result<String, ApiError> + Send + 'static,
 ) -> Response {
     let budget = state.limits.max_request_seconds;
-    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(budget);
+    let deadline = deadline_after(secs(budget));
     let stop = Arc::new(AtomicBool::new(false));
     let _stop_on_drop = StopOnDrop(stop.clone());
     let mut shutdown = state.shutdown.clone();
@@ -319,7 +333,7 @@ async fn compute(
 }
 
 fn body_timeout(s: &AppState) -> Duration {
-    Duration::from_secs_f64(s.limits.body_timeout_seconds)
+    secs(s.limits.body_timeout_seconds)
 }
 
 /// A JSON route: read the body, admit it by cost (`$admit`), compute (`$f`, stoppable).
@@ -394,7 +408,9 @@ pub fn router_with(limits: &Limits, bind: IpAddr) -> Router {
 
 fn app(limits: &Limits, bind: IpAddr, shutdown: watch::Receiver<bool>) -> Router {
     let state = AppState {
-        compute: Arc::new(Semaphore::new(limits.max_computations)),
+        compute: Arc::new(Semaphore::new(
+            limits.max_computations.min(Semaphore::MAX_PERMITS),
+        )),
         limits: *limits,
         shutdown,
     };
@@ -496,7 +512,7 @@ async fn run(
     let conns = Arc::new(Semaphore::new(slots as usize));
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
-        .header_read_timeout(Duration::from_secs_f64(limits.header_timeout_seconds));
+        .header_read_timeout(secs(limits.header_timeout_seconds));
     let mut shutdown = std::pin::pin!(shutdown);
     loop {
         let permit = tokio::select! {
