@@ -150,6 +150,10 @@ def server():
     conns = [socket.create_connection((host, port)) for _ in range(1000)]
     time.sleep(0.5)
     print(f"1000 idle connections: the server holds {fds()} descriptors ({base} with none)")
+    t0 = time.perf_counter()
+    r = req("/api/tune", tune(["sigma"]), "application/json")
+    print(f"/api/tune after them: {status(r)} in {(time.perf_counter() - t0) * 1e3:.1f} ms; "
+          f"the server then holds {fds()} descriptors")
     for c in conns:
         c.close()
     s = socket.create_connection((host, port))

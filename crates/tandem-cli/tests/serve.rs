@@ -1045,48 +1045,85 @@ fn open_fds(pid: u32) -> usize {
         .count()
 }
 
-#[test]
-fn connections_beyond_the_cap_wait_unaccepted() {
-    let s = Server::start_with(&["--max-connections", "4", "--header-timeout-seconds", "60"]);
-    #[cfg(target_os = "linux")]
-    let base = open_fds(s.child.id());
-    let held: Vec<TcpStream> = (0..4)
-        .map(|_| TcpStream::connect(s.addr).unwrap())
-        .collect();
-    std::thread::sleep(Duration::from_millis(300));
-    // 30 more idle connections: the kernel completes them, the server does not take them.
-    let extra: Vec<TcpStream> = (0..30)
-        .map(|_| TcpStream::connect(s.addr).unwrap())
-        .collect();
-    let mut req = TcpStream::connect(s.addr).unwrap();
+/// Whether `s` has nothing to read for `wait` (the server neither answered nor closed).
+fn silent_for(s: &mut TcpStream, wait: Duration) -> bool {
+    s.set_read_timeout(Some(wait)).unwrap();
+    let mut buf = [0u8; 64];
+    matches!(s.read(&mut buf), Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut))
+}
+
+fn tune_request(s: &mut TcpStream, addr: SocketAddr) {
     write!(
-        req,
-        "POST /api/tune HTTP/1.1\r\nHost: {}\r\nContent-Type: application/json\r\n\
+        s,
+        "POST /api/tune HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\n\
          Content-Length: {}\r\nConnection: close\r\n\r\n{TUNE_SIGMA}",
-        s.addr,
         TUNE_SIGMA.len()
     )
     .unwrap();
-    req.set_read_timeout(Some(Duration::from_millis(1000)))
-        .unwrap();
-    let mut buf = [0u8; 64];
-    let r = req.read(&mut buf);
-    assert!(
-        matches!(&r, Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut)),
-        "served beyond the cap of 4 connections: {r:?}"
-    );
-    // 35 connections open, the server holds a file descriptor for 4 of them.
+}
+
+#[test]
+fn idle_connections_beyond_the_cap_make_room_and_busy_ones_are_kept() {
+    let s = Server::start_with(&["--max-connections", "4", "--header-timeout-seconds", "60"]);
+    #[cfg(target_os = "linux")]
+    let base = open_fds(s.child.id());
+    // 4 idle connections fill the cap; 30 more idle ones and half a header follow.
+    let mut held: Vec<TcpStream> = (0..4)
+        .map(|_| TcpStream::connect(s.addr).unwrap())
+        .collect();
+    std::thread::sleep(Duration::from_millis(300));
+    let mut extra: Vec<TcpStream> = (0..30)
+        .map(|_| TcpStream::connect(s.addr).unwrap())
+        .collect();
+    let mut half = TcpStream::connect(s.addr).unwrap();
+    write!(half, "GET / HTTP/1.1\r\nHost: {}\r\nAcc", s.addr).unwrap();
+    // A request after them all is served, within the header timeout of none of them.
+    let mut req = TcpStream::connect(s.addr).unwrap();
+    tune_request(&mut req, s.addr);
+    let t0 = Instant::now();
+    let answer = read_until_closed(&mut req).expect("not served");
+    assert_eq!(parse_answer(&answer).0, 200);
+    assert!(t0.elapsed() < Duration::from_secs(10), "{:?}", t0.elapsed());
+    // 36 connections were opened; the server holds descriptors for at most 4 (and one it
+    // is making room for): the oldest idle ones were closed, which their clients see.
     #[cfg(target_os = "linux")]
     {
         let now = open_fds(s.child.id());
         assert!(
-            now <= base + 4 + 1,
-            "{now} descriptors, {base} before 35 connections"
+            now <= base + 5,
+            "{now} descriptors, {base} before the connections"
         );
     }
-    // Once the others close, the waiting request is served.
-    drop(held);
-    drop(extra);
+    for c in held.iter_mut().chain(extra.iter_mut().take(20)) {
+        assert!(read_until_closed(c).is_some());
+    }
+    drop((held, extra, half));
+
+    // Connections with a request in flight are never closed to make room.
+    let s = Server::start_with(&[
+        "--max-connections",
+        "2",
+        "--max-computations",
+        "2",
+        "--max-request-seconds",
+        "600",
+    ]);
+    let mut runs = [start_long_run(s.addr), start_long_run(s.addr)];
+    std::thread::sleep(Duration::from_millis(1000));
+    let mut req = TcpStream::connect(s.addr).unwrap();
+    tune_request(&mut req, s.addr);
+    assert!(
+        silent_for(&mut req, Duration::from_millis(1500)),
+        "served beyond the cap"
+    );
+    for r in &mut runs {
+        assert!(
+            silent_for(r, Duration::from_millis(10)),
+            "a busy connection was closed"
+        );
+    }
+    // Once their clients leave, the runs stop and the waiting request is served.
+    drop(runs);
     let answer = read_until_closed(&mut req).expect("not served after the others closed");
     let (status, text) = parse_answer(&answer);
     assert_eq!(status, 200, "{text}");

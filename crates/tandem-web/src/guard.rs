@@ -33,8 +33,9 @@ use crate::ApiError;
 /// Cost of one `fastest` design in [`design_cost`] units (a closed-form rule's analysis is
 /// 1): `fastest` searches a 64 × 40 grid, its edges and six zooms before its converged
 /// re-check. Measured through `/api/tune` on `seed-right` (release build, 2 cores under
-/// load, `bench/serve_guards.py server`, two runs): `["fastest"]` 389 to 557 ms, `["all"]`
-/// (five rules) 38 to 44 ms, one request's overhead about 5 ms: 49 to 85 rules to a search.
+/// load, `bench/serve_guards.py server`, three runs): `["fastest"]` 217 to 557 ms,
+/// `["all"]` (five rules) 27 to 44 ms, one request's overhead about 5 ms: 48 to 85 rules to
+/// a search.
 pub const FASTEST_COST: u64 = 50;
 
 /// The server's caps and timeouts (the flags of `tandem serve`; [`Limits::default`] holds
@@ -50,8 +51,9 @@ pub struct Limits {
     /// Time a client has to send a request's body once its headers are in \[s\]
     /// (`--body-timeout-seconds`, default 10). Past it: `408`, and the connection is closed.
     pub body_timeout_seconds: f64,
-    /// Open connections at most (`--max-connections`, default 64); more wait, unaccepted, in
-    /// the kernel's queue.
+    /// Open connections at most (`--max-connections`, default 64): at the cap the oldest
+    /// idle one is closed to make room; while all are busy, more wait, unaccepted, in the
+    /// kernel's queue.
     pub max_connections: usize,
     /// Requests computing at once (`--max-computations`, default
     /// [`crate::max_concurrent_computations`]); others wait for a slot within their budget.

@@ -34,7 +34,7 @@ pub mod guard;
 
 use std::future::Future;
 use std::net::{IpAddr, SocketAddr};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -489,9 +489,110 @@ pub const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
 /// Pause after a failed `accept` (out of file descriptors, say) before the next.
 const ACCEPT_BACKOFF: Duration = Duration::from_millis(100);
 
-/// The accept loop: at most `max_connections` connections (more wait in the kernel's
-/// queue), each with hyper's header timeout; when `shutdown` resolves, stop accepting,
-/// cancel every computation, and give connections [`SHUTDOWN_GRACE`] to close.
+/// One open connection, as the connection cap sees it.
+#[derive(Default)]
+struct Conn {
+    /// Requests of this connection whose answer has not been handed over in full yet.
+    busy: AtomicUsize,
+    /// Asks the connection to close if it is idle (its slot is wanted).
+    evict: tokio::sync::Notify,
+}
+
+/// The open connections, oldest first.
+#[derive(Default)]
+struct Conns {
+    next: u64,
+    live: std::collections::BTreeMap<u64, Arc<Conn>>,
+}
+
+impl Conns {
+    /// Ask the oldest idle connection (no request in flight: kept alive between requests,
+    /// or still sending its headers) to close; `false` if every one is busy.
+    fn evict_oldest_idle(&self) -> bool {
+        match self
+            .live
+            .values()
+            .find(|c| c.busy.load(Ordering::Relaxed) == 0)
+        {
+            Some(c) => {
+                c.evict.notify_one();
+                true
+            }
+            None => false,
+        }
+    }
+}
+
+type ConnTable = Arc<std::sync::Mutex<Conns>>;
+
+fn lock(t: &ConnTable) -> std::sync::MutexGuard<'_, Conns> {
+    // A panic while holding this lock leaves the table consistent (single inserts/removes).
+    t.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Removes a connection from the table when its task ends.
+struct Registered(ConnTable, u64);
+
+impl Drop for Registered {
+    fn drop(&mut self) {
+        lock(&self.0).live.remove(&self.1);
+    }
+}
+
+/// Counts a request as in flight until dropped (with its answer's body, once written).
+struct Busy(Arc<Conn>);
+
+impl Busy {
+    fn new(c: &Arc<Conn>) -> Self {
+        c.busy.fetch_add(1, Ordering::Relaxed);
+        Self(c.clone())
+    }
+}
+
+impl Drop for Busy {
+    fn drop(&mut self) {
+        self.0.busy.fetch_sub(1, Ordering::Relaxed);
+    }
+}
+
+/// An answer's body that keeps its request counted as in flight until it is dropped.
+struct TrackedBody {
+    inner: Body,
+    _busy: Busy,
+}
+
+impl hyper::body::Body for TrackedBody {
+    type Data = hyper::body::Bytes;
+    type Error = axum::Error;
+
+    fn poll_frame(
+        mut self: std::pin::Pin<&mut Self>,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<Option<Result<hyper::body::Frame<Self::Data>, Self::Error>>> {
+        std::pin::Pin::new(&mut self.inner).poll_frame(cx)
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.inner.is_end_stream()
+    }
+
+    fn size_hint(&self) -> hyper::body::SizeHint {
+        self.inner.size_hint()
+    }
+}
+
+/// How a connection's task ended its wait.
+enum ConnEvent {
+    Closed,
+    Stopping,
+    Evicted,
+}
+
+/// The accept loop: at most `max_connections` connections, each with hyper's header
+/// timeout. At the cap, the oldest idle connection is closed to make room (so idle or
+/// half-sent connections cannot lock the page out); when every one is busy, new ones wait,
+/// unaccepted, in the kernel's queue. When `shutdown` resolves: stop accepting, cancel every
+/// computation, and give connections [`SHUTDOWN_GRACE`] to close.
 async fn run(
     opts: ServeOptions,
     limits: Limits,
@@ -507,21 +608,15 @@ async fn run(
         .map_err(|source| WebError::Bind { addr, source })?;
     ready(listener.local_addr()?);
     let (stop_tx, stop_rx) = watch::channel(false);
-    let app = app(&limits, opts.bind, stop_rx.clone());
+    let app = TowerToHyperService::new(app(&limits, opts.bind, stop_rx.clone()));
     let slots = u32::try_from(limits.max_connections).unwrap_or(u32::MAX);
-    let conns = Arc::new(Semaphore::new(slots as usize));
+    let permits = Arc::new(Semaphore::new(slots as usize));
+    let table = ConnTable::default();
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
         .header_read_timeout(secs(limits.header_timeout_seconds));
     let mut shutdown = std::pin::pin!(shutdown);
-    loop {
-        let permit = tokio::select! {
-            () = &mut shutdown => break,
-            p = conns.clone().acquire_owned() => match p {
-                Ok(p) => p,
-                Err(_) => break,
-            },
-        };
+    'accept: loop {
         let stream = tokio::select! {
             () = &mut shutdown => break,
             r = listener.accept() => match r {
@@ -532,30 +627,77 @@ async fn run(
                 }
             },
         };
+        let permit = loop {
+            if let Ok(p) = permits.clone().try_acquire_owned() {
+                break p;
+            }
+            let evicted = lock(&table).evict_oldest_idle();
+            // An evicted connection frees its slot within a poll; with none idle, look again
+            // now and then (a busy one may have turned idle).
+            let retry = Duration::from_millis(if evicted { 5 } else { 100 });
+            tokio::select! {
+                () = &mut shutdown => break 'accept,
+                p = permits.clone().acquire_owned() => match p {
+                    Ok(p) => break p,
+                    Err(_) => break 'accept,
+                },
+                () = tokio::time::sleep(retry) => {}
+            }
+        };
         let _ = stream.set_nodelay(true);
-        let svc = TowerToHyperService::new(app.clone());
-        let http = http.clone();
-        let mut stop = stop_rx.clone();
+        let conn_state = Arc::new(Conn::default());
+        let id = {
+            let mut t = lock(&table);
+            t.next += 1;
+            let id = t.next;
+            t.live.insert(id, conn_state.clone());
+            id
+        };
+        let registered = Registered(table.clone(), id);
+        let (app, http, mut stop) = (app.clone(), http.clone(), stop_rx.clone());
         tokio::spawn(async move {
             let _permit = permit;
+            let _registered = registered;
+            let st = conn_state.clone();
+            let svc = hyper::service::service_fn(move |req| {
+                let busy = Busy::new(&st);
+                let call = hyper::service::Service::call(&app, req);
+                async move {
+                    let res = call.await?;
+                    Ok::<_, std::convert::Infallible>(
+                        res.map(|inner| TrackedBody { inner, _busy: busy }),
+                    )
+                }
+            });
             let conn = http.serve_connection(TokioIo::new(stream), svc);
             let mut conn = std::pin::pin!(conn);
             // A client that disconnects mid-request ends `conn` with an error: the handler is
             // dropped and its computation stopped.
-            let stopped = tokio::select! {
-                _ = conn.as_mut() => false,
-                () = stopping(&mut stop) => true,
-            };
-            if stopped {
-                conn.as_mut().graceful_shutdown();
-                let _ = conn.as_mut().await;
+            loop {
+                let event = tokio::select! {
+                    _ = conn.as_mut() => ConnEvent::Closed,
+                    () = stopping(&mut stop) => ConnEvent::Stopping,
+                    () = conn_state.evict.notified() => ConnEvent::Evicted,
+                };
+                match event {
+                    ConnEvent::Closed => return,
+                    ConnEvent::Stopping => {
+                        conn.as_mut().graceful_shutdown();
+                        let _ = conn.as_mut().await;
+                        return;
+                    }
+                    // Dropping the connection closes it; a request that arrived meanwhile
+                    // keeps it.
+                    ConnEvent::Evicted if conn_state.busy.load(Ordering::Relaxed) == 0 => return,
+                    ConnEvent::Evicted => {}
+                }
             }
         });
     }
     drop(listener);
     let _ = stop_tx.send(true);
     // Every connection has ended once all their permits are back.
-    let _ = tokio::time::timeout(SHUTDOWN_GRACE, conns.acquire_many(slots)).await;
+    let _ = tokio::time::timeout(SHUTDOWN_GRACE, permits.acquire_many(slots)).await;
     Ok(())
 }
 

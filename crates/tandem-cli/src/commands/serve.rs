@@ -26,7 +26,8 @@ pub struct Args {
     /// and the connection is closed (0.1 to 3600).
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     body_timeout_seconds: f64,
-    /// Open connections at most; further ones wait, unaccepted (1 to 10000).
+    /// Open connections at most: at the cap the oldest idle one is closed to make room, and
+    /// while all are busy further ones wait, unaccepted (1 to 10000).
     #[arg(long, default_value_t = 64)]
     max_connections: usize,
     /// Requests computing at once; others wait within their budget (1 to 1024; default: the
