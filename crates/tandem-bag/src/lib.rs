@@ -5,6 +5,8 @@
 //!   `twist.twist.linear.x`);
 //! * [`cdr`] — one numeric field read out of a CDR payload (OMG CDR / XCDR1, either byte
 //!   order) by walking its schema;
+//! * [`writer`] — a rosbag2 directory (MCAP and `metadata.yaml`) written from CDR
+//!   payloads;
 //! * [`bag`] — an MCAP file (<https://mcap.dev/spec>, the rosbag2 default) read as a stream
 //!   within memory caps, chunks decompressed (zstd, lz4 or none), two topics turned into an
 //!   input held (zero-order) onto the output's sample times.
@@ -17,6 +19,7 @@
 pub mod bag;
 pub mod cdr;
 pub mod schema;
+pub mod writer;
 
 pub use bag::{
     bag_file, is_mcap, read_series, BagSeries, Limits, SeriesSpec, TimeSource, MAX_BAG_BYTES,
@@ -24,6 +27,7 @@ pub use bag::{
 };
 pub use cdr::CdrError;
 pub use schema::{FieldPath, Prim, Schema};
+pub use writer::{BagSummary, BagWriter, TopicId, MAX_RECORD_BYTES};
 
 use thiserror::Error;
 
@@ -35,6 +39,14 @@ pub enum BagError {
     #[error("cannot read {path}: {source}")]
     Io {
         /// The file.
+        path: String,
+        /// The system's error.
+        source: std::io::Error,
+    },
+    /// A bag could not be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file or directory.
         path: String,
         /// The system's error.
         source: std::io::Error,

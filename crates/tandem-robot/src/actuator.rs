@@ -519,6 +519,7 @@ pub struct SimulatedRobot {
     steps_per_control: u64,
     n: u64,
     rng: SplitMix64,
+    wheel_angles: [f64; 2],
 }
 
 /// What a [`SimulatedRobot`] measures of itself.
@@ -550,6 +551,7 @@ impl SimulatedRobot {
             steps_per_control: spc,
             n: 0,
             rng: SplitMix64::new(seed),
+            wheel_angles: [0.0; 2],
         })
     }
 
@@ -567,8 +569,31 @@ impl SimulatedRobot {
         if self.n.is_multiple_of(self.steps_per_control) {
             self.actuators.control(&mut self.rng);
         }
+        let before = self.actuators.sample().outputs;
         self.actuators.advance(self.step);
+        let after = self.actuators.sample().outputs;
+        // The wheels' angles: the trapezoidal integral of their speeds (a steering angle
+        // is not integrated: `joint_positions` reads it directly).
+        for (a, (b0, b1)) in self.wheel_angles.iter_mut().zip(before.iter().zip(&after)) {
+            *a += 0.5 * (b0 + b1) * self.step;
+        }
         self.n += 1;
+    }
+
+    /// The joints a `sensor_msgs/JointState` shows: positions \[rad\] and velocities
+    /// \[rad/s\], `(right wheel, left wheel)` for a differential robot, `(driven wheel,
+    /// steering)` for a steered one (the steering joint's position is its angle and its
+    /// velocity 0). The wheel angles are integrated from the actual wheel speeds, from 0 at
+    /// the start.
+    #[must_use]
+    pub fn joint_positions(&self) -> ([f64; 2], [f64; 2]) {
+        let out = self.actuators.sample().outputs;
+        match self.actuators {
+            Actuators::DiffDrive(_) => (self.wheel_angles, out),
+            Actuators::Ackermann(_) | Actuators::Tricycle(_) => {
+                ([self.wheel_angles[0], out[1]], [out[0], 0.0])
+            }
+        }
     }
 
     /// The integration step \[s\].

@@ -228,6 +228,176 @@ impl RobotSetup {
     }
 }
 
+/// What a robot's actuators reach, as bounds on the body twist of its kinematic centre
+/// (see [`RobotSetup::twist_reach`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwistReach {
+    /// Largest `|v|` \[m/s\] over every reachable twist.
+    pub max_speed: f64,
+    /// Largest `|ω|` \[rad/s\] over every reachable twist.
+    pub max_yaw_rate: f64,
+    /// A steered robot's steering angle limit `δ_max` \[rad\]; `None` for a differential one.
+    pub max_steering_angle: Option<f64>,
+}
+
+/// A body twist turned into one the actuators reach ([`RobotSetup::clamp_twist`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClampedTwist {
+    /// Speed of the kinematic centre \[m/s\].
+    pub v: f64,
+    /// Yaw rate \[rad/s\].
+    pub w: f64,
+    /// The twist asked for was out of reach (or not finite) and was changed.
+    pub clamped: bool,
+}
+
+impl RobotSetup {
+    /// The bounds of the body twists the actuators reach in steady state (each actuator at
+    /// `|k| V_max`):
+    ///
+    /// * differential: `|v| ≤ r (W_R + W_L) / 2`, `|ω| ≤ r (W_R + W_L) / (2 l)`;
+    /// * Ackermann: `|v| ≤ r W`, `|ω| ≤ r W tan δ_max / L`;
+    /// * tricycle: `|v| ≤ r W`, `|ω| ≤ r W sin δ_max / L`.
+    #[must_use]
+    pub fn twist_reach(&self) -> TwistReach {
+        match self {
+            Self::Differential(r) => {
+                let rad = r.drive.wheel_radius();
+                let sum =
+                    max_speed(&r.right, r.voltage_limit) + max_speed(&r.left, r.voltage_limit);
+                TwistReach {
+                    max_speed: 0.5 * rad * sum,
+                    max_yaw_rate: 0.5 * rad * sum / r.drive.half_track(),
+                    max_steering_angle: None,
+                }
+            }
+            Self::Ackermann(r) | Self::Tricycle(r) => {
+                let v = r.wheel_radius * max_speed(&r.drive, r.voltage_limit);
+                let turn = if matches!(self, Self::Ackermann(_)) {
+                    r.max_steering_angle.tan()
+                } else {
+                    r.max_steering_angle.sin()
+                };
+                TwistReach {
+                    max_speed: v,
+                    max_yaw_rate: v * turn / r.wheelbase,
+                    max_steering_angle: Some(r.max_steering_angle),
+                }
+            }
+        }
+    }
+
+    /// The twist nearest `(v, ω)` that the actuators reach in steady state, by the rules of
+    /// the actuator models ([`crate::actuator`]): a differential robot's wheel speeds are
+    /// scaled together (the curvature `ω/v` is kept); a steered robot's curvature is clamped
+    /// to `tan δ_max / L` and its speed to the driven wheel's (at that steering angle for a
+    /// front drive), so a turn on the spot becomes a stop. Safe for any input: huge values
+    /// do not overflow, and a non-finite one gives a stop, both marked `clamped`.
+    #[must_use]
+    pub fn clamp_twist(&self, v: f64, w: f64) -> ClampedTwist {
+        if !(v.is_finite() && w.is_finite()) {
+            return ClampedTwist {
+                v: 0.0,
+                w: 0.0,
+                clamped: true,
+            };
+        }
+        match self {
+            Self::Differential(r) => {
+                let m = v.abs().max(w.abs());
+                if m == 0.0 {
+                    return ClampedTwist {
+                        v,
+                        w,
+                        clamped: false,
+                    };
+                }
+                // The direction (v, ω)/m, then the largest multiple of it both wheels reach:
+                // no intermediate value overflows however large v or ω are.
+                let (vn, wn) = (v / m, w / m);
+                let (wr, wl) = r.drive.wheel_speeds(vn, wn);
+                let f = (wr.abs() / max_speed(&r.right, r.voltage_limit))
+                    .max(wl.abs() / max_speed(&r.left, r.voltage_limit));
+                let k = 1.0 / f;
+                if m > k {
+                    ClampedTwist {
+                        v: vn * k,
+                        w: wn * k,
+                        clamped: true,
+                    }
+                } else {
+                    ClampedTwist {
+                        v,
+                        w,
+                        clamped: false,
+                    }
+                }
+            }
+            Self::Ackermann(r) | Self::Tricycle(r) => {
+                let front = matches!(self, Self::Tricycle(_));
+                let vmax = r.wheel_radius * max_speed(&r.drive, r.voltage_limit);
+                if v == 0.0 {
+                    return ClampedTwist {
+                        v: 0.0,
+                        w: 0.0,
+                        clamped: w != 0.0,
+                    };
+                }
+                // atan of ±inf is ±π/2: a huge curvature is clamped like any other.
+                let asked = (r.wheelbase * w / v).atan();
+                let delta = asked.clamp(-r.max_steering_angle, r.max_steering_angle);
+                let vlim = if front { vmax * delta.cos() } else { vmax };
+                let v2 = v.clamp(-vlim, vlim);
+                let w2 = if delta == asked && v2 == v {
+                    w
+                } else {
+                    v2 * delta.tan() / r.wheelbase
+                };
+                ClampedTwist {
+                    v: v2,
+                    w: w2,
+                    clamped: delta != asked || v2 != v,
+                }
+            }
+        }
+    }
+
+    /// A steered robot's body twist `(v, ω)` for a rear-axle speed \[m/s\] and a steering
+    /// angle \[rad\] (as `ackermann_msgs/msg/AckermannDrive` gives them): `ω = v tan δ / L`
+    /// for both steered kinds. `None` for a differential robot.
+    #[must_use]
+    pub fn twist_of_steering(&self, speed: f64, steering_angle: f64) -> Option<(f64, f64)> {
+        match self {
+            Self::Differential(_) => None,
+            Self::Ackermann(r) | Self::Tricycle(r) => {
+                Some((speed, speed * steering_angle.tan() / r.wheelbase))
+            }
+        }
+    }
+
+    /// The inverse of [`twist_of_steering`](Self::twist_of_steering): the rear-axle speed
+    /// and the steering angle \[rad\] of a body twist, the angle clamped to `±δ_max`; at
+    /// rest a turn steers to `±δ_max` and no turn steers straight. `None` for a differential
+    /// robot.
+    #[must_use]
+    pub fn steering_of_twist(&self, v: f64, w: f64) -> Option<(f64, f64)> {
+        match self {
+            Self::Differential(_) => None,
+            Self::Ackermann(r) | Self::Tricycle(r) => {
+                let m = r.max_steering_angle;
+                let delta = if v.abs() > 1e-9 {
+                    (r.wheelbase * w / v).atan()
+                } else if w == 0.0 {
+                    0.0
+                } else {
+                    w.signum() * m
+                };
+                Some((v, delta.clamp(-m, m)))
+            }
+        }
+    }
+}
+
 /// The reachable steady-state speed of an actuator, `|k| V_max`.
 fn max_speed(w: &WheelSetup, voltage_limit: f64) -> f64 {
     w.design.k().abs() * voltage_limit

@@ -61,6 +61,8 @@ fn round_trip() {
         "simulation.inner_loop=\"ideal\"",
         "--odom-rate",
         "1000",
+        "--cmd-type",
+        "twist",
         "--listen",
         &ep,
         "--duration",

@@ -1,9 +1,23 @@
-//! The formation controller as a node: each robot's odometry in, each robot's `cmd_vel` out
-//! at the scenario's control period, and the same `timeseries.csv`, `summary.json` and
+//! The formation controller as a node: each robot's measured pose in, each robot's command
+//! out at the scenario's control period, and the same `timeseries.csv`, `summary.json` and
 //! `report.html` as `tandem simulate`, from the measured poses. Any scenario `simulate` runs
 //! runs here (any number of robots, any kinds, either law, the safety filter): the node
 //! feeds the measured poses to the library's [`FormationController`] and sends its
 //! commands; nothing of the law or the robots' models is kept here.
+//!
+//! **Each robot's interface** ([`RobotInterface`]): its command topic and type
+//! (`TwistStamped`, `Twist` or `AckermannDriveStamped`), and where its world pose comes
+//! from: its odometry composed with its scenario start pose (`odom`, the default: a real
+//! robot's odometry starts at (0, 0, 0)), a world-frame `PoseStamped` (`pose`), or odometry
+//! already in the world frame (`odom_in_world`, its `frame_id` checked).
+//!
+//! **Never dies on input.** A measurement that does not decode, is not finite, is outside
+//! the physical range or in the wrong frame is dropped and counted, with at most one
+//! warning per topic per second. Every exit path sends zero commands to every robot: the end,
+//! an error (a guard), a stop request (SIGINT, SIGTERM), a panic ([`emergency_stop`] from
+//! the binary's panic hook); a robot whose measurements go stale stops the fleet until they
+//! are fresh again, and a robot lost for good, or stale periods above
+//! [`MAX_STALE_FRACTION`], fail the verdict, naming the robot and the time.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -19,9 +33,20 @@ use tandem_robot::{Command, FormationController, RobotError};
 use tandem_run::{CsvSink, Decimated, OutputDir, RunReport};
 use tandem_scenario::ValidScenario;
 
-use crate::session::{RosNode, RosPublisher, SessionOptions};
-use crate::wire::cdr::CdrError;
-use crate::wire::msg::{Odometry, Twist, Vector3};
+use tandem_robot::engine::{Check, CheckCode, Verdict};
+use tandem_robot::RobotSetup;
+use tandem_scenario::{CmdType, PoseSource};
+
+use crate::interface::{cmd_type_name, RobotInterface};
+use crate::robot_node::{compose, now_stamp};
+use crate::session::{
+    DropWarning, RosNode, RosPublisher, RosSubscription, SessionOptions, TopicHealth,
+};
+use crate::sim::check_physical;
+use crate::wire::msg::{
+    AckermannDrive, AckermannDriveStamped, Header, Odometry, PoseStamped, RosMessage, Twist,
+    TwistStamped, Vector3,
+};
 use crate::RosError;
 
 /// A formation run on measured robots, one control update at a time: the controller, the
@@ -160,15 +185,126 @@ impl<'a> LiveFormation<'a> {
     }
 }
 
+/// The rosbag2 recording of a live run: every topic the node used (each robot's commands
+/// as sent, its odometry and poses as accepted), written by a thread of its own from a
+/// bounded queue (a full queue drops and counts, it never blocks the control loop).
+/// One recorded message: the recording's topic index, its log time \[ns\], its CDR bytes.
+type Recorded = (usize, u64, Vec<u8>);
+
+struct Recording {
+    tx: Mutex<Option<std::sync::mpsc::SyncSender<Recorded>>>,
+    lost: std::sync::atomic::AtomicU64,
+    thread: Mutex<Option<RecordThread>>,
+}
+
+type RecordThread = std::thread::JoinHandle<Result<tandem_bag::BagSummary, tandem_bag::BagError>>;
+
+/// Messages the recording queue holds before it drops (a few seconds of a large fleet).
+const RECORD_QUEUE: usize = 8192;
+
+/// Index of a robot's topic in the recording: its commands, odometry and poses.
+fn rec_topic(robot: usize, which: usize) -> usize {
+    3 * robot + which
+}
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+impl Recording {
+    fn start(dir: &Path, distro: &str, ifaces: &[RobotInterface]) -> Result<Arc<Self>, RosError> {
+        let bag_err = |e: tandem_bag::BagError| RosError::Record(e.to_string());
+        let mut w = tandem_bag::BagWriter::create(dir, distro, tandem_bag::MAX_RECORD_BYTES)
+            .map_err(bag_err)?;
+        let mut ids: Vec<Option<tandem_bag::TopicId>> = vec![None; 3 * ifaces.len()];
+        fn add<M: RosMessage>(
+            w: &mut tandem_bag::BagWriter,
+            topic: &str,
+        ) -> Result<tandem_bag::TopicId, tandem_bag::BagError> {
+            w.add_topic(topic, M::TYPE_NAME, &M::msg_definition(), &M::type_hash())
+        }
+        for (i, f) in ifaces.iter().enumerate() {
+            ids[rec_topic(i, 0)] = Some(
+                match f.cmd_type {
+                    CmdType::Twist => add::<Twist>(&mut w, &f.cmd_topic),
+                    CmdType::TwistStamped => add::<TwistStamped>(&mut w, &f.cmd_topic),
+                    CmdType::AckermannDriveStamped => {
+                        add::<AckermannDriveStamped>(&mut w, &f.cmd_topic)
+                    }
+                }
+                .map_err(bag_err)?,
+            );
+            ids[rec_topic(i, 1)] = Some(add::<Odometry>(&mut w, &f.odom_topic).map_err(bag_err)?);
+            if f.pose_source == PoseSource::Pose {
+                ids[rec_topic(i, 2)] =
+                    Some(add::<PoseStamped>(&mut w, &f.pose_topic).map_err(bag_err)?);
+            }
+        }
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Recorded>(RECORD_QUEUE);
+        let thread = std::thread::spawn(move || {
+            while let Ok((topic, t, bytes)) = rx.recv() {
+                if let Some(Some(id)) = ids.get(topic) {
+                    w.write(*id, t, &bytes)?;
+                }
+            }
+            w.finish()
+        });
+        Ok(Arc::new(Self {
+            tx: Mutex::new(Some(tx)),
+            lost: std::sync::atomic::AtomicU64::new(0),
+            thread: Mutex::new(Some(thread)),
+        }))
+    }
+
+    fn record(&self, topic: usize, bytes: Vec<u8>) {
+        let tx = self
+            .tx
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(tx) = tx.as_ref() {
+            if tx.try_send((topic, now_ns(), bytes)).is_err() {
+                self.lost.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// Close a recording: the queue drained, the MCAP file and `metadata.yaml` written (later
+/// samples are not recorded).
+fn finish_recording(rec: &Recording) -> Result<(tandem_bag::BagSummary, u64), RosError> {
+    drop(
+        rec.tx
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .take(),
+    );
+    let thread = rec
+        .thread
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .take()
+        .ok_or_else(|| RosError::Record("no recording thread".into()))?;
+    let summary = thread
+        .join()
+        .map_err(|_| RosError::Record("the recording thread failed".into()))?
+        .map_err(|e| RosError::Record(e.to_string()))?;
+    Ok((summary, rec.lost.load(Ordering::Relaxed)))
+}
+
+/// Most stale control periods a run may have, as a share of all, for the verdict to pass.
+pub const MAX_STALE_FRACTION: f64 = 0.01;
+
 /// Options of the formation node.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FormationOptions {
-    /// Run time \[s\] from the first fresh odometry of both robots (none: the scenario's
+    /// Run time \[s\] from the first fresh odometry of every robot (none: the scenario's
     /// `simulation.duration`).
     pub duration: Option<f64>,
     /// Odometry older than this \[s\] stops the fleet (zero commands) until it is fresh.
     pub odom_timeout: f64,
-    /// Wait at most this long \[s\] for the first odometry of both robots.
+    /// Wait at most this long \[s\] for the first odometry of every robot.
     pub start_timeout: f64,
     /// Output directory (replaced atomically at the end).
     pub out: PathBuf,
@@ -177,7 +313,23 @@ pub struct FormationOptions {
 /// Something the node wants its user to know (the library does not print).
 #[derive(Debug, Clone, PartialEq)]
 pub enum FormationEvent {
-    /// Both robots' odometry arrived: the run's clock starts.
+    /// A robot's interface: the data keys the node publishes to and subscribes from.
+    Interface {
+        /// The robot.
+        robot: String,
+        /// Keys published (commands).
+        publishes: Vec<String>,
+        /// Keys subscribed (odometry, poses).
+        subscribes: Vec<String>,
+    },
+    /// No router yet: still trying.
+    WaitingForRouter {
+        /// Attempts so far.
+        attempts: u64,
+        /// Why the last failed.
+        why: String,
+    },
+    /// Every robot's odometry arrived: the run's clock starts.
     Started,
     /// A robot's odometry is older than the timeout (or never came): zero commands to all.
     Stale {
@@ -193,6 +345,8 @@ pub enum FormationEvent {
         /// Run time \[s\].
         t: f64,
     },
+    /// Measurements were dropped (at most one event per topic per second).
+    Dropped(DropWarning),
 }
 
 /// Timing of the control loop: lateness of each wake-up after its deadline \[s\].
@@ -226,6 +380,15 @@ impl Jitter {
     }
 }
 
+/// A robot whose measurements were stale at the end of the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LostRobot {
+    /// The robot.
+    pub robot: String,
+    /// Run time since which it was stale \[s\].
+    pub since_s: f64,
+}
+
 /// What the live run did, beyond `summary.json` (written as `live.json`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LiveReport {
@@ -237,12 +400,27 @@ pub struct LiveReport {
     pub stale_periods: usize,
     /// Commands published to each robot.
     pub commands_published: Vec<i64>,
-    /// Odometry messages received from each robot.
+    /// Odometry messages received (accepted) from each robot.
     pub odometry_received: Vec<u64>,
     /// Loop timing.
     pub jitter: Jitter,
-    /// The run ended on a stop request (SIGINT), not at the end of its duration.
+    /// The run ended on a stop request (SIGINT, SIGTERM), not at the end of its duration.
     pub interrupted: bool,
+    /// Stale control periods / all control periods.
+    pub stale_fraction: f64,
+    /// Control periods in which each robot's measurements were stale.
+    pub stale_periods_by_robot: Vec<usize>,
+    /// Measurements dropped from each robot (did not decode, not finite, outside the
+    /// physical range, wrong frame).
+    pub measurements_dropped: Vec<u64>,
+    /// Robots stale at the end of the run.
+    pub lost_robots: Vec<LostRobot>,
+    /// The distribution whose wire format was spoken.
+    pub distro: String,
+    /// Messages in the run's rosbag2 recording (`rosbag/`).
+    pub rosbag_messages: u64,
+    /// Messages the recording could not keep (its queue full, or its size cap reached).
+    pub rosbag_dropped: u64,
 }
 
 /// A finished live run.
@@ -268,13 +446,23 @@ struct Measured {
 
 #[derive(Default)]
 struct Latest {
+    /// The world pose and twist, when the pose comes with the twist (odometry).
     odom: Option<Measured>,
-    count: u64,
-    bad: Option<CdrError>,
+    /// A world pose from a `PoseStamped` and when it came.
+    pose: Option<(Pose, Instant)>,
 }
 
-fn zero() -> Twist {
-    Twist::default()
+impl Latest {
+    /// The measurement the law uses for a pose source.
+    fn measured(&self, source: PoseSource) -> Option<Measured> {
+        match source {
+            PoseSource::Odom | PoseSource::OdomInWorld => self.odom,
+            PoseSource::Pose => self.pose.map(|(pose, at)| {
+                let (v, w) = self.odom.map_or((0.0, 0.0), |m| (m.v, m.w));
+                Measured { pose, v, w, at }
+            }),
+        }
+    }
 }
 
 fn twist(v: f64, w: f64) -> Twist {
@@ -328,49 +516,202 @@ pub fn check_options(opts: &FormationOptions) -> Result<(), RosError> {
     Ok(())
 }
 
+/// One robot's command publisher, in its interface's type.
+pub enum CmdPublisher {
+    /// `geometry_msgs/msg/Twist`.
+    Twist(RosPublisher<Twist>),
+    /// `geometry_msgs/msg/TwistStamped` in `base_link`.
+    Stamped(RosPublisher<TwistStamped>),
+    /// `ackermann_msgs/msg/AckermannDriveStamped`, converted by the robot's model.
+    Ackermann(RosPublisher<AckermannDriveStamped>, Box<RobotSetup>),
+}
+
+impl CmdPublisher {
+    fn new(
+        node: &mut RosNode,
+        iface: &RobotInterface,
+        setup: &RobotSetup,
+    ) -> Result<Self, RosError> {
+        Ok(match iface.cmd_type {
+            CmdType::Twist => Self::Twist(node.publisher(&iface.cmd_topic)?),
+            CmdType::TwistStamped => Self::Stamped(node.publisher(&iface.cmd_topic)?),
+            CmdType::AckermannDriveStamped => {
+                Self::Ackermann(node.publisher(&iface.cmd_topic)?, Box::new(setup.clone()))
+            }
+        })
+    }
+
+    /// Publish the body twist `(v, ω)`; returns the CDR payload sent.
+    pub fn publish(&self, v: f64, w: f64) -> Result<Vec<u8>, RosError> {
+        let header = || Header {
+            stamp: now_stamp(),
+            frame_id: "base_link".into(),
+        };
+        fn send<M: RosMessage>(p: &RosPublisher<M>, m: &M) -> Result<Vec<u8>, RosError> {
+            p.publish(m)?;
+            Ok(m.to_cdr())
+        }
+        match self {
+            Self::Twist(p) => send(p, &twist(v, w)),
+            Self::Stamped(p) => send(
+                p,
+                &TwistStamped {
+                    header: header(),
+                    twist: twist(v, w),
+                },
+            ),
+            Self::Ackermann(p, setup) => {
+                let (speed, steering_angle) = setup.steering_of_twist(v, w).unwrap_or((0.0, 0.0));
+                send(
+                    p,
+                    &AckermannDriveStamped {
+                        header: header(),
+                        drive: AckermannDrive {
+                            steering_angle,
+                            speed,
+                            ..AckermannDrive::default()
+                        },
+                    },
+                )
+            }
+        }
+    }
+
+    /// Publish a stop (a steered robot steers straight); returns the payload sent.
+    pub fn publish_zero(&self) -> Result<Vec<u8>, RosError> {
+        self.publish(0.0, 0.0)
+    }
+
+    /// Commands published so far.
+    #[must_use]
+    pub fn published(&self) -> i64 {
+        match self {
+            Self::Twist(p) => p.published(),
+            Self::Stamped(p) => p.published(),
+            Self::Ackermann(p, _) => p.published(),
+        }
+    }
+
+    /// The data key.
+    #[must_use]
+    pub fn key(&self) -> &str {
+        match self {
+            Self::Twist(p) => p.key(),
+            Self::Stamped(p) => p.key(),
+            Self::Ackermann(p, _) => p.key(),
+        }
+    }
+}
+
+/// The command publishers of a running fleet, shared with [`emergency_stop`].
+type SharedFleet = Arc<Vec<CmdPublisher>>;
+
+static EMERGENCY: Mutex<Option<SharedFleet>> = Mutex::new(None);
+
+fn zero_all(cmd: &[CmdPublisher]) {
+    // Three times: a lost sample must not leave a robot moving (each robot also stops by
+    // itself after its command timeout). Errors are ignored: this runs on the way out.
+    for _ in 0..3 {
+        for p in cmd {
+            let _ = p.publish_zero();
+        }
+    }
+}
+
+/// Send zero commands to every robot of the running formation, if one runs (for a panic
+/// hook: the binary installs one that calls this before it exits).
+pub fn emergency_stop() {
+    let fleet = EMERGENCY
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .clone();
+    if let Some(f) = fleet {
+        zero_all(&f);
+    }
+}
+
+/// Zero commands to every robot when dropped, whatever the way out (the end, an error
+/// returned with `?`, an unwinding panic); registered for [`emergency_stop`] meanwhile.
+struct ZeroGuard(SharedFleet);
+
+impl ZeroGuard {
+    fn new(cmd: Vec<CmdPublisher>) -> Self {
+        let f = Arc::new(cmd);
+        *EMERGENCY
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(Arc::clone(&f));
+        Self(f)
+    }
+}
+
+impl Drop for ZeroGuard {
+    fn drop(&mut self) {
+        zero_all(&self.0);
+        *EMERGENCY
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+    }
+}
+
 struct Fleet {
     names: Vec<String>,
+    ifaces: Vec<RobotInterface>,
     latest: Vec<Arc<Mutex<Latest>>>,
-    cmd: Vec<RosPublisher<Twist>>,
+    health: Vec<Vec<Arc<TopicHealth>>>,
+    guard: ZeroGuard,
 }
 
 impl Fleet {
-    fn read(&self) -> Result<Vec<(Option<Measured>, u64)>, RosError> {
-        let mut out = Vec::with_capacity(self.latest.len());
-        for (i, l) in self.latest.iter().enumerate() {
-            let mut g = l
-                .lock()
-                .map_err(|_| RosError::Zenoh("poisoned lock".into()))?;
-            if let Some(source) = g.bad.take() {
-                return Err(RosError::Decode {
-                    topic: format!("/{}/odom", self.names[i]),
-                    source,
-                });
+    fn read(&self) -> Vec<Option<Measured>> {
+        self.latest
+            .iter()
+            .zip(&self.ifaces)
+            .map(|(l, i)| {
+                l.lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .measured(i.pose_source)
+            })
+            .collect()
+    }
+
+    fn accepted(&self) -> Vec<u64> {
+        self.health
+            .iter()
+            .map(|h| h.iter().map(|t| t.accepted()).sum())
+            .collect()
+    }
+
+    fn dropped(&self) -> Vec<u64> {
+        self.health
+            .iter()
+            .map(|h| h.iter().map(|t| t.dropped()).sum())
+            .collect()
+    }
+
+    fn warnings(&self, now: Instant, events: &mut impl FnMut(&FormationEvent)) {
+        for h in self.health.iter().flatten() {
+            if let Some(w) = h.warning(now) {
+                events(&FormationEvent::Dropped(w));
             }
-            out.push((g.odom, g.count));
         }
-        Ok(out)
     }
 
-    fn publish(&self, cmds: &[Twist]) -> Result<(), RosError> {
-        for (p, c) in self.cmd.iter().zip(cmds) {
-            p.publish(c)?;
-        }
-        Ok(())
-    }
-
-    fn publish_zero(&self) -> Result<(), RosError> {
-        for p in &self.cmd {
-            p.publish(&zero())?;
+    fn publish(&self, cmds: &[(f64, f64)], rec: Option<&Recording>) -> Result<(), RosError> {
+        for (i, (p, (v, w))) in self.guard.0.iter().zip(cmds).enumerate() {
+            let b = p.publish(*v, *w)?;
+            if let Some(r) = rec {
+                r.record(rec_topic(i, 0), b);
+            }
         }
         Ok(())
     }
 
-    fn stop_all(&self) -> Result<(), RosError> {
-        // Three times: a lost sample must not leave a robot moving (each robot also stops by
-        // itself after its command timeout).
-        for _ in 0..3 {
-            self.publish_zero()?;
+    fn publish_zero(&self, rec: Option<&Recording>) -> Result<(), RosError> {
+        for (i, p) in self.guard.0.iter().enumerate() {
+            let b = p.publish_zero()?;
+            if let Some(r) = rec {
+                r.record(rec_topic(i, 0), b);
+            }
         }
         Ok(())
     }
@@ -385,12 +726,180 @@ fn predicted(m: &Measured, now: Instant) -> Pose {
     p.pose
 }
 
+fn check_pose(p: &Pose, q: &crate::wire::msg::Quaternion) -> Result<(), String> {
+    let m = tandem_robot::MAX_COORDINATE;
+    if p.x.abs() > m || p.y.abs() > m {
+        return Err(format!(
+            "position ({:e}, {:e}) m is outside the physical range (|x|, |y| <= {m:e} m)",
+            p.x, p.y
+        ));
+    }
+    let n2 = q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w;
+    if !(0.5..=2.0).contains(&n2) {
+        return Err(format!(
+            "orientation quaternion has |q|^2 = {n2:e} (accepted a unit quaternion)"
+        ));
+    }
+    Ok(())
+}
+
+fn check_frame(iface: &RobotInterface, frame: &str) -> Result<(), String> {
+    if frame == iface.world_frame {
+        Ok(())
+    } else {
+        Err(format!(
+            "frame_id '{}' is not the world frame '{}' (pose_source = {})",
+            frame.chars().take(80).collect::<String>(),
+            iface.world_frame,
+            match iface.pose_source {
+                PoseSource::Pose => "pose",
+                _ => "odom_in_world",
+            }
+        ))
+    }
+}
+
+fn subscribe_robot(
+    node: &mut RosNode,
+    index: usize,
+    iface: &RobotInterface,
+    setup: &RobotSetup,
+    latest: &Arc<Mutex<Latest>>,
+    rec: &Arc<Recording>,
+) -> Result<(Vec<RosSubscription>, Vec<Arc<TopicHealth>>), RosError> {
+    let mut subs = Vec::new();
+    let mut health = Vec::new();
+    let reach = setup.twist_reach();
+    let start = setup.start_pose();
+    let h = TopicHealth::new(&iface.odom_topic);
+    let l = Arc::clone(latest);
+    let i = iface.clone();
+    let r = Arc::clone(rec);
+    subs.push(node.subscribe_checked::<Odometry, _>(
+        &iface.odom_topic,
+        Arc::clone(&h),
+        move |m| {
+            let o = &m.message;
+            let p = &o.pose.pose;
+            let (v, w) = (o.twist.twist.linear.x, o.twist.twist.angular.z);
+            check_physical(&reach, v, w)?;
+            let local = Pose {
+                x: p.position.x,
+                y: p.position.y,
+                phi: p.orientation.yaw(),
+            };
+            check_pose(&local, &p.orientation)?;
+            let pose = match i.pose_source {
+                PoseSource::Odom => compose(&start, &local),
+                PoseSource::OdomInWorld => {
+                    check_frame(&i, &o.header.frame_id)?;
+                    local
+                }
+                // The pose comes from elsewhere; the odometry gives the twist only.
+                PoseSource::Pose => local,
+            };
+            l.lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner)
+                .odom = Some(Measured {
+                pose,
+                v,
+                w,
+                at: Instant::now(),
+            });
+            r.record(rec_topic(index, 1), m.raw);
+            Ok(())
+        },
+    )?);
+    health.push(h);
+    if iface.pose_source == PoseSource::Pose {
+        let h = TopicHealth::new(&iface.pose_topic);
+        let l = Arc::clone(latest);
+        let i = iface.clone();
+        let r = Arc::clone(rec);
+        subs.push(node.subscribe_checked::<PoseStamped, _>(
+            &iface.pose_topic,
+            Arc::clone(&h),
+            move |m| {
+                let p = &m.message.pose;
+                let pose = Pose {
+                    x: p.position.x,
+                    y: p.position.y,
+                    phi: p.orientation.yaw(),
+                };
+                check_pose(&pose, &p.orientation)?;
+                check_frame(&i, &m.message.header.frame_id)?;
+                l.lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .pose = Some((pose, Instant::now()));
+                r.record(rec_topic(index, 2), m.raw);
+                Ok(())
+            },
+        )?);
+        health.push(h);
+    }
+    Ok((subs, health))
+}
+
+/// The one-line explanation of a robot whose measurements never came: what was expected,
+/// and what the liveliness graph shows with similar names.
+fn no_odometry(node: &RosNode, iface: &RobotInterface, waited: f64) -> RosError {
+    let (topic, type_name) = if iface.pose_source == PoseSource::Pose {
+        (iface.pose_topic.clone(), PoseStamped::TYPE_NAME)
+    } else {
+        (iface.odom_topic.clone(), Odometry::TYPE_NAME)
+    };
+    let graph = node.graph_topics(Duration::from_millis(800));
+    let own = &node.identity().name;
+    let last = |t: &str| t.rsplit('/').next().unwrap_or("").to_string();
+    let similar = |t: &str| {
+        t == topic
+            || t == iface.cmd_topic
+            || last(t) == last(&topic)
+            || last(t) == last(&iface.cmd_topic)
+            || t.split('/').any(|c| c == iface.name)
+    };
+    let mut seen: Vec<String> = graph
+        .iter()
+        .filter(|g| &g.node != own && similar(&g.topic))
+        .map(|g| {
+            format!(
+                "{} {} [{}] by node {}",
+                if g.publisher {
+                    "publisher"
+                } else {
+                    "subscription"
+                },
+                g.topic,
+                g.type_name,
+                g.node
+            )
+        })
+        .collect();
+    seen.sort();
+    seen.dedup();
+    seen.truncate(8);
+    RosError::NoOdometry(Box::new(crate::MissingOdometry {
+        robot: iface.name.clone(),
+        topic,
+        type_name: type_name.to_string(),
+        waited,
+        cmd: format!("{} [{}]", iface.cmd_topic, cmd_type_name(iface.cmd_type)),
+        seen: if seen.is_empty() {
+            "nothing with a similar name".into()
+        } else {
+            seen.join("; ")
+        },
+    }))
+}
+
 /// Run the formation on live robots until the duration ends or `stop` is set, then send zero
-/// commands and write the outputs into `opts.out` (atomically). `events` hears about stale
-/// and fresh odometry.
+/// commands and write the outputs into `opts.out` (atomically). `ifaces` gives each robot's
+/// interface, in scenario order. `events` hears about the interfaces, stale and fresh
+/// measurements and dropped ones.
 pub fn run_formation(
     session: &SessionOptions,
     valid: &ValidScenario,
+    ifaces: &[RobotInterface],
     source: &str,
     opts: &FormationOptions,
     stop: &AtomicBool,
@@ -398,52 +907,52 @@ pub fn run_formation(
 ) -> Result<LiveRun, RosError> {
     check_options(opts)?;
     let cfg = valid.config();
+    if ifaces.len() != cfg.robots.len() {
+        return Err(RosError::Arg {
+            flag: "formation",
+            why: format!(
+                "{} robot interfaces for {} robots",
+                ifaces.len(),
+                cfg.robots.len()
+            ),
+        });
+    }
     let duration = opts.duration.unwrap_or(cfg.duration);
     let out = OutputDir::begin(&opts.out).map_err(tandem_run::RunError::from)?;
-    let z = session.open()?;
+    let z = session.open_until(stop, |attempts, why| {
+        events(&FormationEvent::WaitingForRouter {
+            attempts,
+            why: why.to_string(),
+        })
+    })?;
     let mut node = RosNode::new(z, session, "tandem_formation")?;
     let names: Vec<String> = cfg.robots.iter().map(|r| r.name().to_string()).collect();
     let latest: Vec<Arc<Mutex<Latest>>> = names
         .iter()
         .map(|_| Arc::new(Mutex::new(Latest::default())))
         .collect();
+    let rec = Recording::start(&out.path().join("rosbag"), session.distro.name(), ifaces)?;
     let mut subs = Vec::new();
-    for (i, n) in names.iter().enumerate() {
-        let l = Arc::clone(&latest[i]);
-        subs.push(
-            node.subscribe::<Odometry, _>(&format!("/{n}/odom"), move |r| {
-                if let Ok(mut g) = l.lock() {
-                    match r {
-                        Ok(m) => {
-                            let o = &m.message;
-                            let p = &o.pose.pose;
-                            g.odom = Some(Measured {
-                                pose: Pose {
-                                    x: p.position.x,
-                                    y: p.position.y,
-                                    phi: p.orientation.yaw(),
-                                },
-                                v: o.twist.twist.linear.x,
-                                w: o.twist.twist.angular.z,
-                                at: Instant::now(),
-                            });
-                            g.count += 1;
-                        }
-                        Err(e) => {
-                            g.bad.get_or_insert(e);
-                        }
-                    }
-                }
-            })?,
-        );
+    let mut health = Vec::new();
+    let mut cmd = Vec::new();
+    for (index, ((iface, setup), l)) in ifaces.iter().zip(&cfg.robots).zip(&latest).enumerate() {
+        let (s, h) = subscribe_robot(&mut node, index, iface, setup, l, &rec)?;
+        let p = CmdPublisher::new(&mut node, iface, setup)?;
+        events(&FormationEvent::Interface {
+            robot: iface.name.clone(),
+            publishes: vec![p.key().to_string()],
+            subscribes: s.iter().map(|s| s.key().to_string()).collect(),
+        });
+        subs.extend(s);
+        health.push(h);
+        cmd.push(p);
     }
     let fleet = Fleet {
-        cmd: names
-            .iter()
-            .map(|n| node.publisher::<Twist>(&format!("/{n}/cmd_vel")))
-            .collect::<Result<_, _>>()?,
         names,
+        ifaces: ifaces.to_vec(),
         latest,
+        health,
+        guard: ZeroGuard::new(cmd),
     };
     let period = cfg.control_period;
     let timeout = Duration::from_secs_f64(opts.odom_timeout);
@@ -452,45 +961,44 @@ pub fn run_formation(
     let wait_start = Instant::now();
     loop {
         if stop.load(Ordering::Relaxed) {
-            fleet.stop_all()?;
             return Err(RosError::Arg {
                 flag: "formation",
                 why: "interrupted before the robots' odometry arrived".into(),
             });
         }
-        let r = fleet.read()?;
+        let r = fleet.read();
         let now = Instant::now();
+        fleet.warnings(now, &mut events);
         if r.iter()
-            .all(|(m, _)| m.is_some_and(|m| now.duration_since(m.at) <= timeout))
+            .all(|m| m.is_some_and(|m| now.duration_since(m.at) <= timeout))
         {
             break;
         }
         if now.duration_since(wait_start).as_secs_f64() > opts.start_timeout {
-            fleet.stop_all()?;
-            let i = r.iter().position(|(m, _)| m.is_none()).unwrap_or(0);
-            return Err(RosError::NoOdometry {
-                robot: fleet.names[i].clone(),
-                topic: format!("/{}/odom", fleet.names[i]),
-                waited: opts.start_timeout,
-            });
+            let i = r.iter().position(Option::is_none).unwrap_or(0);
+            return Err(no_odometry(&node, &fleet.ifaces[i], opts.start_timeout));
         }
-        fleet.publish_zero()?;
+        fleet.publish_zero(Some(&rec))?;
         std::thread::sleep(Duration::from_millis(20));
     }
     events(&FormationEvent::Started);
 
+    let n_robots = fleet.names.len();
     let csv_path = out.path().join("timeseries.csv");
     let file = File::create(&csv_path).map_err(io("cannot write", &csv_path))?;
     let mut csv = CsvSink::new(BufWriter::with_capacity(1 << 16, file), cfg);
-    let mut plot = Decimated::new(tandem_run::plot_rows(cfg.robots.len()));
+    let mut plot = Decimated::new(tandem_run::plot_rows(n_robots));
     let mut live = LiveFormation::new(valid);
     let mut lateness: Vec<f64> = Vec::new();
     let mut stale = false;
     let mut stale_periods = 0usize;
+    let mut periods = 0usize;
+    let mut stale_by_robot = vec![0usize; n_robots];
+    let mut stale_since: Vec<Option<f64>> = vec![None; n_robots];
+    let mut first_stale: Option<(f64, usize)> = None;
     let mut n: u64 = 0;
-    let mut counts = vec![0u64; fleet.names.len()];
     let (mut poses, mut twists) = (Vec::new(), Vec::new());
-    let mut cmds: Vec<Twist> = Vec::new();
+    let mut cmds: Vec<(f64, f64)> = Vec::new();
     let t0 = Instant::now();
     let mut interrupted = false;
     let run_time;
@@ -512,14 +1020,23 @@ pub fn run_formation(
             run_time = t;
             break;
         }
-        let r = fleet.read()?;
-        for (c, (_, k)) in counts.iter_mut().zip(&r) {
-            *c = *k;
-        }
-        let old = r.iter().enumerate().find_map(|(i, (m, _))| {
+        fleet.warnings(now, &mut events);
+        let r = fleet.read();
+        periods += 1;
+        let mut old = None;
+        for (i, m) in r.iter().enumerate() {
             let age = m.map_or(f64::INFINITY, |m| now.duration_since(m.at).as_secs_f64());
-            (age > opts.odom_timeout).then_some((i, age))
-        });
+            if age > opts.odom_timeout {
+                stale_by_robot[i] += 1;
+                stale_since[i].get_or_insert(t);
+                first_stale.get_or_insert((t, i));
+                if old.is_none() {
+                    old = Some((i, age));
+                }
+            } else {
+                stale_since[i] = None;
+            }
+        }
         match old {
             None => {
                 if stale {
@@ -528,7 +1045,7 @@ pub fn run_formation(
                 }
                 poses.clear();
                 twists.clear();
-                for m in r.iter().filter_map(|(m, _)| m.as_ref()) {
+                for m in r.iter().flatten() {
                     poses.push(predicted(m, now));
                     twists.push((m.v, m.w));
                 }
@@ -540,12 +1057,12 @@ pub fn run_formation(
                 cmds.extend(
                     commands
                         .iter()
-                        .map(|c| if finite { twist(c.v, c.w) } else { zero() }),
+                        .map(|c| if finite { (c.v, c.w) } else { (0.0, 0.0) }),
                 );
-                fleet.publish(&cmds)?;
+                fleet.publish(&cmds, Some(&rec))?;
             }
             Some((i, age)) => {
-                fleet.publish_zero()?;
+                fleet.publish_zero(Some(&rec))?;
                 stale_periods += 1;
                 if !stale {
                     stale = true;
@@ -564,18 +1081,52 @@ pub fn run_formation(
             n = behind;
         }
     }
-    fleet.stop_all()?;
+    let counts = fleet.accepted();
+    let dropped = fleet.dropped();
+    let published: Vec<i64> = fleet.guard.0.iter().map(CmdPublisher::published).collect();
+    // Zero commands now (the guard sends them again when dropped).
+    fleet.publish_zero(Some(&rec))?;
+    zero_all(&fleet.guard.0);
     drop(subs);
+    let (bag, record_lost) = finish_recording(&rec)?;
 
-    let report = live.report(source, run_time);
+    let mut report = live.report(source, run_time);
+    let stale_fraction = if periods == 0 {
+        0.0
+    } else {
+        stale_periods as f64 / periods as f64
+    };
+    let lost: Vec<LostRobot> = stale_since
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| {
+            s.map(|since_s| LostRobot {
+                robot: fleet.names[i].clone(),
+                since_s,
+            })
+        })
+        .collect();
+    live_checks(
+        &mut report.summary,
+        stale_fraction,
+        first_stale.map(|(t, i)| (t, fleet.names[i].as_str())),
+        &lost,
+    );
     let live_report = LiveReport {
         run_time_s: run_time,
         control_updates: live.updates(),
         stale_periods,
-        commands_published: fleet.cmd.iter().map(RosPublisher::published).collect(),
+        commands_published: published,
         odometry_received: counts,
         jitter: Jitter::from_lateness(&mut lateness),
         interrupted,
+        stale_fraction,
+        stale_periods_by_robot: stale_by_robot,
+        measurements_dropped: dropped,
+        lost_robots: lost,
+        distro: session.distro.name().to_string(),
+        rosbag_messages: bag.messages,
+        rosbag_dropped: bag.skipped + record_lost,
     };
     csv.finish()
         .map_err(tandem_run::RunError::from)?
@@ -605,13 +1156,57 @@ pub fn run_formation(
     }
     write("report.html", &tandem_run::report_html(&report, &figures))?;
     files.push("report.html".into());
+    files.push("rosbag/".into());
     let dir = out.commit().map_err(tandem_run::RunError::from)?;
+    drop(fleet);
     Ok(LiveRun {
         report,
         live: live_report,
         dir,
         files,
     })
+}
+
+/// Add the live run's checks to a summary and set its verdict again: stale periods at most
+/// [`MAX_STALE_FRACTION`] of all (naming the first robot and time stale), and no robot lost
+/// (naming each and since when).
+pub fn live_checks(
+    summary: &mut tandem_robot::Summary,
+    stale_fraction: f64,
+    first_stale: Option<(f64, &str)>,
+    lost: &[LostRobot],
+) {
+    let first = first_stale.map_or(String::new(), |(t, r)| {
+        format!(", first {r} at t = {t:.2} s")
+    });
+    summary.checks.push(Check {
+        name: format!("odometry fresh: stale control periods (fraction){first}"),
+        code: CheckCode::OdometryFresh,
+        value: stale_fraction,
+        limit: MAX_STALE_FRACTION,
+        pass: stale_fraction <= MAX_STALE_FRACTION,
+    });
+    let which = lost
+        .iter()
+        .map(|l| format!("{} lost since t = {:.2} s", l.robot, l.since_s))
+        .collect::<Vec<_>>()
+        .join(", ");
+    summary.checks.push(Check {
+        name: if lost.is_empty() {
+            "no robot lost (odometry stale at the end of the run)".into()
+        } else {
+            format!("no robot lost (odometry stale at the end of the run): {which}")
+        },
+        code: CheckCode::NoRobotLost,
+        value: lost.len() as f64,
+        limit: 0.0,
+        pass: lost.is_empty(),
+    });
+    summary.verdict = if summary.checks.iter().all(|c| c.pass) {
+        Verdict::Pass
+    } else {
+        Verdict::Fail
+    };
 }
 
 mod erased {

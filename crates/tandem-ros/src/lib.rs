@@ -1,11 +1,12 @@
 //! tandem on ROS 2 over Zenoh, wire-compatible with `rmw_zenoh_cpp` (ROS 2 **Jazzy** and
 //! later; see [`wire::rmw::Distro`]):
 //!
-//! * [`wire`] — CDR encoding of `geometry_msgs/msg/Twist` and `nav_msgs/msg/Odometry`, RIHS01
+//! * [`wire`] — CDR encoding of the messages (commands, odometry, poses, tf, joint states), RIHS01
 //!   type hashes computed from the type descriptions, data key expressions, the attachment
 //!   and the liveliness tokens of rmw_zenoh;
-//! * [`session`] — the zenoh session (peer mode, multicast scouting off unless asked) and a
-//!   ROS 2 node on it;
+//! * [`session`] — the zenoh session (a client of the local router by default, or a peer;
+//!   multicast scouting off unless asked) and a ROS 2 node on it;
+//! * [`interface`] — each robot's ROS 2 interface: topics, command type, pose source;
 //! * [`sim`] — a simulated robot of any kind: the library's actuator models, named;
 //! * [`robot_node`] — that robot as the `sim-robot` node, in real time;
 //! * [`formation_node`] — the library's formation controller as a node on measured
@@ -15,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod formation_node;
+pub mod interface;
 pub mod robot_node;
 pub mod session;
 pub mod sim;
@@ -62,38 +64,88 @@ pub enum RosError {
     /// The robot model could not be built.
     #[error("robot model: {0}")]
     Model(String),
+    /// The run's rosbag2 recording failed.
+    #[error("recording the rosbag: {0}")]
+    Record(String),
     /// Zenoh failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
     /// No odometry came from a robot in time.
-    #[error("no odometry from {robot} on {topic} within {waited:.1} s (is its sim-robot running and connected?)")]
-    NoOdometry {
-        /// The robot.
-        robot: String,
-        /// The topic.
-        topic: String,
-        /// How long the node waited \[s\].
-        waited: f64,
-    },
+    #[error("{0}")]
+    NoOdometry(Box<MissingOdometry>),
+}
+
+/// A robot whose measurements did not come within the start timeout, and what the ROS graph
+/// showed instead ([`RosError::NoOdometry`]).
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("no odometry from {robot} on {topic} ({type_name}) within {waited:.1} s; commands go to {cmd}; the ROS graph shows: {seen}")]
+pub struct MissingOdometry {
+    /// The robot.
+    pub robot: String,
+    /// The topic expected.
+    pub topic: String,
+    /// The type expected.
+    pub type_name: String,
+    /// How long the node waited \[s\].
+    pub waited: f64,
+    /// The command topic and type.
+    pub cmd: String,
+    /// What the liveliness graph shows with similar names.
+    pub seen: String,
 }
 
 impl RosError {
-    /// Exit status for a command-line front end: 2 for bad input (arguments, names,
-    /// scenarios, messages that do not decode), 1 for the rest.
+    /// Exit status for a command-line front end: 2 for every error (bad input, no robot,
+    /// a session that cannot open), so a script tells them from a run (0).
     #[must_use]
     pub fn exit_code(&self) -> i32 {
-        match self {
-            Self::UnknownRobot { .. }
-            | Self::Arg { .. }
-            | Self::Rmw(_)
-            | Self::Scenario(_)
-            | Self::Decode { .. } => 2,
-            Self::Run(tandem_run::RunError::Scenario(_))
-            | Self::Run(tandem_run::RunError::Io {
-                what: "cannot read",
-                ..
-            }) => 2,
-            _ => 1,
+        2
+    }
+}
+
+/// A message on one clean line: whitespace runs joined, and the source locations some
+/// dependencies append (`at /…/src/x.rs:12.`) removed.
+#[must_use]
+pub fn clean_line(s: &str) -> String {
+    let words: Vec<&str> = s.split_whitespace().collect();
+    let mut out: Vec<&str> = Vec::with_capacity(words.len());
+    let mut i = 0;
+    while i < words.len() {
+        let w = words[i];
+        let is_loc = |w: &str| {
+            let w = w.trim_end_matches(['.', ',', ')', ';']);
+            w.contains(".rs:") || w.contains("/.cargo/") || w.contains("/rustc/")
+        };
+        if w == "at" && words.get(i + 1).is_some_and(|n| is_loc(n)) {
+            i += 2;
+            continue;
         }
+        if is_loc(w) {
+            i += 1;
+            continue;
+        }
+        out.push(w);
+        i += 1;
+    }
+    let s = out.join(" ");
+    if s.chars().count() > 2000 {
+        format!("{}...", s.chars().take(2000).collect::<String>())
+    } else {
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clean_line_drops_source_locations_and_newlines() {
+        let s = "cannot open the session: Unable to connect to any of [tcp/127.0.0.1:9]!\n at /root/.cargo/registry/src/index.crates.io-1949cf8c6b5b557f/zenoh-1.10.2/src/net/runtime/orchestrator.rs:412.";
+        assert_eq!(
+            clean_line(s),
+            "cannot open the session: Unable to connect to any of [tcp/127.0.0.1:9]!"
+        );
+        assert_eq!(clean_line("a\n  b"), "a b");
     }
 }

@@ -8,12 +8,13 @@ use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
 use tandem_ros::formation_node::{run_formation, FormationEvent, FormationOptions};
-use tandem_ros::robot_node::{run_sim_robot, RobotNodeOptions};
-use tandem_ros::session::SessionOptions;
+use tandem_ros::interface::{set_key, RobotInterface};
+use tandem_ros::robot_node::{run_sim_robot, OdomOrigin, RobotEvent, RobotNodeOptions};
+use tandem_ros::session::{DropWarning, RouterCheck, SessionOptions};
 use tandem_ros::sim::SimRobot;
 use tandem_ros::wire::rmw::Distro;
-use tandem_ros::RosError;
-use tandem_scenario::{Scenario, ValidScenario, DEFAULT_TOML};
+use tandem_ros::{clean_line, RosError};
+use tandem_scenario::{RobotRos, Scenario, ValidScenario, DEFAULT_TOML};
 
 #[derive(Parser)]
 #[command(
@@ -28,35 +29,51 @@ struct Cli {
 
 #[derive(Args, Clone)]
 struct SessionArgs {
-    /// Listen on this endpoint (repeatable), e.g. tcp/127.0.0.1:7447.
+    /// Listen on this endpoint (repeatable), e.g. tcp/127.0.0.1:7447; makes the session a peer.
     #[arg(long = "listen", value_name = "EP")]
     listen: Vec<String>,
-    /// Connect to this endpoint (repeatable), e.g. tcp/127.0.0.1:7447.
+    /// Connect to this endpoint (repeatable); default: the router at tcp/localhost:7447.
     #[arg(long = "connect", value_name = "EP")]
     connect: Vec<String>,
+    /// A routerless peer (listening on tcp/127.0.0.1:0 unless --listen) instead of a client
+    /// of a router.
+    #[arg(long)]
+    peer: bool,
     /// Turn on zenoh multicast scouting (off by default).
     #[arg(long)]
     multicast: bool,
     /// ROS domain id (0..=232).
     #[arg(long, default_value_t = 0)]
     domain: u32,
-    /// A zenoh configuration file (JSON5), applied before the flags above.
+    /// A zenoh configuration file (JSON5, at most 1 MiB), applied before the flags above
+    /// (default: $ZENOH_SESSION_CONFIG_URI when set, as rmw_zenoh).
     #[arg(long = "zenoh-config", value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
-    /// ROS 2 distribution of the peers: jazzy, kilted or rolling.
+    /// ROS 2 distribution of the peers: humble, jazzy-0.2.3 (rmw_zenoh_cpp 0.2.0 to 0.2.3),
+    /// jazzy, kilted or rolling.
     #[arg(long, default_value = "jazzy")]
     distro: String,
 }
 
 impl SessionArgs {
     fn options(&self) -> Result<SessionOptions, RosError> {
+        let env = |k: &str| std::env::var(k).ok();
+        let config_file = self.zenoh_config.clone().or_else(|| {
+            env("ZENOH_SESSION_CONFIG_URI")
+                .filter(|v| !v.trim().is_empty())
+                .map(PathBuf::from)
+        });
         let o = SessionOptions {
             listen: self.listen.clone(),
             connect: self.connect.clone(),
             multicast: self.multicast,
+            peer: self.peer,
             domain: self.domain,
-            config_file: self.zenoh_config.clone(),
+            config_file,
             distro: Distro::parse(&self.distro)?,
+            router_check: RouterCheck::from_env_value(
+                env("ZENOH_ROUTER_CHECK_ATTEMPTS").as_deref(),
+            )?,
         };
         o.validate()?;
         Ok(o)
@@ -65,8 +82,8 @@ impl SessionArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// A simulated differential robot in real time: subscribes /NAME/cmd_vel, publishes
-    /// /NAME/odom.
+    /// A simulated robot of any kind in real time: subscribes its command topic
+    /// (/NAME/cmd_vel), publishes its odometry (/NAME/odom), /tf and joint_states.
     SimRobot {
         /// Robot name (as in the scenario).
         #[arg(long)]
@@ -97,6 +114,31 @@ enum Command {
         /// Exit after this long (s); default: until SIGINT.
         #[arg(long, allow_negative_numbers = true)]
         duration: Option<f64>,
+        /// Namespace of the robot's topics (default /NAME).
+        #[arg(long)]
+        namespace: Option<String>,
+        /// Command topic (default cmd_vel, in the namespace).
+        #[arg(long = "cmd-topic")]
+        cmd_topic: Option<String>,
+        /// Odometry topic (default odom, in the namespace).
+        #[arg(long = "odom-topic")]
+        odom_topic: Option<String>,
+        /// Command type: twist_stamped (default for jazzy, kilted, rolling), twist (humble),
+        /// ackermann_drive_stamped (steered robots).
+        #[arg(long = "cmd-type")]
+        cmd_type: Option<String>,
+        /// Odometry origin: start (its own odom frame, (0, 0, 0) where it starts) or world.
+        #[arg(long = "odom-origin", default_value = "start")]
+        odom_origin: String,
+        /// The world frame's id (odometry with --odom-origin world, --publish-pose).
+        #[arg(long = "world-frame")]
+        world_frame: Option<String>,
+        /// Also publish the true world pose (geometry_msgs/PoseStamped), as motion capture.
+        #[arg(long = "publish-pose")]
+        publish_pose: bool,
+        /// Topic of --publish-pose (default pose, in the namespace).
+        #[arg(long = "pose-topic")]
+        pose_topic: Option<String>,
         #[command(flatten)]
         session: SessionArgs,
     },
@@ -128,6 +170,14 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "tandem-out/live")]
         out: PathBuf,
+        /// A robot's ROS interface, NAME.KEY=VALUE (repeatable; over its [robots.ros]):
+        /// namespace, cmd_topic, odom_topic, pose_topic, cmd_type, pose_source, world_frame.
+        #[arg(long = "ros", value_name = "NAME.KEY=VALUE")]
+        ros: Vec<String>,
+        /// Command type of every robot whose interface does not say: twist_stamped, twist,
+        /// ackermann_drive_stamped (default: the distribution's).
+        #[arg(long = "cmd-type")]
+        cmd_type: Option<String>,
         #[command(flatten)]
         session: SessionArgs,
     },
@@ -161,7 +211,10 @@ fn parse() -> Result<Cli, ExitCode> {
     })
 }
 
-fn load(path: Option<&PathBuf>, set: &[String]) -> Result<(ValidScenario, String), RosError> {
+fn load(
+    path: Option<&PathBuf>,
+    set: &[String],
+) -> Result<(Scenario, ValidScenario, String), RosError> {
     let (text, mut source) = match path {
         Some(p) => (tandem_run::read_scenario(p)?, p.display().to_string()),
         None => (DEFAULT_TOML.to_string(), "built-in default".to_string()),
@@ -170,7 +223,66 @@ fn load(path: Option<&PathBuf>, set: &[String]) -> Result<(ValidScenario, String
         source = format!("{source} --set {}", set.join(" --set "));
     }
     let scn = Scenario::parse_with_overrides(&text, set)?;
-    Ok((scn.validate()?, source))
+    let valid = scn.validate()?;
+    Ok((scn, valid, source))
+}
+
+/// Each robot's interface: its `[robots.ros]`, then `--cmd-type` where the table has no
+/// `cmd_type`, then the `--ros NAME.KEY=VALUE` flags.
+fn interfaces(
+    scn: &Scenario,
+    valid: &ValidScenario,
+    ros: &[String],
+    cmd_type: Option<&str>,
+    distro: Distro,
+) -> Result<Vec<RobotInterface>, RosError> {
+    let names: Vec<String> = scn.robots.iter().map(|r| r.name.clone()).collect();
+    let mut tables: Vec<RobotRos> = scn
+        .robots
+        .iter()
+        .map(|r| r.ros.clone().unwrap_or_default())
+        .collect();
+    if let Some(t) = cmd_type {
+        for table in &mut tables {
+            if table.cmd_type.is_none() {
+                set_key(table, "--cmd-type", "cmd_type", t)?;
+            }
+        }
+    }
+    for item in ros {
+        let bad = |why: String| RosError::Arg { flag: "--ros", why };
+        let (lhs, value) = item
+            .split_once('=')
+            .ok_or_else(|| bad(format!("'{item}': accepted NAME.KEY=VALUE")))?;
+        let (name, key) = lhs
+            .split_once('.')
+            .ok_or_else(|| bad(format!("'{item}': accepted NAME.KEY=VALUE")))?;
+        let i = names
+            .iter()
+            .position(|n| n == name)
+            .ok_or_else(|| RosError::UnknownRobot {
+                name: name.to_string(),
+                known: names.clone(),
+            })?;
+        set_key(&mut tables[i], "--ros", key, value)?;
+    }
+    valid
+        .config()
+        .robots
+        .iter()
+        .zip(&tables)
+        .map(|(r, t)| RobotInterface::resolve(r.name(), r.kind(), t, distro))
+        .collect()
+}
+
+fn say_dropped(who: &str, w: &DropWarning) {
+    eprintln!(
+        "{who}: warning: dropped {} message(s) on {} ({} so far): {}",
+        w.dropped,
+        w.topic,
+        w.total,
+        clean_line(&w.reason)
+    );
 }
 
 fn parse_pose(s: &str) -> Result<[f64; 3], RosError> {
@@ -191,7 +303,8 @@ fn parse_pose(s: &str) -> Result<[f64; 3], RosError> {
 fn stop_flag() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let s = Arc::clone(&stop);
-    // Without a handler SIGINT still ends the process (the robots time out and stop).
+    // SIGINT and SIGTERM (the `termination` feature): stop cleanly, zero commands first.
+    // Without a handler they still end the process (the robots time out and stop).
     let _ = ctrlc::set_handler(move || s.store(true, Ordering::Relaxed));
     stop
 }
@@ -206,28 +319,87 @@ fn run(cli: Cli) -> Result<(), RosError> {
             odom_rate,
             cmd_timeout,
             duration,
+            namespace,
+            cmd_topic,
+            odom_topic,
+            cmd_type,
+            odom_origin,
+            world_frame,
+            publish_pose,
+            pose_topic,
             session,
         } => {
             let opts = RobotNodeOptions {
                 odom_rate,
                 cmd_timeout,
                 duration,
+                odom_origin: OdomOrigin::parse(&odom_origin)?,
+                publish_pose,
             };
             opts.validate()?;
             let session = session.options()?;
             let pose = pose.as_deref().map(parse_pose).transpose()?;
-            let (valid, _) = load(scenario.as_ref(), &set)?;
+            let (scn, valid, _) = load(scenario.as_ref(), &set)?;
             let robot = SimRobot::from_scenario(&valid, &name, pose)?;
+            let mut table = scn
+                .robots
+                .iter()
+                .find(|r| r.name == name)
+                .and_then(|r| r.ros.clone())
+                .unwrap_or_default();
+            for (flag, key, v) in [
+                ("--namespace", "namespace", &namespace),
+                ("--cmd-topic", "cmd_topic", &cmd_topic),
+                ("--odom-topic", "odom_topic", &odom_topic),
+                ("--cmd-type", "cmd_type", &cmd_type),
+                ("--world-frame", "world_frame", &world_frame),
+                ("--pose-topic", "pose_topic", &pose_topic),
+            ] {
+                if let Some(v) = v {
+                    set_key(&mut table, flag, key, v)?;
+                }
+            }
+            let iface = RobotInterface::resolve(&name, robot.kind(), &table, session.distro)?;
+            let described = session.describe()?;
             let p = robot.state().pose;
             eprintln!(
-                "sim-robot {name}: axle centre ({:.3}, {:.3}) m, heading {:.3} rad; /{name}/cmd_vel -> /{name}/odom at {odom_rate} Hz, domain {}",
-                p.x, p.y, p.phi, session.domain
+                "sim-robot {name}: axle centre ({:.3}, {:.3}) m, heading {:.3} rad; {} [{}] -> {} at {odom_rate} Hz, domain {}, {}, {}",
+                p.x,
+                p.y,
+                p.phi,
+                iface.cmd_topic,
+                tandem_ros::interface::cmd_type_name(iface.cmd_type),
+                iface.odom_topic,
+                session.domain,
+                session.distro.name(),
+                described
             );
             let stop = stop_flag();
-            let r = run_sim_robot(&session, robot, &opts, &stop)?;
+            let r = run_sim_robot(&session, robot, &iface, &opts, &stop, |e| match e {
+                RobotEvent::Interface {
+                    publishes,
+                    subscribes,
+                } => eprintln!(
+                    "sim-robot {name}: publishes {}; subscribes {}",
+                    publishes.join(", "),
+                    subscribes.join(", ")
+                ),
+                RobotEvent::WaitingForRouter { attempts, why } => eprintln!(
+                    "sim-robot {name}: waiting for a zenoh router ({attempts} attempt(s)): {}",
+                    clean_line(why)
+                ),
+                RobotEvent::Dropped(w) => say_dropped(&format!("sim-robot {name}"), w),
+            })?;
             println!(
-                "sim-robot {name}: {} commands, {} odometry messages, {} late steps; final pose ({:.4}, {:.4}, {:.4})",
-                r.commands, r.odometry, r.late_steps, r.state.pose.x, r.state.pose.y, r.state.pose.phi
+                "sim-robot {name}: {} commands ({} dropped, {} clamped to the actuators' reach), {} odometry messages, {} late steps; final pose ({:.4}, {:.4}, {:.4})",
+                r.commands,
+                r.dropped,
+                r.clamped,
+                r.odometry,
+                r.late_steps,
+                r.state.pose.x,
+                r.state.pose.y,
+                r.state.pose.phi
             );
             Ok(())
         }
@@ -238,6 +410,8 @@ fn run(cli: Cli) -> Result<(), RosError> {
             odom_timeout,
             start_timeout,
             out,
+            ros,
+            cmd_type,
             session,
         } => {
             let opts = FormationOptions {
@@ -248,10 +422,26 @@ fn run(cli: Cli) -> Result<(), RosError> {
             };
             tandem_ros::formation_node::check_options(&opts)?;
             let session = session.options()?;
-            let (valid, source) = load(scenario.as_ref(), &set)?;
+            let (scn, valid, source) = load(scenario.as_ref(), &set)?;
+            let ifaces = interfaces(&scn, &valid, &ros, cmd_type.as_deref(), session.distro)?;
+            eprintln!(
+                "formation: {} robots, {}, {}",
+                ifaces.len(),
+                session.distro.name(),
+                session.describe()?
+            );
             let stop = stop_flag();
-            let run = run_formation(&session, &valid, &source, &opts, &stop, |e| {
+            let run = run_formation(&session, &valid, &ifaces, &source, &opts, &stop, |e| {
                 match e {
+                FormationEvent::Interface { robot, publishes, subscribes } => eprintln!(
+                    "formation: {robot}: publishes {}; subscribes {}",
+                    publishes.join(", "),
+                    subscribes.join(", ")
+                ),
+                FormationEvent::WaitingForRouter { attempts, why } => eprintln!(
+                    "formation: waiting for a zenoh router ({attempts} attempt(s)): {}",
+                    clean_line(why)
+                ),
                 FormationEvent::Started => eprintln!("formation: odometry of every robot received, running"),
                 FormationEvent::Stale { t, robot, age } => eprintln!(
                     "formation: t = {t:.2} s: odometry of {robot} is {age:.2} s old (timeout {odom_timeout} s): zero commands to all robots"
@@ -259,6 +449,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
                 FormationEvent::Resumed { t } => {
                     eprintln!("formation: t = {t:.2} s: odometry fresh again, control resumes")
                 }
+                FormationEvent::Dropped(w) => say_dropped("formation", w),
             }
             })?;
             let s = &run.report.summary;
@@ -315,6 +506,21 @@ fn run(cli: Cli) -> Result<(), RosError> {
 }
 
 fn main() -> ExitCode {
+    // A panic (a bug) still stops the robots: zero commands, one line, exit 2.
+    std::panic::set_hook(Box::new(|info| {
+        tandem_ros::formation_node::emergency_stop();
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown".into());
+        eprintln!(
+            "error: internal error (a bug; zero commands sent): {}",
+            clean_line(&msg)
+        );
+        std::process::exit(2);
+    }));
     let cli = match parse() {
         Ok(c) => c,
         Err(code) => return code,
@@ -322,7 +528,7 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", clean_line(&e.to_string()));
             ExitCode::from(e.exit_code() as u8)
         }
     }

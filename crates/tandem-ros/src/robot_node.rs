@@ -1,20 +1,37 @@
-//! The `sim-robot` node: a [`SimRobot`] stepped in real time, commanded on `/NAME/cmd_vel`
-//! (`geometry_msgs/msg/Twist`: `linear.x` the axle-centre speed, `angular.z` the yaw rate)
-//! and publishing `/NAME/odom` (`nav_msgs/msg/Odometry`).
+//! The `sim-robot` node: a [`SimRobot`] stepped in real time, as a real robot's base
+//! controller behaves on ROS 2.
+//!
+//! * It subscribes its command topic (`/NAME/cmd_vel` by default) in the interface's type:
+//!   `geometry_msgs/msg/TwistStamped` or `Twist` (`linear.x` the kinematic centre's speed,
+//!   `angular.z` the yaw rate), or `ackermann_msgs/msg/AckermannDriveStamped` for a steered
+//!   robot.
+//! * A command that does not decode, has a non-finite field, or is outside the physical
+//!   range ([`crate::sim::check_physical`]) is dropped and counted, with at most one warning
+//!   per topic per second; the others are clamped to what the actuators reach
+//!   ([`tandem_robot::kinds::RobotSetup::clamp_twist`]). The node never stops on input and
+//!   its state stays finite.
+//! * It publishes `nav_msgs/msg/Odometry` on its odometry topic as a real robot does: in its
+//!   own frame `NAME/odom`, starting at (0, 0, 0) where it starts ([`OdomOrigin::Start`]),
+//!   or in the world frame ([`OdomOrigin::World`]); `/tf` (`NAME/odom` → `NAME/base_link`)
+//!   and `joint_states` (its wheels), so RViz shows it; and, if asked, its true world pose as
+//!   a `geometry_msgs/msg/PoseStamped` (a motion-capture stand-in).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use crate::session::{RosNode, SessionOptions};
-use crate::sim::SimRobot;
-use crate::wire::cdr::CdrError;
+use crate::interface::RobotInterface;
+use crate::session::{DropWarning, RosNode, SessionOptions, TopicHealth};
+use crate::sim::{check_physical, SimRobot};
 use crate::wire::msg::{
-    Header, Odometry, Point, Pose, PoseWithCovariance, Quaternion, Time, Twist,
+    AckermannDriveStamped, Header, JointState, Odometry, Point, Pose, PoseStamped,
+    PoseWithCovariance, Quaternion, TfMessage, Time, TransformStamped, Twist, TwistStamped,
     TwistWithCovariance, Vector3,
 };
 use crate::RosError;
-use tandem_robot::actuator::RobotState;
+use tandem_robot::actuator::{ActuatorSample, RobotState};
+use tandem_robot::kinematics;
+use tandem_scenario::CmdType;
 
 /// Variance reported for the simulated pose and twist components that the robot integrates
 /// (x, y, yaw; v, ω): the simulator's state is exact up to rounding, so the honest variance
@@ -22,6 +39,30 @@ use tandem_robot::actuator::RobotState;
 /// and pitch, and the lateral and vertical velocities, are fixed at 0 by the planar,
 /// non-holonomic model: their variance is 0.
 pub const STATE_VARIANCE: f64 = 1e-12;
+
+/// Where the published odometry's origin is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OdomOrigin {
+    /// The robot's own `NAME/odom` frame, (0, 0, 0) where it started (a real robot's).
+    #[default]
+    Start,
+    /// The world frame (the interface's `world_frame`): the true pose.
+    World,
+}
+
+impl OdomOrigin {
+    /// Parse `start` or `world`.
+    pub fn parse(s: &str) -> Result<Self, RosError> {
+        match s {
+            "start" => Ok(Self::Start),
+            "world" => Ok(Self::World),
+            _ => Err(RosError::Arg {
+                flag: "--odom-origin",
+                why: format!("'{s}': accepted start or world"),
+            }),
+        }
+    }
+}
 
 /// Options of the `sim-robot` node.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,6 +73,10 @@ pub struct RobotNodeOptions {
     pub cmd_timeout: f64,
     /// Stop the node after this long \[s\] (none: until `stop` is set).
     pub duration: Option<f64>,
+    /// Origin of the published odometry.
+    pub odom_origin: OdomOrigin,
+    /// Also publish the true world pose on the interface's pose topic.
+    pub publish_pose: bool,
 }
 
 impl Default for RobotNodeOptions {
@@ -40,6 +85,8 @@ impl Default for RobotNodeOptions {
             odom_rate: 50.0,
             cmd_timeout: 0.5,
             duration: None,
+            odom_origin: OdomOrigin::Start,
+            publish_pose: false,
         }
     }
 }
@@ -60,10 +107,10 @@ impl RobotNodeOptions {
             });
         }
         if let Some(d) = self.duration {
-            if !(d.is_finite() && d > 0.0) {
+            if !(d.is_finite() && d > 0.0 && d <= 1e7) {
                 return Err(RosError::Arg {
                     flag: "--duration",
-                    why: format!("{d}: accepted a finite time > 0 s"),
+                    why: format!("{d}: accepted a finite time in (0, 1e7] s"),
                 });
             }
         }
@@ -81,43 +128,91 @@ pub fn diagonal_covariance(diag: [f64; 6]) -> [f64; 36] {
     c
 }
 
-/// The odometry message of a robot state: axle-centre pose in `NAME/odom`, body twist in
-/// `NAME/base_link` (REP-105), stamped `stamp`.
+fn ros_pose(p: &kinematics::Pose) -> Pose {
+    Pose {
+        position: Point {
+            x: p.x,
+            y: p.y,
+            z: 0.0,
+        },
+        orientation: Quaternion::from_yaw(p.phi),
+    }
+}
+
+/// The odometry message of a pose and the actuators' signals: the pose in `frame`, the body
+/// twist in `child` (REP-105), stamped `stamp`.
 #[must_use]
-pub fn odometry_of(name: &str, s: &RobotState, stamp: Time) -> Odometry {
+pub fn odometry_in(
+    frame: &str,
+    child: &str,
+    pose: &kinematics::Pose,
+    signals: &ActuatorSample,
+    stamp: Time,
+) -> Odometry {
     let v = STATE_VARIANCE;
     Odometry {
         header: Header {
             stamp,
-            frame_id: format!("{name}/odom"),
+            frame_id: frame.to_string(),
         },
-        child_frame_id: format!("{name}/base_link"),
+        child_frame_id: child.to_string(),
         pose: PoseWithCovariance {
-            pose: Pose {
-                position: Point {
-                    x: s.pose.x,
-                    y: s.pose.y,
-                    z: 0.0,
-                },
-                orientation: Quaternion::from_yaw(s.pose.phi),
-            },
+            pose: ros_pose(pose),
             covariance: diagonal_covariance([v, v, 0.0, 0.0, 0.0, v]),
         },
         twist: TwistWithCovariance {
             twist: Twist {
                 linear: Vector3 {
-                    x: s.signals.v,
+                    x: signals.v,
                     y: 0.0,
                     z: 0.0,
                 },
                 angular: Vector3 {
                     x: 0.0,
                     y: 0.0,
-                    z: s.signals.w,
+                    z: signals.w,
                 },
             },
             covariance: diagonal_covariance([v, 0.0, 0.0, 0.0, 0.0, v]),
         },
+    }
+}
+
+/// The odometry message of a robot state: pose in `NAME/odom`, body twist in
+/// `NAME/base_link` (REP-105), stamped `stamp`; the pose as the state gives it.
+#[must_use]
+pub fn odometry_of(name: &str, s: &RobotState, stamp: Time) -> Odometry {
+    odometry_in(
+        &format!("{name}/odom"),
+        &format!("{name}/base_link"),
+        &s.pose,
+        &s.signals,
+        stamp,
+    )
+}
+
+/// `pose` seen from `origin`: the pose in a frame whose origin is `origin` (the odometry
+/// of a robot that started at `origin`).
+#[must_use]
+pub fn relative_to(origin: &kinematics::Pose, pose: &kinematics::Pose) -> kinematics::Pose {
+    let (s, c) = origin.phi.sin_cos();
+    let (dx, dy) = (pose.x - origin.x, pose.y - origin.y);
+    kinematics::Pose {
+        x: c * dx + s * dy,
+        y: -s * dx + c * dy,
+        phi: pose.phi - origin.phi,
+    }
+}
+
+/// The inverse of [`relative_to`]: a pose given in the frame whose origin is `origin`,
+/// in the outer frame.
+#[must_use]
+pub fn compose(origin: &kinematics::Pose, local: &kinematics::Pose) -> kinematics::Pose {
+    let (s, c) = origin.phi.sin_cos();
+    kinematics::Pose {
+        x: origin.x + c * local.x - s * local.y,
+        y: origin.y + s * local.x + c * local.y,
+        phi: origin.phi + local.phi,
     }
 }
 
@@ -136,10 +231,14 @@ pub fn now_stamp() -> Time {
 /// What a `sim-robot` run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotRunReport {
-    /// The final state.
+    /// The final state (world frame).
     pub state: RobotState,
-    /// Commands received.
+    /// Commands accepted.
     pub commands: u64,
+    /// Commands dropped (did not decode, not finite, outside the physical range).
+    pub dropped: u64,
+    /// Accepted commands clamped to what the actuators reach.
+    pub clamped: u64,
     /// Odometry messages published.
     pub odometry: i64,
     /// Integration steps that ran late by more than one control period (the host could not
@@ -147,43 +246,172 @@ pub struct RobotRunReport {
     pub late_steps: u64,
 }
 
+/// What the `sim-robot` node wants its user to know (the library does not print).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RobotEvent {
+    /// The keys it publishes and subscribes.
+    Interface {
+        /// Data keys published.
+        publishes: Vec<String>,
+        /// Data keys subscribed.
+        subscribes: Vec<String>,
+    },
+    /// No router yet: still trying.
+    WaitingForRouter {
+        /// Attempts so far.
+        attempts: u64,
+        /// Why the last failed.
+        why: String,
+    },
+    /// Commands were dropped (at most one event per second).
+    Dropped(DropWarning),
+}
+
 #[derive(Default)]
 struct Inbox {
     last: Option<(f64, f64, Instant)>,
-    count: u64,
-    bad: Option<CdrError>,
+    seq: u64,
 }
 
-/// Run the robot in real time until `stop` is set or the duration ends. A command that does
-/// not decode ends the run with [`RosError::Decode`].
+/// Run the robot in real time until `stop` is set or the duration ends. No received message
+/// ends the run: see the module documentation.
 pub fn run_sim_robot(
     session: &SessionOptions,
     mut robot: SimRobot,
+    iface: &RobotInterface,
     opts: &RobotNodeOptions,
     stop: &AtomicBool,
+    mut events: impl FnMut(&RobotEvent),
 ) -> Result<RobotRunReport, RosError> {
     opts.validate()?;
     let name = robot.name().to_string();
-    let z = session.open()?;
-    let mut node = RosNode::new(z, session, &name)?;
-    let odom_topic = format!("/{name}/odom");
-    let cmd_topic = format!("/{name}/cmd_vel");
-    let odom = node.publisher::<Odometry>(&odom_topic)?;
-    let inbox = Arc::new(Mutex::new(Inbox::default()));
-    let sink = Arc::clone(&inbox);
-    let _sub = node.subscribe::<Twist, _>(&cmd_topic, move |r| {
-        if let Ok(mut b) = sink.lock() {
-            match r {
-                Ok(m) => {
-                    b.last = Some((m.message.linear.x, m.message.angular.z, Instant::now()));
-                    b.count += 1;
-                }
-                Err(e) => {
-                    b.bad.get_or_insert(e);
-                }
-            }
-        }
+    let z = session.open_until(stop, |attempts, why| {
+        events(&RobotEvent::WaitingForRouter {
+            attempts,
+            why: why.to_string(),
+        })
     })?;
+    let mut node = RosNode::new(z, session, &format!("sim_{name}"))?;
+    let odom = node.publisher::<Odometry>(&iface.odom_topic)?;
+    let tf = node.publisher::<TfMessage>("/tf")?;
+    let joints_topic = crate::wire::rmw::resolve_topic(&iface.namespace, "joint_states")?;
+    let joints = node.publisher::<JointState>(&joints_topic)?;
+    let pose_pub = if opts.publish_pose {
+        Some(node.publisher::<PoseStamped>(&iface.pose_topic)?)
+    } else {
+        None
+    };
+    let inbox = Arc::new(Mutex::new(Inbox::default()));
+    let health = TopicHealth::new(&iface.cmd_topic);
+    let reach = robot.setup().twist_reach();
+    let store = {
+        let inbox = Arc::clone(&inbox);
+        move |v: f64, w: f64| -> Result<(), String> {
+            check_physical(&reach, v, w)?;
+            let mut b = inbox
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            b.last = Some((v, w, Instant::now()));
+            b.seq += 1;
+            Ok(())
+        }
+    };
+    let sub = match iface.cmd_type {
+        CmdType::Twist => {
+            node.subscribe_checked::<Twist, _>(&iface.cmd_topic, Arc::clone(&health), move |m| {
+                store(m.message.linear.x, m.message.angular.z)
+            })?
+        }
+        CmdType::TwistStamped => node.subscribe_checked::<TwistStamped, _>(
+            &iface.cmd_topic,
+            Arc::clone(&health),
+            move |m| store(m.message.twist.linear.x, m.message.twist.angular.z),
+        )?,
+        CmdType::AckermannDriveStamped => {
+            let model = robot.clone();
+            node.subscribe_checked::<AckermannDriveStamped, _>(
+                &iface.cmd_topic,
+                Arc::clone(&health),
+                move |m| {
+                    let d = m.message.drive;
+                    let (v, w) = model.twist_of_steering(d.speed, d.steering_angle)?;
+                    store(v, w)
+                },
+            )?
+        }
+    };
+    let mut publishes = vec![
+        odom.key().to_string(),
+        tf.key().to_string(),
+        joints.key().to_string(),
+    ];
+    if let Some(p) = &pose_pub {
+        publishes.push(p.key().to_string());
+    }
+    events(&RobotEvent::Interface {
+        publishes,
+        subscribes: vec![sub.key().to_string()],
+    });
+
+    let (odom_frame, base_frame) = match opts.odom_origin {
+        OdomOrigin::Start => (format!("{name}/odom"), format!("{name}/base_link")),
+        OdomOrigin::World => (iface.world_frame.clone(), format!("{name}/base_link")),
+    };
+    let start_pose = robot.start_pose();
+    let publish_all = |robot: &SimRobot| -> Result<(), RosError> {
+        let s = robot.state();
+        let stamp = now_stamp();
+        let pose = match opts.odom_origin {
+            OdomOrigin::Start => relative_to(&start_pose, &s.pose),
+            OdomOrigin::World => s.pose,
+        };
+        odom.publish(&odometry_in(
+            &odom_frame,
+            &base_frame,
+            &pose,
+            &s.signals,
+            stamp,
+        ))?;
+        let q = Quaternion::from_yaw(pose.phi);
+        let header = Header {
+            stamp,
+            frame_id: odom_frame.clone(),
+        };
+        tf.publish(&TfMessage {
+            transforms: vec![TransformStamped {
+                header: header.clone(),
+                child_frame_id: base_frame.clone(),
+                translation: Vector3 {
+                    x: pose.x,
+                    y: pose.y,
+                    z: 0.0,
+                },
+                rotation: q,
+            }],
+        })?;
+        let (names, position, velocity) = robot.joints();
+        joints.publish(&JointState {
+            header: Header {
+                stamp,
+                frame_id: base_frame.clone(),
+            },
+            name: names.iter().map(|n| (*n).to_string()).collect(),
+            position: position.to_vec(),
+            velocity: velocity.to_vec(),
+            effort: Vec::new(),
+        })?;
+        if let Some(p) = &pose_pub {
+            p.publish(&PoseStamped {
+                header: Header {
+                    stamp,
+                    frame_id: iface.world_frame.clone(),
+                },
+                pose: ros_pose(&s.pose),
+            })?;
+        }
+        Ok(())
+    };
+
     let step = robot.step_size();
     let per_odom = ((1.0 / (opts.odom_rate * step)).round() as u64).max(1);
     let timeout = Duration::from_secs_f64(opts.cmd_timeout);
@@ -191,29 +419,34 @@ pub fn run_sim_robot(
     let end = opts.duration.map(|d| start + Duration::from_secs_f64(d));
     let mut k: u64 = 0;
     let mut late = 0u64;
-    let mut commands = 0;
-    odom.publish(&odometry_of(&name, &robot.state(), now_stamp()))?;
+    let mut seen_seq = 0u64;
+    let mut clamped = 0u64;
+    publish_all(&robot)?;
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         if end.is_some_and(|e| now >= e) {
             break;
         }
-        let (cmd, count, bad) = match inbox.lock() {
-            Ok(mut b) => (b.last, b.count, b.bad.take()),
-            Err(_) => (None, 0, None),
-        };
-        if let Some(source) = bad {
-            return Err(RosError::Decode {
-                topic: cmd_topic,
-                source,
-            });
+        if let Some(w) = health.warning(now) {
+            events(&RobotEvent::Dropped(w));
         }
-        commands = count;
+        let (cmd, seq) = {
+            let b = inbox
+                .lock()
+                .unwrap_or_else(std::sync::PoisonError::into_inner);
+            (b.last, b.seq)
+        };
         let (v, w) = match cmd {
             Some((v, w, at)) if now.duration_since(at) <= timeout => (v, w),
             _ => (0.0, 0.0),
         };
-        robot.command(v, w);
+        // Physical range checked on receipt: this only clamps to the actuators' reach.
+        if let Ok(c) = robot.command_checked(v, w) {
+            if c.clamped && seq != seen_seq {
+                clamped += 1;
+            }
+        }
+        seen_seq = seq;
         let target = (now.duration_since(start).as_secs_f64() / step) as u64;
         if target > k + 1 {
             late += target - k - 1;
@@ -222,7 +455,7 @@ pub fn run_sim_robot(
             robot.step();
             k += 1;
             if k.is_multiple_of(per_odom) {
-                odom.publish(&odometry_of(&name, &robot.state(), now_stamp()))?;
+                publish_all(&robot)?;
             }
         }
         let next = start + Duration::from_secs_f64((k + 1) as f64 * step);
@@ -231,10 +464,50 @@ pub fn run_sim_robot(
             std::thread::sleep(next - now);
         }
     }
+    if let Some(w) = health.warning(Instant::now() + Duration::from_secs(2)) {
+        events(&RobotEvent::Dropped(w));
+    }
     Ok(RobotRunReport {
         state: robot.state(),
-        commands,
+        commands: health.accepted(),
+        dropped: health.dropped(),
+        clamped,
         odometry: odom.published(),
         late_steps: late,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_and_compose_invert_each_other() {
+        let o = kinematics::Pose {
+            x: 1.0,
+            y: -2.0,
+            phi: 0.7,
+        };
+        let p = kinematics::Pose {
+            x: 1.5,
+            y: -1.0,
+            phi: 1.2,
+        };
+        let l = relative_to(&o, &p);
+        let back = compose(&o, &l);
+        assert!((back.x - p.x).abs() < 1e-12 && (back.y - p.y).abs() < 1e-12);
+        assert!((back.phi - p.phi).abs() < 1e-12);
+        // The origin itself is (0, 0, 0) in its own frame.
+        let z = relative_to(&o, &o);
+        assert_eq!((z.x, z.y, z.phi), (0.0, 0.0, 0.0));
+        // A point straight ahead of the origin is on the local x axis.
+        let ahead = kinematics::Pose {
+            x: 1.0 + 0.7f64.cos(),
+            y: -2.0 + 0.7f64.sin(),
+            phi: 0.7,
+        };
+        let l = relative_to(&o, &ahead);
+        assert!((l.x - 1.0).abs() < 1e-12 && l.y.abs() < 1e-12);
+        assert!(OdomOrigin::parse("moon").is_err());
+    }
 }

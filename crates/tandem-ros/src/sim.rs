@@ -3,18 +3,47 @@
 //! stepped by the caller (in real time by the `sim-robot` node, as fast as wanted in tests).
 
 use tandem_robot::actuator::{RobotState, SimulatedRobot};
-use tandem_robot::kinds::Kind;
+use tandem_robot::kinds::{ClampedTwist, Kind, RobotSetup, TwistReach};
 use tandem_robot::kinematics::Pose;
 use tandem_scenario::ValidScenario;
 
 use crate::RosError;
+
+/// How far beyond what a robot's actuators reach a received value is still taken as a
+/// command (and clamped to the reach, [`RobotSetup::clamp_twist`]) or as a measurement;
+/// beyond `PHYSICAL_MARGIN` times the reach it is outside the physical range: dropped.
+pub const PHYSICAL_MARGIN: f64 = 10.0;
+
+/// Whether a body twist `(v, ω)` is within the physical range of a robot that reaches
+/// `reach` ([`PHYSICAL_MARGIN`] times it); `Err` says which value is not, and the range.
+pub fn check_physical(reach: &TwistReach, v: f64, w: f64) -> Result<(), String> {
+    let (vm, wm) = (
+        PHYSICAL_MARGIN * reach.max_speed,
+        PHYSICAL_MARGIN * reach.max_yaw_rate,
+    );
+    if !(v.is_finite() && v.abs() <= vm) {
+        return Err(format!(
+            "|v| = {:e} m/s is outside the physical range (<= {vm:.3} m/s, {PHYSICAL_MARGIN} x the reach)",
+            v.abs()
+        ));
+    }
+    if !(w.is_finite() && w.abs() <= wm) {
+        return Err(format!(
+            "|w| = {:e} rad/s is outside the physical range (<= {wm:.3} rad/s, {PHYSICAL_MARGIN} x the reach)",
+            w.abs()
+        ));
+    }
+    Ok(())
+}
 
 /// One simulated robot (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct SimRobot {
     name: String,
     kind: Kind,
+    setup: RobotSetup,
     robot: SimulatedRobot,
+    start: Pose,
 }
 
 impl SimRobot {
@@ -57,11 +86,68 @@ impl SimRobot {
             cfg.seed,
         )
         .map_err(|e| RosError::Model(e.to_string()))?;
+        let start = robot.state().pose;
         Ok(Self {
             name: name.to_string(),
             kind: setup.kind(),
+            setup: setup.clone(),
             robot,
+            start,
         })
+    }
+
+    /// The robot's setup (the library's model).
+    #[must_use]
+    pub fn setup(&self) -> &RobotSetup {
+        &self.setup
+    }
+
+    /// Where it started (kinematic centre, world frame).
+    #[must_use]
+    pub fn start_pose(&self) -> Pose {
+        self.start
+    }
+
+    /// A received body twist: outside the physical range ([`check_physical`]) it is
+    /// refused with the reason and the robot keeps its last command; within it, it is
+    /// clamped to what the actuators reach ([`RobotSetup::clamp_twist`]) and commanded.
+    pub fn command_checked(&mut self, v: f64, w: f64) -> Result<ClampedTwist, String> {
+        check_physical(&self.setup.twist_reach(), v, w)?;
+        let c = self.setup.clamp_twist(v, w);
+        self.robot.command(c.v, c.w);
+        Ok(c)
+    }
+
+    /// The twist of a received rear-axle speed and steering angle (an
+    /// `AckermannDriveStamped`) for a steered robot; a steering angle of π/2 or more, or a
+    /// differential robot, is refused.
+    pub fn twist_of_steering(&self, speed: f64, steering_angle: f64) -> Result<(f64, f64), String> {
+        if !(steering_angle.is_finite() && steering_angle.abs() < std::f64::consts::FRAC_PI_2) {
+            return Err(format!(
+                "steering angle {steering_angle:e} rad is outside the physical range (|angle| < pi/2)"
+            ));
+        }
+        self.setup
+            .twist_of_steering(speed, steering_angle)
+            .ok_or_else(|| {
+                format!(
+                    "robot {} is differential: it takes no steering command",
+                    self.name
+                )
+            })
+    }
+
+    /// The joints' names, positions \[rad\] and velocities \[rad/s\], for
+    /// `sensor_msgs/JointState` (see [`SimulatedRobot::joint_positions`]).
+    #[must_use]
+    pub fn joints(&self) -> ([&'static str; 2], [f64; 2], [f64; 2]) {
+        let (p, v) = self.robot.joint_positions();
+        let names = match self.kind {
+            Kind::Differential => ["right_wheel_joint", "left_wheel_joint"],
+            Kind::Ackermann => ["rear_wheel_joint", "steering_joint"],
+            Kind::Tricycle => ["front_wheel_joint", "steering_joint"],
+        };
+        (names, p, v)
     }
 
     /// The robot's name.

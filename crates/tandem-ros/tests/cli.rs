@@ -4,7 +4,12 @@ mod common;
 
 use std::time::Duration;
 
-use common::{ep, free_port, run, Proc};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use common::{ep, free_port, hostile_payloads, raw_session, run, run_env, Proc};
+use tandem_ros::wire::msg::{Header, Odometry, RosMessage, Time, Twist, TwistStamped, Vector3};
+use tandem_ros::wire::rmw::topic_keyexpr;
 use zenoh::Wait;
 
 fn one_line_exit_2(args: &[&str], needle: &str) {
@@ -50,8 +55,47 @@ fn bad_arguments_get_one_line_and_exit_2() {
     );
     one_line_exit_2(&["sim-robot", "--name", "r1", "--domain", "300"], "0..=232");
     one_line_exit_2(
-        &["sim-robot", "--name", "r1", "--distro", "humble"],
-        "jazzy, kilted, rolling",
+        &["sim-robot", "--name", "r1", "--distro", "iron"],
+        "humble, jazzy-0.2.3, jazzy, kilted, rolling",
+    );
+    one_line_exit_2(
+        &["sim-robot", "--name", "r1", "--cmd-type", "twisty"],
+        "--cmd-type: 'twisty'",
+    );
+    one_line_exit_2(
+        &["sim-robot", "--name", "r1", "--odom-origin", "moon"],
+        "--odom-origin: 'moon': accepted start or world",
+    );
+    one_line_exit_2(
+        &["sim-robot", "--name", "r1", "--cmd-topic", "cmd vel"],
+        "cmd vel",
+    );
+    one_line_exit_2(
+        &["formation", "--ros", "r9.cmd_topic=x"],
+        "unknown robot 'r9'",
+    );
+    one_line_exit_2(
+        &["formation", "--ros", "r1.cmd_topc=x"],
+        "unknown key 'cmd_topc'",
+    );
+    one_line_exit_2(
+        &["formation", "--ros", "r1.cmd_type=ackermann_drive_stamped"],
+        "needs an ackermann or tricycle robot",
+    );
+    // A configuration that never ends is read under a cap, not to the end.
+    one_line_exit_2(
+        &["sim-robot", "--name", "r1", "--zenoh-config", "/dev/zero"],
+        "larger than 1048576 bytes",
+    );
+    one_line_exit_2(
+        &[
+            "sim-robot",
+            "--name",
+            "r1",
+            "--zenoh-config",
+            "/nonexistent.json5",
+        ],
+        "--zenoh-config: /nonexistent.json5: cannot read",
     );
     one_line_exit_2(&["sim-robot", "--nme", "r1"], "--nme");
     one_line_exit_2(&["formation", "--odom-timeout", "-1"], "--odom-timeout");
@@ -67,8 +111,32 @@ fn bad_arguments_get_one_line_and_exit_2() {
     );
 }
 
+fn twist_stamped(v: f64, w: f64) -> TwistStamped {
+    TwistStamped {
+        header: Header {
+            stamp: Time { sec: 1, nanosec: 2 },
+            frame_id: "base_link".into(),
+        },
+        twist: Twist {
+            linear: Vector3 {
+                x: v,
+                y: 0.0,
+                z: 0.0,
+            },
+            angular: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: w,
+            },
+        },
+    }
+}
+
+/// Twenty kinds of malformed command, and commands outside the physical range: each is
+/// dropped and counted, the robot keeps publishing finite odometry, warns at most once a
+/// second, and still follows the next valid command.
 #[test]
-fn a_command_that_does_not_decode_stops_the_robot_with_exit_2() {
+fn malformed_commands_are_dropped_and_the_robot_keeps_running() {
     let port = free_port();
     let robot = Proc::spawn(
         "r1",
@@ -79,45 +147,120 @@ fn a_command_that_does_not_decode_stops_the_robot_with_exit_2() {
             "--listen",
             &ep(port),
             "--duration",
-            "30",
+            "14",
         ],
     );
-    // An independent zenoh session (not tandem-ros's node code) puts 5 bytes of garbage on
-    // the robot's command key.
-    let mut c = zenoh::Config::default();
-    c.insert_json5("mode", "\"peer\"").unwrap();
-    c.insert_json5("scouting/multicast/enabled", "false")
+    let s = raw_session(&ep(port));
+    let cmd_key = topic_keyexpr::<TwistStamped>(0, "/r1/cmd_vel").unwrap();
+    let odom_key = topic_keyexpr::<Odometry>(0, "/r1/odom").unwrap();
+    type Log = Arc<Mutex<Vec<(Instant, Result<Odometry, String>)>>>;
+    let log: Log = Arc::default();
+    let l = Arc::clone(&log);
+    let _sub = s
+        .declare_subscriber(odom_key)
+        .callback(move |sample| {
+            let r = Odometry::from_cdr(&sample.payload().to_bytes()).map_err(|e| e.to_string());
+            l.lock().unwrap().push((Instant::now(), r));
+        })
+        .wait()
         .unwrap();
-    c.insert_json5("listen/endpoints", "[]").unwrap();
-    c.insert_json5("connect/endpoints", &format!("[\"{}\"]", ep(port)))
-        .unwrap();
-    let s = zenoh::open(c).wait().unwrap();
-    let key =
-        tandem_ros::wire::rmw::topic_keyexpr::<tandem_ros::wire::msg::Twist>(0, "/r1/cmd_vel")
-            .unwrap();
-    let p = s.declare_publisher(key).wait().unwrap();
-    let mut code = None;
-    let mut robot = Some(robot);
-    for _ in 0..100 {
-        p.put(vec![0u8, 1, 0, 0, 1]).wait().unwrap();
-        std::thread::sleep(Duration::from_millis(100));
-        if let Some(Some(_)) = robot
-            .as_mut()
-            .and_then(|r| r.0.as_mut())
-            .map(|c| c.try_wait().ok().flatten())
-        {
-            code = Some(robot.take().unwrap().wait(Duration::from_secs(5)));
-            break;
+    let p = s.declare_publisher(cmd_key).wait().unwrap();
+    let t0 = Instant::now();
+    while log.lock().unwrap().is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "no odometry");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let valid = twist_stamped(0.1, 0.0).to_cdr();
+    let hostile = hostile_payloads(&valid);
+    let start_hostile = Instant::now();
+    for _ in 0..2 {
+        for (_, b) in &hostile {
+            p.put(b.clone()).wait().unwrap();
+            std::thread::sleep(Duration::from_millis(20));
         }
     }
-    let (code, _out, err) = code.expect("the robot exits on a bad message");
-    assert_eq!(code, Some(2), "{err}");
-    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
-    assert_eq!(lines.len(), 1, "{err}");
+    // Outside the physical range (10x what the wheels reach): dropped, not clamped.
+    for (v, w) in [(1e308, 0.0), (0.0, -1e308), (100.0, 0.0)] {
+        p.put(twist_stamped(v, w).to_cdr()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let end_hostile = Instant::now();
+    // Odometry kept flowing while the hostile payloads came (50 Hz: one at least every
+    // 100 ms), and it stays at rest: nothing hostile moved the robot.
+    {
+        let l = log.lock().unwrap();
+        let during: Vec<_> = l
+            .iter()
+            .filter(|(t, _)| *t >= start_hostile && *t <= end_hostile)
+            .collect();
+        let span = end_hostile.duration_since(start_hostile).as_secs_f64();
+        assert!(
+            during.len() as f64 >= span * 30.0,
+            "{} odometry in {span} s",
+            during.len()
+        );
+        for (_, o) in &during {
+            let o = o.as_ref().expect("odometry decodes");
+            assert!(o.twist.twist.linear.x.abs() < 1e-9, "{o:?}");
+        }
+    }
+    // A valid command afterwards (and one beyond the reach, clamped): followed.
+    let t1 = Instant::now();
+    while t1.elapsed() < Duration::from_secs(3) {
+        p.put(twist_stamped(0.2, 0.0).to_cdr()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let t2 = Instant::now();
+    while t2.elapsed() < Duration::from_secs(2) {
+        p.put(twist_stamped(3.0, 0.0).to_cdr()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let t3 = Instant::now();
+    let (code, out, err) = robot.wait(Duration::from_secs(20));
+    assert_eq!(code, Some(0), "{out}\n{err}");
+    let l = log.lock().unwrap();
+    let moving = l
+        .iter()
+        .filter(|(t, _)| *t > t1 + Duration::from_secs(2) && *t < t2)
+        .filter_map(|(_, o)| o.as_ref().ok())
+        .collect::<Vec<_>>();
+    assert!(!moving.is_empty());
     assert!(
-        lines[0].contains("/r1/cmd_vel") && lines[0].contains("does not decode"),
-        "{err}"
+        moving
+            .iter()
+            .all(|o| (o.twist.twist.linear.x - 0.2).abs() < 0.01),
+        "{:?}",
+        moving.last()
     );
+    // 3 m/s is beyond the wheels (straight ahead, r |k_R| V_max = 0.447 m/s) but within
+    // the physical range (10x the reach): clamped, the robot at its top speed.
+    let top = l
+        .iter()
+        .rev()
+        .filter(|(t, _)| *t > t2 + Duration::from_millis(1500) && *t < t3)
+        .find_map(|(_, o)| o.as_ref().ok())
+        .unwrap();
+    assert!(
+        (top.twist.twist.linear.x - 0.035 * 12.0 * 1.0646).abs() < 0.01,
+        "{top:?}"
+    );
+    assert!(l.iter().all(|(_, o)| o.as_ref().is_ok_and(|o| {
+        let p = &o.pose.pose.position;
+        p.x.is_finite() && p.y.is_finite()
+    })));
+    // Every malformed and out-of-range command was dropped and counted.
+    let dropped = 2 * hostile.len() + 3;
+    assert!(
+        out.contains(&format!("({dropped} dropped")) && out.contains("clamped"),
+        "{out}\n{err}"
+    );
+    // Warnings at most once a second (the hostile burst lasted about a second).
+    let warnings = err
+        .lines()
+        .filter(|l| l.contains("warning: dropped"))
+        .count();
+    assert!((1..=4).contains(&warnings), "{warnings} warnings:\n{err}");
+    assert!(err.lines().all(|l| !l.starts_with("error")), "{err}");
 }
 
 /// Any scenario `simulate` runs is accepted: a fleet (here two differential robots and a car
@@ -143,8 +286,16 @@ fn fleets_and_car_like_robots_are_accepted() {
         ],
         Duration::from_secs(20),
     );
-    assert_eq!(code, Some(1), "stdout {out} stderr {err}");
-    assert!(err.contains("no odometry from car on /car/odom"), "{err}");
+    assert_eq!(code, Some(2), "stdout {out} stderr {err}");
+    assert!(
+        err.contains("no odometry from car on /car/odom (nav_msgs/msg/Odometry) within 1.0 s"),
+        "{err}"
+    );
+    assert_eq!(
+        err.lines().filter(|l| l.starts_with("error")).count(),
+        1,
+        "{err}"
+    );
     let port = free_port();
     let (code, out, err) = run(
         &[
@@ -162,4 +313,90 @@ fn fleets_and_car_like_robots_are_accepted() {
     );
     assert_eq!(code, Some(0), "stdout {out} stderr {err}");
     assert!(out.contains("sim-robot car:"), "{out}");
+}
+
+/// The start timeout names what was expected and what the graph shows with similar names,
+/// so a remapped odometry or a Twist/TwistStamped mismatch explains itself.
+#[test]
+fn start_timeout_names_expected_and_seen_topics_and_types() {
+    let port = free_port();
+    let formation = Proc::spawn(
+        "formation",
+        &[
+            "formation",
+            "--start-timeout",
+            "4",
+            "--listen",
+            &ep(port),
+            "--out",
+            &std::env::temp_dir()
+                .join(format!("tandem-ros-diag-{port}"))
+                .display()
+                .to_string(),
+        ],
+    );
+    let _r1 = Proc::spawn(
+        "r1",
+        &[
+            "sim-robot",
+            "--name",
+            "r1",
+            "--odom-topic",
+            "wheel_odom",
+            "--cmd-type",
+            "twist",
+            "--connect",
+            &ep(port),
+            "--duration",
+            "20",
+        ],
+    );
+    let (code, out, err) = formation.wait(Duration::from_secs(30));
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    let line = err.lines().find(|l| l.starts_with("error")).unwrap_or("");
+    for want in [
+        "no odometry from r1 on /r1/odom (nav_msgs/msg/Odometry)",
+        "commands go to /r1/cmd_vel [geometry_msgs/msg/TwistStamped]",
+        "publisher /r1/wheel_odom [nav_msgs/msg/Odometry] by node sim_r1",
+        "subscription /r1/cmd_vel [geometry_msgs/msg/Twist] by node sim_r1",
+    ] {
+        assert!(line.contains(want), "missing '{want}' in: {err}");
+    }
+    // The startup lines name each robot's keys.
+    assert!(
+        err.contains(
+            "formation: r1: publishes 0/r1/cmd_vel/geometry_msgs::msg::dds_::TwistStamped_/RIHS01_"
+        ) && err.contains("subscribes 0/r1/odom/nav_msgs::msg::dds_::Odometry_/RIHS01_"),
+        "{err}"
+    );
+}
+
+/// A client with no router gives up after ZENOH_ROUTER_CHECK_ATTEMPTS attempts with one
+/// line and exit 2.
+#[test]
+fn no_router_fails_after_the_configured_attempts() {
+    let port = free_port();
+    let (code, out, err) = run_env(
+        &["sim-robot", "--name", "r1", "--connect", &ep(port)],
+        &[("ZENOH_ROUTER_CHECK_ATTEMPTS", "3")],
+        Duration::from_secs(30),
+    );
+    assert_eq!(code, Some(2), "{out}\n{err}");
+    let errors: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(errors.len(), 1, "{err}");
+    assert!(
+        errors[0].contains("after 3 attempt(s)") && errors[0].contains("rmw_zenohd"),
+        "{err}"
+    );
+    assert!(
+        !errors[0].contains(".rs:") && !errors[0].contains(".cargo"),
+        "{err}"
+    );
+    let (code, _, err) = run_env(
+        &["sim-robot", "--name", "r1"],
+        &[("ZENOH_ROUTER_CHECK_ATTEMPTS", "many")],
+        Duration::from_secs(30),
+    );
+    assert_eq!(code, Some(2));
+    assert!(err.contains("ZENOH_ROUTER_CHECK_ATTEMPTS: 'many'"), "{err}");
 }

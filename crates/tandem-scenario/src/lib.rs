@@ -382,10 +382,74 @@ pub struct Robot {
     pub tau_c: Option<f64>,
     /// White noise on each measured actuator speed \[rad/s\] (default 0).
     pub speed_noise: f64,
+    /// `[robots.ros]`: how `tandem-ros` reaches this robot on ROS 2 (every key optional).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ros: Option<RobotRos>,
     /// The kind and its keys.
     #[serde(flatten)]
     pub kind: RobotKind,
 }
+
+/// `[robots.ros]`: a robot's ROS 2 interface for `tandem-ros`. Every key is optional: the
+/// defaults (`/<name>/cmd_vel`, `/<name>/odom`, the distribution's command type, `odom`)
+/// are `tandem-ros`'s, which also checks the names against ROS 2's rules.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotRos {
+    /// Namespace of the robot's topics (`/robot1`); relative topic names resolve in it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub namespace: Option<String>,
+    /// Topic of the velocity commands (`cmd_vel`, or `/diff_drive_controller/cmd_vel`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cmd_topic: Option<String>,
+    /// Topic of the odometry (`odom`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub odom_topic: Option<String>,
+    /// Topic of a world-frame `geometry_msgs/msg/PoseStamped` for `pose_source = "pose"`
+    /// (`pose`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_topic: Option<String>,
+    /// Message type of the commands.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cmd_type: Option<CmdType>,
+    /// Where the robot's world pose comes from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_source: Option<PoseSource>,
+    /// Frame the world poses are in (`frame_id` checked for `odom_in_world` and `pose`;
+    /// default `world`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_frame: Option<String>,
+}
+
+/// `[robots.ros] cmd_type`: the message a robot's base controller takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CmdType {
+    /// `geometry_msgs/msg/TwistStamped` (Jazzy's `diff_drive_controller`, Nav2 Jazzy).
+    TwistStamped,
+    /// `geometry_msgs/msg/Twist` (Humble and older stacks).
+    Twist,
+    /// `ackermann_msgs/msg/AckermannDriveStamped` (car-like and tricycle robots only).
+    AckermannDriveStamped,
+}
+
+/// `[robots.ros] pose_source`: how a robot's measured pose becomes a world pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    /// The odometry pose, composed with the robot's scenario start pose: odometry at
+    /// (0, 0, 0) means "at my start pose" (a real robot's odometry starts there).
+    #[default]
+    Odom,
+    /// A world-frame `geometry_msgs/msg/PoseStamped` (motion capture); the odometry still
+    /// gives the twist.
+    Pose,
+    /// Odometry already in the shared world frame (localisation).
+    OdomInWorld,
+}
+
+/// Longest name accepted in `[robots.ros]` (a topic, namespace or frame) \[bytes\].
+pub const MAX_ROS_NAME: usize = 256;
 
 /// `[[robots]] kind` and that kind's own keys.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -505,8 +569,9 @@ const STEERED_KEYS: [&str; 9] = [
     "drive_actual",
     "steering_actual",
 ];
-const COMMON_KEYS: [&str; 10] = [
+const COMMON_KEYS: [&str; 11] = [
     "name",
+    "ros",
     "kind",
     "pose",
     "offset",
@@ -531,6 +596,7 @@ struct RawRobot {
     lambda: Option<f64>,
     tau_c: Option<f64>,
     speed_noise: Option<f64>,
+    ros: Option<RobotRos>,
     wheel_radius: Option<f64>,
     half_track: Option<f64>,
     point_offset: Option<f64>,
@@ -575,6 +641,7 @@ impl<'de> serde::de::Visitor<'de> for RobotVisitor {
                 "lambda" => r.lambda = Some(map.next_value()?),
                 "tau_c" => r.tau_c = Some(map.next_value()?),
                 "speed_noise" => r.speed_noise = Some(map.next_value()?),
+                "ros" => r.ros = Some(map.next_value()?),
                 "wheel_radius" => r.wheel_radius = Some(map.next_value()?),
                 "half_track" => r.half_track = Some(map.next_value()?),
                 "point_offset" => r.point_offset = Some(map.next_value()?),
@@ -645,6 +712,9 @@ impl<'de> serde::de::Visitor<'de> for RobotVisitor {
             .pose
             .ok_or_else(|| A::Error::custom(format!("{label}missing key `pose`")))?;
         let voltage_limit = need(r.voltage_limit, "voltage_limit")?;
+        if let Some(ros) = &r.ros {
+            check_ros(ros, &kind).map_err(|e| A::Error::custom(format!("{label}{e}")))?;
+        }
         let kind = match kind.as_str() {
             "differential" => RobotKind::Differential(DifferentialKeys {
                 wheel_radius: need(r.wheel_radius, "wheel_radius")?,
@@ -686,9 +756,40 @@ impl<'de> serde::de::Visitor<'de> for RobotVisitor {
             lambda: r.lambda,
             tau_c: r.tau_c,
             speed_noise: r.speed_noise.unwrap_or(0.0),
+            ros: r.ros,
             kind,
         })
     }
+}
+
+/// The checks of `[robots.ros]` that need no ROS rules: name lengths and characters, and
+/// `ackermann_drive_stamped` only for a steered kind.
+fn check_ros(ros: &RobotRos, kind: &str) -> Result<(), String> {
+    for (key, v) in [
+        ("namespace", &ros.namespace),
+        ("cmd_topic", &ros.cmd_topic),
+        ("odom_topic", &ros.odom_topic),
+        ("pose_topic", &ros.pose_topic),
+        ("world_frame", &ros.world_frame),
+    ] {
+        if let Some(v) = v {
+            if v.is_empty() || v.len() > MAX_ROS_NAME || !v.chars().all(|c| c.is_ascii_graphic()) {
+                return Err(format!(
+                    "ros.{key} = {:?}: accepted 1 to {MAX_ROS_NAME} printable ASCII characters \
+                     without spaces",
+                    one_line(v)
+                ));
+            }
+        }
+    }
+    if ros.cmd_type == Some(CmdType::AckermannDriveStamped) && kind == "differential" {
+        return Err(
+            "ros.cmd_type = \"ackermann_drive_stamped\" needs kind = \"ackermann\" or \
+             \"tricycle\" (a differential robot takes \"twist_stamped\" or \"twist\")"
+                .into(),
+        );
+    }
+    Ok(())
 }
 
 impl<'de> Deserialize<'de> for Robot {
@@ -800,6 +901,69 @@ mod tests {
             Ok(()) => panic!("accepted:\n{text}"),
             Err(e) => e.to_string(),
         }
+    }
+
+    #[test]
+    fn robots_ros_table_is_typed_and_checked() {
+        let text = format!(
+            "{DEFAULT_TOML}\n[robots.ros]\nnamespace = \"/bot2\"\ncmd_topic = \"/diff_drive_controller/cmd_vel\"\n\
+             cmd_type = \"twist\"\npose_source = \"odom_in_world\"\nworld_frame = \"map\"\n"
+        );
+        let s = Scenario::parse(&text).unwrap();
+        assert_eq!(s.robots[0].ros, None);
+        let ros = s.robots[1].ros.as_ref().unwrap();
+        assert_eq!(ros.namespace.as_deref(), Some("/bot2"));
+        assert_eq!(
+            ros.cmd_topic.as_deref(),
+            Some("/diff_drive_controller/cmd_vel")
+        );
+        assert_eq!(ros.cmd_type, Some(CmdType::Twist));
+        assert_eq!(ros.pose_source, Some(PoseSource::OdomInWorld));
+        assert_eq!(ros.world_frame.as_deref(), Some("map"));
+        assert_eq!(ros.odom_topic, None);
+        s.validate().unwrap();
+        // Overrides reach the table's keys.
+        let o =
+            Scenario::parse_with_overrides(&text, &["robots.1.ros.cmd_topic=\"wheel_cmd\"".into()])
+                .unwrap();
+        assert_eq!(
+            o.robots[1].ros.as_ref().unwrap().cmd_topic.as_deref(),
+            Some("wheel_cmd")
+        );
+        // Unknown keys, bad values, a differential robot on Ackermann messages.
+        let e = err(&format!("{DEFAULT_TOML}\n[robots.ros]\ncmd_topc = \"x\"\n"));
+        assert!(e.contains("unknown field `cmd_topc`"), "{e}");
+        let e = err(&format!(
+            "{DEFAULT_TOML}\n[robots.ros]\ncmd_type = \"twisty\"\n"
+        ));
+        assert!(e.contains("twist_stamped"), "{e}");
+        let e = err(&format!(
+            "{DEFAULT_TOML}\n[robots.ros]\npose_source = \"gps\"\n"
+        ));
+        assert!(e.contains("odom_in_world"), "{e}");
+        let e = err(&format!(
+            "{DEFAULT_TOML}\n[robots.ros]\ncmd_topic = \"a b\"\n"
+        ));
+        assert!(e.contains("ros.cmd_topic") && e.contains("r2"), "{e}");
+        let e = err(&format!(
+            "{DEFAULT_TOML}\n[robots.ros]\ncmd_type = \"ackermann_drive_stamped\"\n"
+        ));
+        assert!(e.contains("needs kind = \"ackermann\""), "{e}");
+        let car = include_str!("../../../scenarios/mixed3.toml");
+        let text = format!("{car}\n[robots.ros]\ncmd_type = \"ackermann_drive_stamped\"\n");
+        let s = Scenario::parse(&text);
+        // The last robot of mixed3 is differential: refused; the car (first) takes it.
+        assert!(s.is_err());
+        let text = car.replacen(
+            "[[robots]]",
+            "[[robots]]\nros = { cmd_type = \"ackermann_drive_stamped\" }",
+            1,
+        );
+        let s = Scenario::parse(&text).unwrap();
+        assert_eq!(
+            s.robots[0].ros.as_ref().unwrap().cmd_type,
+            Some(CmdType::AckermannDriveStamped)
+        );
     }
 
     #[test]

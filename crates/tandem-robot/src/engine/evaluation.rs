@@ -201,6 +201,11 @@ pub enum CheckCode {
     BearingError,
     /// The saturation threshold.
     Saturation,
+    /// A live run: every robot's odometry was fresh in all but a small share of the
+    /// control periods.
+    OdometryFresh,
+    /// A live run: no robot's odometry was lost for good.
+    NoRobotLost,
 }
 
 /// One verdict check.

@@ -13,6 +13,8 @@ pub const HEADER_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 pub const HEADER_BE: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
 /// Longest string accepted when decoding \[bytes\] (a frame id is a few dozen).
 pub const MAX_STRING: usize = 1 << 16;
+/// Most elements accepted in a decoded sequence (joint names, transforms).
+pub const MAX_SEQUENCE: usize = 1024;
 
 /// Why a payload does not decode.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -55,6 +57,16 @@ pub enum CdrError {
         type_name: &'static str,
         /// How many.
         extra: usize,
+    },
+    /// A sequence longer than accepted.
+    #[error("CDR sequence {field} has {len} elements (accepted at most {max})")]
+    BadSequence {
+        /// The field.
+        field: &'static str,
+        /// Its element count.
+        len: usize,
+        /// The most accepted.
+        max: usize,
     },
     /// A decoded number is NaN or infinite.
     #[error("field {field} is {value}: accepted only finite numbers")]
@@ -109,6 +121,17 @@ impl CdrWriter {
     pub fn f64(&mut self, v: f64) {
         self.align(8);
         self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+
+    /// A `float32`.
+    pub fn f32(&mut self, v: f32) {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+
+    /// The element count of a sequence (`u32`; this crate writes short sequences only).
+    pub fn seq_len(&mut self, n: usize) {
+        self.u32(u32::try_from(n).unwrap_or(u32::MAX));
     }
 
     /// A `string`: `u32` length including the NUL, the bytes, the NUL.
@@ -201,6 +224,40 @@ impl<'a> CdrReader<'a> {
         } else {
             f64::from_be_bytes(b)
         })
+    }
+
+    /// A `float32`.
+    pub fn f32(&mut self, field: &'static str) -> Result<f32, CdrError> {
+        let b = self.take::<4>(field)?;
+        Ok(if self.little {
+            f32::from_le_bytes(b)
+        } else {
+            f32::from_be_bytes(b)
+        })
+    }
+
+    /// A `float32` that must be finite, widened.
+    pub fn finite_f32(&mut self, field: &'static str) -> Result<f64, CdrError> {
+        let v = f64::from(self.f32(field)?);
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(CdrError::NotFinite { field, value: v })
+        }
+    }
+
+    /// The element count of a sequence, at most [`MAX_SEQUENCE`] (so a hostile count cannot
+    /// make the decoder allocate).
+    pub fn seq_len(&mut self, field: &'static str) -> Result<usize, CdrError> {
+        let n = self.u32(field)? as usize;
+        if n > MAX_SEQUENCE {
+            return Err(CdrError::BadSequence {
+                field,
+                len: n,
+                max: MAX_SEQUENCE,
+            });
+        }
+        Ok(n)
     }
 
     /// A `float64` that must be finite.

@@ -1,6 +1,8 @@
-//! The ROS 2 messages tandem speaks, with their CDR encoding:
-//! `geometry_msgs/msg/Twist` (commands) and `nav_msgs/msg/Odometry` (measurements), and the
-//! messages they are built of. Field order and types follow the `.msg` definitions of ROS 2
+//! The ROS 2 messages tandem speaks, with their CDR encoding: commands
+//! (`geometry_msgs/msg/Twist`, `geometry_msgs/msg/TwistStamped`,
+//! `ackermann_msgs/msg/AckermannDriveStamped`), measurements (`nav_msgs/msg/Odometry`,
+//! `geometry_msgs/msg/PoseStamped`), what RViz shows (`tf2_msgs/msg/TFMessage`,
+//! `sensor_msgs/msg/JointState`), and the messages they are built of. Field order and types follow the `.msg` definitions of ROS 2
 //! Jazzy (unchanged in Kilted and Rolling).
 
 use super::cdr::{CdrError, CdrReader, CdrWriter};
@@ -18,6 +20,9 @@ pub trait RosMessage: Sized {
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError>;
     /// The type description of REP 2011 (this type and every type it refers to).
     fn type_description() -> TypeDescription;
+    /// The `.msg` definition with every type it refers to, as rosbag2 stores it in a bag
+    /// (schema encoding `ros2msg`; comments and constants left out).
+    fn msg_definition() -> String;
 
     /// The CDR payload: little-endian encapsulation header, then the fields.
     #[must_use]
@@ -39,6 +44,35 @@ pub trait RosMessage: Sized {
     #[must_use]
     fn type_hash() -> String {
         typehash::rihs01(&Self::type_description())
+    }
+}
+
+/// `.msg` texts of the types used here, for [`RosMessage::msg_definition`].
+mod def {
+    pub const SEP: &str =
+        "================================================================================\n";
+    pub const TIME: &str = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n";
+    pub const HEADER: &str =
+        "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n";
+    pub const VECTOR3: &str = "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n";
+    pub const POINT: &str = "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z\n";
+    pub const QUATERNION: &str =
+        "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+    pub const POSE: &str = "MSG: geometry_msgs/Pose\nPoint position\nQuaternion orientation\n";
+    pub const TWIST: &str = "MSG: geometry_msgs/Twist\nVector3  linear\nVector3  angular\n";
+    pub const TRANSFORM: &str =
+        "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n";
+    pub const TRANSFORM_STAMPED: &str = "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform\n";
+    pub const ACKERMANN: &str = "MSG: ackermann_msgs/AckermannDrive\nfloat32 steering_angle\nfloat32 steering_angle_velocity\nfloat32 speed\nfloat32 acceleration\nfloat32 jerk\n";
+
+    /// The main text, then each dependency after a separator.
+    pub fn join(main: &str, deps: &[&str]) -> String {
+        let mut s = main.to_string();
+        for d in deps {
+            s.push_str(SEP);
+            s.push_str(d);
+        }
+        s
     }
 }
 
@@ -258,6 +292,9 @@ impl RosMessage for Twist {
     fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         read_twist(r)
     }
+    fn msg_definition() -> String {
+        def::join("Vector3  linear\nVector3  angular\n", &[def::VECTOR3])
+    }
     fn type_description() -> TypeDescription {
         typehash::twist_description()
     }
@@ -317,7 +354,336 @@ impl RosMessage for Odometry {
             },
         })
     }
+    fn msg_definition() -> String {
+        def::join("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n", &[def::HEADER, def::TIME, "MSG: geometry_msgs/PoseWithCovariance\nPose pose\nfloat64[36] covariance\n", def::POSE, def::POINT, def::QUATERNION, "MSG: geometry_msgs/TwistWithCovariance\nTwist twist\nfloat64[36] covariance\n", def::TWIST, def::VECTOR3])
+    }
     fn type_description() -> TypeDescription {
         typehash::odometry_description()
+    }
+}
+
+impl Header {
+    fn write(&self, w: &mut CdrWriter) {
+        self.stamp.write(w);
+        w.string(&self.frame_id);
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let stamp = Time::read(r)?;
+        let frame_id = r.string("header.frame_id")?;
+        Ok(Self { stamp, frame_id })
+    }
+}
+
+impl Point {
+    fn write(&self, w: &mut CdrWriter) {
+        w.f64(self.x);
+        w.f64(self.y);
+        w.f64(self.z);
+    }
+    fn read(r: &mut CdrReader<'_>, f: &'static str) -> Result<Self, CdrError> {
+        Ok(Self {
+            x: r.finite_f64(f)?,
+            y: r.finite_f64(f)?,
+            z: r.finite_f64(f)?,
+        })
+    }
+}
+
+impl Quaternion {
+    fn write(&self, w: &mut CdrWriter) {
+        w.f64(self.x);
+        w.f64(self.y);
+        w.f64(self.z);
+        w.f64(self.w);
+    }
+    fn read(r: &mut CdrReader<'_>, f: &'static str) -> Result<Self, CdrError> {
+        Ok(Self {
+            x: r.finite_f64(f)?,
+            y: r.finite_f64(f)?,
+            z: r.finite_f64(f)?,
+            w: r.finite_f64(f)?,
+        })
+    }
+}
+
+/// `geometry_msgs/msg/TwistStamped`: a [`Twist`] with a stamp and the frame it is in
+/// (`base_link` for a base controller's command).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TwistStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The twist.
+    pub twist: Twist,
+}
+
+impl RosMessage for TwistStamped {
+    const TYPE_NAME: &'static str = "geometry_msgs/msg/TwistStamped";
+    const DDS_TYPE_NAME: &'static str = "geometry_msgs::msg::dds_::TwistStamped_";
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        write_twist(&self.twist, w);
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            header: Header::read(r)?,
+            twist: read_twist(r)?,
+        })
+    }
+    fn msg_definition() -> String {
+        def::join(
+            "std_msgs/Header header\nTwist twist\n",
+            &[def::HEADER, def::TIME, def::TWIST, def::VECTOR3],
+        )
+    }
+    fn type_description() -> TypeDescription {
+        typehash::twist_stamped_description()
+    }
+}
+
+/// `geometry_msgs/msg/PoseStamped`: a pose in `header.frame_id` (motion capture,
+/// localisation).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PoseStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The pose.
+    pub pose: Pose,
+}
+
+impl RosMessage for PoseStamped {
+    const TYPE_NAME: &'static str = "geometry_msgs/msg/PoseStamped";
+    const DDS_TYPE_NAME: &'static str = "geometry_msgs::msg::dds_::PoseStamped_";
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        self.pose.position.write(w);
+        self.pose.orientation.write(w);
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let header = Header::read(r)?;
+        let position = Point::read(r, "pose.position")?;
+        let orientation = Quaternion::read(r, "pose.orientation")?;
+        Ok(Self {
+            header,
+            pose: Pose {
+                position,
+                orientation,
+            },
+        })
+    }
+    fn msg_definition() -> String {
+        def::join(
+            "std_msgs/Header header\nPose pose\n",
+            &[
+                def::HEADER,
+                def::TIME,
+                def::POSE,
+                def::POINT,
+                def::QUATERNION,
+            ],
+        )
+    }
+    fn type_description() -> TypeDescription {
+        typehash::pose_stamped_description()
+    }
+}
+
+/// `ackermann_msgs/msg/AckermannDrive` (`float32` fields on the wire).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AckermannDrive {
+    /// Steering angle \[rad\] (positive left).
+    pub steering_angle: f64,
+    /// Steering angle velocity \[rad/s\] (0: as fast as possible).
+    pub steering_angle_velocity: f64,
+    /// Forward speed \[m/s\] (of the rear axle).
+    pub speed: f64,
+    /// Acceleration \[m/s²\] (0: as fast as possible).
+    pub acceleration: f64,
+    /// Jerk \[m/s³\] (0: as fast as possible).
+    pub jerk: f64,
+}
+
+/// `ackermann_msgs/msg/AckermannDriveStamped`: a car-like robot's command.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct AckermannDriveStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The command.
+    pub drive: AckermannDrive,
+}
+
+impl RosMessage for AckermannDriveStamped {
+    const TYPE_NAME: &'static str = "ackermann_msgs/msg/AckermannDriveStamped";
+    const DDS_TYPE_NAME: &'static str = "ackermann_msgs::msg::dds_::AckermannDriveStamped_";
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        let d = &self.drive;
+        for v in [
+            d.steering_angle,
+            d.steering_angle_velocity,
+            d.speed,
+            d.acceleration,
+            d.jerk,
+        ] {
+            // Narrowed to the wire's float32 (a command's precision is far coarser).
+            w.f32(v as f32);
+        }
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let header = Header::read(r)?;
+        let f = "drive";
+        Ok(Self {
+            header,
+            drive: AckermannDrive {
+                steering_angle: r.finite_f32(f)?,
+                steering_angle_velocity: r.finite_f32(f)?,
+                speed: r.finite_f32(f)?,
+                acceleration: r.finite_f32(f)?,
+                jerk: r.finite_f32(f)?,
+            },
+        })
+    }
+    fn msg_definition() -> String {
+        def::join(
+            "std_msgs/Header header\nAckermannDrive drive\n",
+            &[def::HEADER, def::TIME, def::ACKERMANN],
+        )
+    }
+    fn type_description() -> TypeDescription {
+        typehash::ackermann_drive_stamped_description()
+    }
+}
+
+/// `geometry_msgs/msg/TransformStamped`: the pose of `child_frame_id` in `header.frame_id`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TransformStamped {
+    /// Stamp and parent frame.
+    pub header: Header,
+    /// Child frame.
+    pub child_frame_id: String,
+    /// Translation \[m\].
+    pub translation: Vector3,
+    /// Rotation.
+    pub rotation: Quaternion,
+}
+
+/// `tf2_msgs/msg/TFMessage`: the transforms published on `/tf`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TfMessage {
+    /// The transforms.
+    pub transforms: Vec<TransformStamped>,
+}
+
+impl RosMessage for TfMessage {
+    const TYPE_NAME: &'static str = "tf2_msgs/msg/TFMessage";
+    const DDS_TYPE_NAME: &'static str = "tf2_msgs::msg::dds_::TFMessage_";
+    fn write(&self, w: &mut CdrWriter) {
+        w.seq_len(self.transforms.len());
+        for t in &self.transforms {
+            t.header.write(w);
+            w.string(&t.child_frame_id);
+            t.translation.write(w);
+            t.rotation.write(w);
+        }
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let n = r.seq_len("transforms")?;
+        let mut transforms = Vec::with_capacity(n.min(64));
+        for _ in 0..n {
+            let header = Header::read(r)?;
+            let child_frame_id = r.string("child_frame_id")?;
+            let translation = Vector3::read(r, "transform.translation")?;
+            let rotation = Quaternion::read(r, "transform.rotation")?;
+            transforms.push(TransformStamped {
+                header,
+                child_frame_id,
+                translation,
+                rotation,
+            });
+        }
+        Ok(Self { transforms })
+    }
+    fn msg_definition() -> String {
+        def::join(
+            "geometry_msgs/TransformStamped[] transforms\n",
+            &[
+                def::TRANSFORM_STAMPED,
+                def::HEADER,
+                def::TIME,
+                def::TRANSFORM,
+                def::VECTOR3,
+                def::QUATERNION,
+            ],
+        )
+    }
+    fn type_description() -> TypeDescription {
+        typehash::tf_message_description()
+    }
+}
+
+/// `sensor_msgs/msg/JointState`: joint names with positions \[rad\], velocities \[rad/s\]
+/// and efforts (each list empty or as long as the names).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct JointState {
+    /// Stamp and frame.
+    pub header: Header,
+    /// Joint names.
+    pub name: Vec<String>,
+    /// Positions \[rad\].
+    pub position: Vec<f64>,
+    /// Velocities \[rad/s\].
+    pub velocity: Vec<f64>,
+    /// Efforts (empty here).
+    pub effort: Vec<f64>,
+}
+
+fn write_f64s(v: &[f64], w: &mut CdrWriter) {
+    w.seq_len(v.len());
+    for x in v {
+        w.f64(*x);
+    }
+}
+
+fn read_f64s(r: &mut CdrReader<'_>, field: &'static str) -> Result<Vec<f64>, CdrError> {
+    let n = r.seq_len(field)?;
+    let mut v = Vec::with_capacity(n.min(64));
+    for _ in 0..n {
+        v.push(r.finite_f64(field)?);
+    }
+    Ok(v)
+}
+
+impl RosMessage for JointState {
+    const TYPE_NAME: &'static str = "sensor_msgs/msg/JointState";
+    const DDS_TYPE_NAME: &'static str = "sensor_msgs::msg::dds_::JointState_";
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.seq_len(self.name.len());
+        for n in &self.name {
+            w.string(n);
+        }
+        write_f64s(&self.position, w);
+        write_f64s(&self.velocity, w);
+        write_f64s(&self.effort, w);
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let header = Header::read(r)?;
+        let n = r.seq_len("name")?;
+        let mut name = Vec::with_capacity(n.min(64));
+        for _ in 0..n {
+            name.push(r.string("name")?);
+        }
+        Ok(Self {
+            header,
+            name,
+            position: read_f64s(r, "position")?,
+            velocity: read_f64s(r, "velocity")?,
+            effort: read_f64s(r, "effort")?,
+        })
+    }
+    fn msg_definition() -> String {
+        def::join("std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\nfloat64[] effort\n", &[def::HEADER, def::TIME])
+    }
+    fn type_description() -> TypeDescription {
+        typehash::joint_state_description()
     }
 }

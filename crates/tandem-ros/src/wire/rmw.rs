@@ -3,11 +3,14 @@
 //! `ros2 topic list` read them).
 //!
 //! **Distribution.** tandem targets ROS 2 **Jazzy** (rmw_zenoh_cpp 0.2, on zenoh 1.x),
-//! which is also what Kilted and Rolling put on the wire for topics. The one difference
-//! known across rmw_zenoh releases is the attachment: early zenoh-1.0 builds wrote each value
-//! after its name (`"sequence_number"`, `"source_timestamp"`, `"source_gid"`); released
-//! Jazzy, Kilted and Rolling write the three values alone. [`AttachmentFormat`] selects
-//! which one is written; both are read.
+//! which is also what Kilted and Rolling put on the wire for topics. Two differences are
+//! known across rmw_zenoh releases, and [`Distro`] selects them:
+//!
+//! * the attachment: rmw_zenoh_cpp 0.2.0 to 0.2.3 wrote (and required) each value after its
+//!   name (`"sequence_number"`, `"source_timestamp"`, `"source_gid"`), later Jazzy, Kilted
+//!   and Rolling write the three values alone ([`AttachmentFormat`]; both are read);
+//! * the type hash: Humble has none, and rmw_zenoh's Humble branch puts
+//!   `TypeHashNotSupported` where the RIHS01 hash goes, in data keys and liveliness tokens.
 
 use thiserror::Error;
 
@@ -19,7 +22,12 @@ pub const GID_SIZE: usize = 16;
 /// A ROS 2 distribution's wire details.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Distro {
-    /// Jazzy Jalisco (2024), rmw_zenoh_cpp 0.2.x: the default.
+    /// Humble Hawksbill (2022), rmw_zenoh_cpp's Humble branch: no type hashes
+    /// ([`TYPE_HASH_NOT_SUPPORTED`] in keys), the attachment of released Jazzy.
+    Humble,
+    /// Jazzy with rmw_zenoh_cpp 0.2.0 to 0.2.3: the keyed attachment.
+    Jazzy023,
+    /// Jazzy Jalisco (2024), rmw_zenoh_cpp 0.2.4 and later: the default.
     #[default]
     Jazzy,
     /// Kilted Kaiju (2025), where rmw_zenoh is tier 1: the same wire format as Jazzy.
@@ -28,21 +36,71 @@ pub enum Distro {
     Rolling,
 }
 
+/// What rmw_zenoh's Humble branch puts where a type hash goes.
+pub const TYPE_HASH_NOT_SUPPORTED: &str = "TypeHashNotSupported";
+
 impl Distro {
-    /// Parse `jazzy`, `kilted` or `rolling`.
+    /// Every distribution, in the order of [`Distro::name`]'s list.
+    pub const ALL: [Self; 5] = [
+        Self::Humble,
+        Self::Jazzy023,
+        Self::Jazzy,
+        Self::Kilted,
+        Self::Rolling,
+    ];
+
+    /// Parse `humble`, `jazzy-0.2.3`, `jazzy`, `kilted` or `rolling`.
     pub fn parse(s: &str) -> Result<Self, RmwError> {
-        match s.to_ascii_lowercase().as_str() {
-            "jazzy" => Ok(Self::Jazzy),
-            "kilted" => Ok(Self::Kilted),
-            "rolling" => Ok(Self::Rolling),
-            _ => Err(RmwError::Distro(s.to_string())),
+        let l = s.to_ascii_lowercase();
+        Self::ALL
+            .into_iter()
+            .find(|d| d.name() == l)
+            .ok_or_else(|| RmwError::Distro(s.to_string()))
+    }
+
+    /// The name `--distro` takes.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Humble => "humble",
+            Self::Jazzy023 => "jazzy-0.2.3",
+            Self::Jazzy => "jazzy",
+            Self::Kilted => "kilted",
+            Self::Rolling => "rolling",
         }
     }
 
     /// The attachment layout this distribution writes.
     #[must_use]
     pub fn attachment_format(self) -> AttachmentFormat {
-        AttachmentFormat::Values
+        match self {
+            Self::Jazzy023 => AttachmentFormat::Keyed,
+            _ => AttachmentFormat::Values,
+        }
+    }
+
+    /// Whether keys and tokens carry the RIHS01 type hash (all but Humble).
+    #[must_use]
+    pub fn has_type_hash(self) -> bool {
+        self != Self::Humble
+    }
+
+    /// The type hash of `M` as this distribution writes it in keys and tokens.
+    #[must_use]
+    pub fn type_hash<M: RosMessage>(self) -> String {
+        if self.has_type_hash() {
+            M::type_hash()
+        } else {
+            TYPE_HASH_NOT_SUPPORTED.to_string()
+        }
+    }
+
+    /// Whether a base controller of this distribution takes stamped twists by default
+    /// (Jazzy's `diff_drive_controller` takes only `TwistStamped`; Humble's stacks
+    /// publish `Twist`).
+    #[must_use]
+    pub fn stamped_commands(self) -> bool {
+        self != Self::Humble
     }
 }
 
@@ -64,7 +122,9 @@ pub enum AttachmentFormat {
 #[non_exhaustive]
 pub enum RmwError {
     /// An unknown distribution.
-    #[error("unknown ROS 2 distribution '{0}' (accepted: jazzy, kilted, rolling)")]
+    #[error(
+        "unknown ROS 2 distribution '{0}' (accepted: humble, jazzy-0.2.3, jazzy, kilted, rolling)"
+    )]
     Distro(String),
     /// A topic or node name that ROS 2 does not accept.
     #[error("bad {what} '{name}': {why}")]
@@ -131,16 +191,44 @@ pub fn check_topic(name: &str) -> Result<(), RmwError> {
     Ok(())
 }
 
-/// The data key expression of a topic: `<domain>/<topic without the leading '/'>/<DDS type
-/// name>/<RIHS01 type hash>`.
+/// The data key expression of a topic (Jazzy and later): `<domain>/<topic without the
+/// leading '/'>/<DDS type name>/<RIHS01 type hash>`.
 pub fn topic_keyexpr<M: RosMessage>(domain: u32, topic: &str) -> Result<String, RmwError> {
+    topic_keyexpr_for::<M>(Distro::Jazzy, domain, topic)
+}
+
+/// [`topic_keyexpr`] as `distro` writes it (Humble: `TypeHashNotSupported` for the hash).
+pub fn topic_keyexpr_for<M: RosMessage>(
+    distro: Distro,
+    domain: u32,
+    topic: &str,
+) -> Result<String, RmwError> {
     check_topic(topic)?;
     Ok(format!(
         "{domain}/{}/{}/{}",
         topic.trim_start_matches('/'),
         M::DDS_TYPE_NAME,
-        M::type_hash()
+        distro.type_hash::<M>()
     ))
+}
+
+/// Resolve a topic name as rcl does for a node in namespace `/`: an absolute name
+/// (`/a/b`) stays, a relative one (`cmd_vel`) goes under `namespace` (`/r1` gives
+/// `/r1/cmd_vel`; `/` or empty gives `/cmd_vel`). `~` and substitutions are refused. The
+/// result is checked ([`check_topic`]).
+pub fn resolve_topic(namespace: &str, name: &str) -> Result<String, RmwError> {
+    let full = if name.starts_with('/') {
+        name.to_string()
+    } else {
+        let ns = namespace.trim_end_matches('/');
+        if !ns.is_empty() && !ns.starts_with('/') {
+            format!("/{ns}/{name}")
+        } else {
+            format!("{ns}/{name}")
+        }
+    };
+    check_topic(&full)?;
+    Ok(full)
 }
 
 /// `/` replaced by `%`, as rmw_zenoh mangles names inside liveliness tokens.
@@ -222,9 +310,22 @@ impl NodeIdentity {
         self.prefix(self.node_id, EntityKind::Node)
     }
 
-    /// The liveliness token of a publisher or subscription `id` of this node on `topic`.
+    /// The liveliness token of a publisher or subscription `id` of this node on `topic`
+    /// (Jazzy and later).
     pub fn topic_token<M: RosMessage>(
         &self,
+        id: u32,
+        kind: EntityKind,
+        topic: &str,
+        depth: u32,
+    ) -> Result<String, RmwError> {
+        self.topic_token_for::<M>(Distro::Jazzy, id, kind, topic, depth)
+    }
+
+    /// [`topic_token`](Self::topic_token) as `distro` writes it.
+    pub fn topic_token_for<M: RosMessage>(
+        &self,
+        distro: Distro,
         id: u32,
         kind: EntityKind,
         topic: &str,
@@ -236,10 +337,56 @@ impl NodeIdentity {
             self.prefix(id, kind),
             mangle(topic),
             mangle(M::DDS_TYPE_NAME),
-            M::type_hash(),
+            distro.type_hash::<M>(),
             qos_keyexpr(depth)
         ))
     }
+}
+
+/// A publisher or subscription seen in the liveliness graph ([`parse_token`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GraphTopic {
+    /// A publisher (else a subscription).
+    pub publisher: bool,
+    /// The node's name.
+    pub node: String,
+    /// Fully qualified topic name.
+    pub topic: String,
+    /// ROS 2 type name (`geometry_msgs/msg/Twist`), from the DDS name in the token.
+    pub type_name: String,
+    /// The type hash as written (RIHS01 or `TypeHashNotSupported`).
+    pub type_hash: String,
+}
+
+/// The topic entity of a liveliness token, parsed as `Entity::make` in rmw_zenoh_cpp's
+/// `src/detail/liveliness_utils.cpp` splits it (`/`-separated parts, none empty,
+/// `@ros2_lv`, the entity code, then namespace, node, topic, type, hash and QoS, each
+/// demangled `%` → `/`); `None` for a node's token or anything that is not a valid token.
+#[must_use]
+pub fn parse_token(token: &str) -> Option<GraphTopic> {
+    let parts: Vec<&str> = token.split('/').collect();
+    if parts.len() < 13 || parts.iter().any(|p| p.is_empty()) || parts[0] != "@ros2_lv" {
+        return None;
+    }
+    let publisher = match parts[5] {
+        "MP" => true,
+        "MS" => false,
+        _ => return None,
+    };
+    let demangle = |s: &str| s.replace('%', "/");
+    let dds = demangle(parts[10]);
+    // `pkg::msg::dds_::Name_` → `pkg/msg/Name`.
+    let type_name = match dds.split("::").collect::<Vec<_>>().as_slice() {
+        [pkg, kind, "dds_", name] => format!("{pkg}/{kind}/{}", name.trim_end_matches('_')),
+        _ => dds.clone(),
+    };
+    Some(GraphTopic {
+        publisher,
+        node: demangle(parts[8]),
+        topic: demangle(parts[9]),
+        type_name,
+        type_hash: parts[11].to_string(),
+    })
 }
 
 /// A publisher's GID, as rmw_zenoh_cpp makes it (`Entity::Entity` in

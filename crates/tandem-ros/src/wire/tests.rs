@@ -22,6 +22,108 @@ fn type_hashes_match_ros2() {
 }
 
 #[test]
+fn type_hashes_of_the_other_messages_match_ros2() {
+    // From Python rosbags 0.11.9 (`get_typestore(Stores.ROS2_JAZZY).hash_rihs01`, the
+    // AckermannDrive types registered from their .msg text), an implementation independent
+    // of this crate's.
+    for (got, want) in [
+        (
+            TwistStamped::type_hash(),
+            "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64",
+        ),
+        (
+            PoseStamped::type_hash(),
+            "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+        ),
+        (
+            AckermannDriveStamped::type_hash(),
+            "RIHS01_48ca7612a08d3bb72744fd98b71b7cf2ea24c6ad50fa4e1aa0bbad963c90d8cf",
+        ),
+        (
+            TfMessage::type_hash(),
+            "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+        ),
+        (
+            JointState::type_hash(),
+            "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e",
+        ),
+    ] {
+        assert_eq!(got, want);
+    }
+}
+
+#[test]
+fn new_messages_round_trip_and_refuse_hostile_sequences() {
+    let h = Header {
+        stamp: Time { sec: 7, nanosec: 9 },
+        frame_id: "base_link".into(),
+    };
+    let ts = TwistStamped {
+        header: h.clone(),
+        twist: Twist {
+            linear: Vector3 {
+                x: 0.25,
+                y: 0.0,
+                z: 0.0,
+            },
+            angular: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: -0.5,
+            },
+        },
+    };
+    assert_eq!(TwistStamped::from_cdr(&ts.to_cdr()).unwrap(), ts);
+    // Header first: sec, nanosec, the frame id's length 10 ("base_link" and its NUL).
+    assert_eq!(&ts.to_cdr()[4..16], &[7, 0, 0, 0, 9, 0, 0, 0, 10, 0, 0, 0]);
+    let ps = PoseStamped {
+        header: h.clone(),
+        pose: Pose {
+            position: Point {
+                x: 1.0,
+                y: -2.0,
+                z: 0.0,
+            },
+            orientation: Quaternion::from_yaw(0.3),
+        },
+    };
+    assert_eq!(PoseStamped::from_cdr(&ps.to_cdr()).unwrap(), ps);
+    let ad = AckermannDriveStamped {
+        header: h.clone(),
+        drive: AckermannDrive {
+            steering_angle: 0.25,
+            speed: 0.5,
+            ..Default::default()
+        },
+    };
+    assert_eq!(AckermannDriveStamped::from_cdr(&ad.to_cdr()).unwrap(), ad);
+    let tf = TfMessage {
+        transforms: vec![TransformStamped {
+            header: h.clone(),
+            child_frame_id: "r1/base_link".into(),
+            translation: Vector3 {
+                x: 1.0,
+                y: 2.0,
+                z: 0.0,
+            },
+            rotation: Quaternion::from_yaw(1.0),
+        }],
+    };
+    assert_eq!(TfMessage::from_cdr(&tf.to_cdr()).unwrap(), tf);
+    let js = JointState {
+        header: h,
+        name: vec!["left_wheel_joint".into(), "right_wheel_joint".into()],
+        position: vec![1.0, 2.0],
+        velocity: vec![0.1, 0.2],
+        effort: vec![],
+    };
+    assert_eq!(JointState::from_cdr(&js.to_cdr()).unwrap(), js);
+    // A sequence count of 2^32 - 1: refused before any allocation.
+    let e = TfMessage::from_cdr(&[0, 1, 0, 0, 0xff, 0xff, 0xff, 0xff]).unwrap_err();
+    assert!(matches!(e, CdrError::BadSequence { .. }), "{e}");
+}
+
+#[test]
 fn canonical_json_of_twist_is_the_rep_2011_text() {
     let j = typehash::canonical_json(&Twist::type_description());
     let field = |n: &str, t: u8, nested: &str| {
@@ -258,8 +360,96 @@ fn attachment_golden_bytes() {
     let mut wrong = b.clone();
     wrong[16] = 24;
     assert!(Attachment::decode(&wrong).is_err());
-    assert!(Distro::parse("humble").is_err());
+    assert!(Distro::parse("iron").is_err());
     assert_eq!(Distro::parse("Jazzy").unwrap(), Distro::Jazzy);
+}
+
+#[test]
+fn distros_select_the_attachment_and_the_type_hash() {
+    for d in Distro::ALL {
+        assert_eq!(Distro::parse(d.name()).unwrap(), d);
+    }
+    assert_eq!(
+        Distro::Jazzy023.attachment_format(),
+        AttachmentFormat::Keyed
+    );
+    for d in [
+        Distro::Humble,
+        Distro::Jazzy,
+        Distro::Kilted,
+        Distro::Rolling,
+    ] {
+        assert_eq!(d.attachment_format(), AttachmentFormat::Values);
+    }
+    let e = Distro::parse("iron").unwrap_err().to_string();
+    assert!(
+        e.contains("humble, jazzy-0.2.3, jazzy, kilted, rolling"),
+        "{e}"
+    );
+    // Humble: the placeholder in data keys and tokens; the others: the RIHS01 hash.
+    assert_eq!(
+        topic_keyexpr_for::<Twist>(Distro::Humble, 0, "/r1/cmd_vel").unwrap(),
+        "0/r1/cmd_vel/geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported"
+    );
+    assert_eq!(
+        topic_keyexpr_for::<Twist>(Distro::Kilted, 3, "/r1/cmd_vel").unwrap(),
+        format!("3/r1/cmd_vel/geometry_msgs::msg::dds_::Twist_/{TWIST_HASH}")
+    );
+    let id = NodeIdentity {
+        domain: 0,
+        zid: "ab".into(),
+        node_id: 0,
+        namespace: "/".into(),
+        name: "n".into(),
+    };
+    let t = id
+        .topic_token_for::<Twist>(Distro::Humble, 1, EntityKind::Publisher, "/r1/cmd_vel", 10)
+        .unwrap();
+    assert!(
+        t.ends_with(
+            "/%r1%cmd_vel/geometry_msgs::msg::dds_::Twist_/TypeHashNotSupported/::,10:,:,:,,"
+        ),
+        "{t}"
+    );
+    assert!(Distro::Jazzy.stamped_commands() && !Distro::Humble.stamped_commands());
+}
+
+#[test]
+fn topics_resolve_in_a_namespace_and_tokens_parse_back() {
+    assert_eq!(resolve_topic("/r1", "cmd_vel").unwrap(), "/r1/cmd_vel");
+    assert_eq!(resolve_topic("r1", "cmd_vel").unwrap(), "/r1/cmd_vel");
+    assert_eq!(resolve_topic("/", "cmd_vel").unwrap(), "/cmd_vel");
+    assert_eq!(resolve_topic("", "odom").unwrap(), "/odom");
+    assert_eq!(
+        resolve_topic("/r1", "/diff_drive_controller/cmd_vel").unwrap(),
+        "/diff_drive_controller/cmd_vel"
+    );
+    assert_eq!(
+        resolve_topic("/fleet/r1/", "diff_drive_controller/cmd_vel").unwrap(),
+        "/fleet/r1/diff_drive_controller/cmd_vel"
+    );
+    for bad in ["~/cmd_vel", "a//b", "{node}/x", "1abc"] {
+        assert!(resolve_topic("/r1", bad).is_err(), "{bad}");
+    }
+    let id = NodeIdentity {
+        domain: 0,
+        zid: "ab12".into(),
+        node_id: 0,
+        namespace: "/".into(),
+        name: "sim_r1".into(),
+    };
+    let t = id
+        .topic_token::<Odometry>(3, EntityKind::Publisher, "/r1/odom", 10)
+        .unwrap();
+    let g = parse_token(&t).unwrap();
+    assert!(g.publisher);
+    assert_eq!(g.topic, "/r1/odom");
+    assert_eq!(g.type_name, "nav_msgs/msg/Odometry");
+    assert_eq!(g.type_hash, ODOM_HASH);
+    assert_eq!(g.node, "sim_r1");
+    assert!(parse_token(&id.node_token()).is_none());
+    assert!(parse_token(&t.replace("@ros2_lv", "@ros3_lv")).is_none());
+    assert!(parse_token(&t.replace("/MP/", "//")).is_none());
 }
 
 #[test]

@@ -17,12 +17,16 @@ pub mod type_id {
     pub const INT32: u8 = 6;
     /// `uint32`.
     pub const UINT32: u8 = 7;
+    /// `float32`.
+    pub const FLOAT: u8 = 10;
     /// `float64`.
     pub const DOUBLE: u8 = 11;
     /// `string` (unbounded).
     pub const STRING: u8 = 17;
     /// Added to a type id for a fixed-size array `T[N]`.
     pub const ARRAY_OFFSET: u8 = 48;
+    /// Added to a type id for an unbounded sequence `T[]`.
+    pub const UNBOUNDED_SEQUENCE_OFFSET: u8 = 144;
 }
 
 /// One field of a type description.
@@ -244,4 +248,182 @@ pub fn odometry_description() -> TypeDescription {
         },
     ];
     TypeDescription { main, referenced }
+}
+
+const fn seq(name: &'static str, type_id: u8, nested_type_name: &'static str) -> Field {
+    Field {
+        name,
+        type_id: type_id + type_id::UNBOUNDED_SEQUENCE_OFFSET,
+        capacity: 0,
+        string_capacity: 0,
+        nested_type_name,
+    }
+}
+
+fn time_type() -> IndividualType {
+    IndividualType {
+        type_name: "builtin_interfaces/msg/Time",
+        fields: vec![
+            prim("sec", type_id::INT32),
+            prim("nanosec", type_id::UINT32),
+        ],
+    }
+}
+
+fn header_type() -> IndividualType {
+    IndividualType {
+        type_name: "std_msgs/msg/Header",
+        fields: vec![
+            nested("stamp", "builtin_interfaces/msg/Time"),
+            prim("frame_id", type_id::STRING),
+        ],
+    }
+}
+
+fn quaternion_type() -> IndividualType {
+    IndividualType {
+        type_name: "geometry_msgs/msg/Quaternion",
+        fields: vec![
+            prim("x", type_id::DOUBLE),
+            prim("y", type_id::DOUBLE),
+            prim("z", type_id::DOUBLE),
+            prim("w", type_id::DOUBLE),
+        ],
+    }
+}
+
+fn pose_type() -> IndividualType {
+    IndividualType {
+        type_name: "geometry_msgs/msg/Pose",
+        fields: vec![
+            nested("position", "geometry_msgs/msg/Point"),
+            nested("orientation", "geometry_msgs/msg/Quaternion"),
+        ],
+    }
+}
+
+/// `geometry_msgs/msg/TwistStamped`: `std_msgs/Header header`, `Twist twist`.
+#[must_use]
+pub fn twist_stamped_description() -> TypeDescription {
+    TypeDescription {
+        main: IndividualType {
+            type_name: "geometry_msgs/msg/TwistStamped",
+            fields: vec![
+                nested("header", "std_msgs/msg/Header"),
+                nested("twist", "geometry_msgs/msg/Twist"),
+            ],
+        },
+        referenced: vec![
+            time_type(),
+            twist_type(),
+            xyz("geometry_msgs/msg/Vector3"),
+            header_type(),
+        ],
+    }
+}
+
+/// `geometry_msgs/msg/PoseStamped`: `std_msgs/Header header`, `Pose pose`.
+#[must_use]
+pub fn pose_stamped_description() -> TypeDescription {
+    TypeDescription {
+        main: IndividualType {
+            type_name: "geometry_msgs/msg/PoseStamped",
+            fields: vec![
+                nested("header", "std_msgs/msg/Header"),
+                nested("pose", "geometry_msgs/msg/Pose"),
+            ],
+        },
+        referenced: vec![
+            time_type(),
+            xyz("geometry_msgs/msg/Point"),
+            pose_type(),
+            quaternion_type(),
+            header_type(),
+        ],
+    }
+}
+
+/// `ackermann_msgs/msg/AckermannDriveStamped`: `std_msgs/Header header`,
+/// `AckermannDrive drive` (five `float32`: steering angle and its velocity, speed,
+/// acceleration, jerk).
+#[must_use]
+pub fn ackermann_drive_stamped_description() -> TypeDescription {
+    TypeDescription {
+        main: IndividualType {
+            type_name: "ackermann_msgs/msg/AckermannDriveStamped",
+            fields: vec![
+                nested("header", "std_msgs/msg/Header"),
+                nested("drive", "ackermann_msgs/msg/AckermannDrive"),
+            ],
+        },
+        referenced: vec![
+            IndividualType {
+                type_name: "ackermann_msgs/msg/AckermannDrive",
+                fields: vec![
+                    prim("steering_angle", type_id::FLOAT),
+                    prim("steering_angle_velocity", type_id::FLOAT),
+                    prim("speed", type_id::FLOAT),
+                    prim("acceleration", type_id::FLOAT),
+                    prim("jerk", type_id::FLOAT),
+                ],
+            },
+            time_type(),
+            header_type(),
+        ],
+    }
+}
+
+/// `tf2_msgs/msg/TFMessage`: `geometry_msgs/TransformStamped[] transforms`.
+#[must_use]
+pub fn tf_message_description() -> TypeDescription {
+    TypeDescription {
+        main: IndividualType {
+            type_name: "tf2_msgs/msg/TFMessage",
+            fields: vec![seq(
+                "transforms",
+                type_id::NESTED,
+                "geometry_msgs/msg/TransformStamped",
+            )],
+        },
+        referenced: vec![
+            time_type(),
+            quaternion_type(),
+            IndividualType {
+                type_name: "geometry_msgs/msg/Transform",
+                fields: vec![
+                    nested("translation", "geometry_msgs/msg/Vector3"),
+                    nested("rotation", "geometry_msgs/msg/Quaternion"),
+                ],
+            },
+            IndividualType {
+                type_name: "geometry_msgs/msg/TransformStamped",
+                fields: vec![
+                    nested("header", "std_msgs/msg/Header"),
+                    prim("child_frame_id", type_id::STRING),
+                    nested("transform", "geometry_msgs/msg/Transform"),
+                ],
+            },
+            xyz("geometry_msgs/msg/Vector3"),
+            header_type(),
+        ],
+    }
+}
+
+/// `sensor_msgs/msg/JointState`: `std_msgs/Header header`, `string[] name`,
+/// `float64[] position`, `float64[] velocity`, `float64[] effort`.
+#[must_use]
+pub fn joint_state_description() -> TypeDescription {
+    TypeDescription {
+        main: IndividualType {
+            type_name: "sensor_msgs/msg/JointState",
+            fields: vec![
+                nested("header", "std_msgs/msg/Header"),
+                seq("name", type_id::STRING, ""),
+                seq("position", type_id::DOUBLE, ""),
+                seq("velocity", type_id::DOUBLE, ""),
+                seq("effort", type_id::DOUBLE, ""),
+            ],
+        },
+        referenced: vec![time_type(), header_type()],
+    }
 }

@@ -26,8 +26,17 @@ pub struct Proc(pub Option<Child>, pub &'static str);
 
 impl Proc {
     pub fn spawn(what: &'static str, args: &[&str]) -> Self {
+        Self::spawn_env(what, args, &[])
+    }
+
+    /// Spawn with extra environment variables (and without the ROS/zenoh ones of the
+    /// caller's environment).
+    pub fn spawn_env(what: &'static str, args: &[&str], env: &[(&str, &str)]) -> Self {
         let c = Command::new(env!("CARGO_BIN_EXE_tandem-ros"))
             .args(args)
+            .env_remove("ZENOH_SESSION_CONFIG_URI")
+            .env_remove("ZENOH_ROUTER_CHECK_ATTEMPTS")
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -79,4 +88,104 @@ impl Drop for Proc {
 /// Run tandem-ros to completion (bounded) and return (code, stdout, stderr).
 pub fn run(args: &[&str], limit: Duration) -> (Option<i32>, String, String) {
     Proc::spawn("run", args).wait(limit)
+}
+
+/// [`run`] with extra environment variables.
+pub fn run_env(
+    args: &[&str],
+    env: &[(&str, &str)],
+    limit: Duration,
+) -> (Option<i32>, String, String) {
+    Proc::spawn_env("run", args, env).wait(limit)
+}
+
+/// A zenoh peer session of the test itself (independent of tandem-ros's node code) that
+/// connects to `ep` and listens nowhere.
+pub fn raw_session(ep: &str) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"peer\"").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    c.insert_json5("listen/endpoints", "[]").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"{ep}\"]"))
+        .unwrap();
+    zenoh::open(c).wait().unwrap()
+}
+
+/// Twenty kinds of malformed payload for a message whose valid CDR encoding is `valid`:
+/// empty, short, bad encapsulations, truncations, trailing data, corrupted lengths and
+/// numbers, and a 16 MiB one.
+pub fn hostile_payloads(valid: &[u8]) -> Vec<(&'static str, Vec<u8>)> {
+    let mut v: Vec<(&'static str, Vec<u8>)> = vec![
+        ("empty", vec![]),
+        ("one byte", vec![0]),
+        ("three bytes", vec![0, 1, 0]),
+        ("header only", vec![0, 1, 0, 0]),
+        (
+            "unknown encapsulation",
+            [&[0x12u8, 0x34, 0, 0][..], &valid[4..]].concat(),
+        ),
+        (
+            "XCDR2 encapsulation",
+            [&[0u8, 0x07, 0, 0][..], &valid[4..]].concat(),
+        ),
+        ("truncated by one byte", valid[..valid.len() - 1].to_vec()),
+        ("half", valid[..valid.len() / 2].to_vec()),
+        ("16 trailing bytes", [valid, &[0u8; 16][..]].concat()),
+        ("all 0xff", vec![0xff; valid.len()]),
+        (
+            "big-endian header on little-endian data",
+            [&[0u8, 0, 0, 0][..], &valid[4..]].concat(),
+        ),
+        (
+            "64 KiB of zeros after a header",
+            [&[0u8, 1, 0, 0][..], &vec![0u8; 65536][..]].concat(),
+        ),
+        ("16 MiB", {
+            let mut b = vec![0u8; 16 << 20];
+            b[1] = 1;
+            b
+        }),
+    ];
+    // Corrupt each 8-byte word in turn from the end: NaN, +inf, -inf, 1e308, -1e308 (the
+    // twist's and pose's doubles are at the end of every message here).
+    let n = valid.len();
+    for (what, x) in [
+        ("NaN in the last double", f64::NAN),
+        ("+inf in the last double", f64::INFINITY),
+        ("-inf in the second-to-last double", f64::NEG_INFINITY),
+    ] {
+        let mut b = valid.to_vec();
+        let at = if what.contains("second") {
+            n - 16
+        } else {
+            n - 8
+        };
+        b[at..at + 8].copy_from_slice(&x.to_le_bytes());
+        v.push((what, b));
+    }
+    // A string length of 2^32 - 1 and of 0 where the first string's length is (after the
+    // stamp, at body offset 8), and a frame id without its NUL.
+    for (what, len) in [
+        ("string length 2^32-1", u32::MAX),
+        ("string length 0", 0u32),
+    ] {
+        let mut b = valid.to_vec();
+        b[12..16].copy_from_slice(&len.to_le_bytes());
+        v.push((what, b));
+    }
+    let mut b = valid.to_vec();
+    let l = u32::from_le_bytes([b[12], b[13], b[14], b[15]]) as usize;
+    if l > 0 && 16 + l <= b.len() {
+        b[16 + l - 1] = b'x';
+    }
+    v.push(("string without its NUL", b));
+    let mut b = valid.to_vec();
+    if l > 1 && 16 + l <= b.len() {
+        b[16] = 0xc3; // a lone UTF-8 lead byte
+    }
+    v.push(("string not UTF-8", b));
+    assert_eq!(v.len(), 20);
+    v
 }
