@@ -525,6 +525,17 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
+    // Fault injection for the tests of the panic path: a panic this many seconds in.
+    if let Some(s) = std::env::var("TANDEM_ROS_TEST_PANIC_AFTER")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|s| s.is_finite() && *s >= 0.0 && *s < 1e6)
+    {
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_secs_f64(s));
+            panic!("injected by TANDEM_ROS_TEST_PANIC_AFTER");
+        });
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

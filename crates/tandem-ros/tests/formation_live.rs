@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use common::{ep, free_port, hostile_payloads, raw_session, Proc};
 use tandem_ros::session::{RosNode, SessionOptions};
-use tandem_ros::wire::msg::{Odometry, RosMessage, Twist, TwistStamped};
+use tandem_ros::wire::msg::{Header, Odometry, PoseStamped, RosMessage, Time, Twist, TwistStamped};
 use tandem_ros::wire::rmw::topic_keyexpr;
 use zenoh::Wait;
 
@@ -504,6 +504,41 @@ enabled = true
     let _d1 = robot("d1", &[]);
     let _d2 = robot("d2", &["--publish-pose"]);
     let _t = robot("t", &["--odom-origin", "world"]);
+    // Once the fleet runs: twenty kinds of malformed pose on d2's PoseStamped topic, a pose
+    // in the wrong frame, and odometry of the tricycle in its own frame where the world
+    // frame is expected. All dropped and counted; the fleet goes on.
+    std::thread::sleep(Duration::from_secs(6));
+    let hostile = raw_session(&ep(port));
+    let pose_key = topic_keyexpr::<PoseStamped>(0, "/d2/pose").unwrap();
+    let hp = hostile.declare_publisher(pose_key).wait().unwrap();
+    let far = PoseStamped {
+        header: Header {
+            stamp: Time::default(),
+            frame_id: "d2/odom".into(),
+        },
+        pose: tandem_ros::wire::msg::Pose::default(),
+    };
+    for (_, b) in hostile_payloads(&far.to_cdr()) {
+        hp.put(b).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+    }
+    hp.put(far.to_cdr()).wait().unwrap();
+    let tp = hostile
+        .declare_publisher(topic_keyexpr::<Odometry>(0, "/t/odom").unwrap())
+        .wait()
+        .unwrap();
+    let wrong = tandem_ros::robot_node::odometry_in(
+        "t/odom",
+        "t/base_link",
+        &tandem_robot::kinematics::Pose {
+            x: 0.0,
+            y: 0.0,
+            phi: 0.0,
+        },
+        &tandem_robot::actuator::ActuatorSample::default(),
+        Time::default(),
+    );
+    tp.put(wrong.to_cdr()).wait().unwrap();
     let (code, stdout, stderr) = formation.wait(Duration::from_secs(90));
     assert_eq!(code, Some(0), "stdout {stdout}\nstderr {stderr}");
     for want in [
@@ -521,8 +556,15 @@ enabled = true
     assert_eq!(summary["collision"], false, "{summary}");
     assert_eq!(
         live["measurements_dropped"],
-        serde_json::json!([0, 0, 0, 0]),
+        serde_json::json!([0, 0, 21, 1]),
         "{live}"
+    );
+    assert!(
+        stderr.contains("frame_id 'd2/odom' is not the world frame 'world' (pose_source = pose)")
+            && stderr.contains(
+                "frame_id 't/odom' is not the world frame 'map' (pose_source = odom_in_world)"
+            ),
+        "{stderr}"
     );
     assert!(live["stale_fraction"].as_f64().unwrap() <= 0.01, "{live}");
     // Every robot reached and held its slot: were the start poses or frames wrong, a robot
@@ -536,4 +578,97 @@ enabled = true
         summary["safety_active_fraction"].as_f64().is_some(),
         "{summary}"
     );
+}
+
+/// A panic (here injected by the test hook `TANDEM_ROS_TEST_PANIC_AFTER`) still stops the
+/// fleet: the panic hook sends zero commands to every robot, prints one line, exits 2.
+#[test]
+fn a_panic_sends_zero_commands_and_exits_2() {
+    let port = free_port();
+    let dir = tempfile::tempdir().unwrap();
+    let formation = Proc::spawn_env(
+        "formation",
+        &[
+            "formation",
+            "--set",
+            "simulation.control_period=0.01",
+            "--duration",
+            "60",
+            "--start-timeout",
+            "20",
+            "--listen",
+            &ep(port),
+            "--out",
+            dir.path().join("p").to_str().unwrap(),
+        ],
+        &[("TANDEM_ROS_TEST_PANIC_AFTER", "7")],
+    );
+    let opts = SessionOptions {
+        connect: vec![ep(port)],
+        listen: vec!["tcp/127.0.0.1:0".into()],
+        ..Default::default()
+    };
+    let mut mon = RosNode::new(opts.open().unwrap(), &opts, "monitor").unwrap();
+    let log: Arc<Mutex<Vec<(usize, f64, f64)>>> = Arc::default();
+    let mut subs = Vec::new();
+    for (i, topic) in ["/r1/cmd_vel", "/r2/cmd_vel"].iter().enumerate() {
+        let l = Arc::clone(&log);
+        subs.push(
+            mon.subscribe::<TwistStamped, _>(topic, move |r| {
+                if let Ok(m) = r {
+                    let t = m.message.twist;
+                    l.lock().unwrap().push((i, t.linear.x, t.angular.z));
+                }
+            })
+            .unwrap(),
+        );
+    }
+    let e = ep(port);
+    let _r1 = Proc::spawn(
+        "r1",
+        &[
+            "sim-robot",
+            "--name",
+            "r1",
+            "--connect",
+            &e,
+            "--duration",
+            "40",
+        ],
+    );
+    let _r2 = Proc::spawn(
+        "r2",
+        &[
+            "sim-robot",
+            "--name",
+            "r2",
+            "--connect",
+            &e,
+            "--duration",
+            "40",
+        ],
+    );
+    let (code, stdout, stderr) = formation.wait(Duration::from_secs(40));
+    assert_eq!(code, Some(2), "{stdout}\n{stderr}");
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error")).collect();
+    assert_eq!(errors.len(), 1, "{stderr}");
+    assert!(
+        errors[0].contains("internal error") && errors[0].contains("zero commands sent"),
+        "{stderr}"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    let l = log.lock().unwrap();
+    assert!(
+        l.iter().filter(|c| c.1 != 0.0).count() > 50,
+        "the formation never ran"
+    );
+    for i in 0..2 {
+        let last = l.iter().rev().find(|c| c.0 == i).unwrap();
+        assert_eq!(
+            (last.1, last.2),
+            (0.0, 0.0),
+            "robot {}: last command {last:?}",
+            i + 1
+        );
+    }
 }
