@@ -399,7 +399,7 @@ fn bad_requests_get_one_line_errors() {
             "/api/tune",
             r#"{"plant": {"name": "seed-right"}, "methods": ["manual"]}"#,
             400,
-            "needs \\\"kp\\\"",
+            "needs --kp KP --ki KI / kp, ki",
         ),
         (
             "POST",
@@ -1109,7 +1109,8 @@ fn idle_connections_beyond_the_cap_make_room_and_busy_ones_are_kept() {
         "600",
     ]);
     let mut runs = [start_long_run(s.addr), start_long_run(s.addr)];
-    std::thread::sleep(Duration::from_millis(1000));
+    // Time for both to be read and running (generous: CI machines are loaded).
+    std::thread::sleep(Duration::from_millis(3000));
     let mut req = TcpStream::connect(s.addr).unwrap();
     tune_request(&mut req, s.addr);
     assert!(

@@ -5,15 +5,12 @@
 //! Units: SI and radians throughout (k in (rad/s)/V, h and T in s, Kp in V/(rad/s), Ki in
 //! V/rad, σ in 1/s).
 
-use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use tandem_ident::identify::Units;
-use tandem_ident::pso::PsoOptions;
-use tandem_ident::{identify, Bounds, Columns, Dataset, IdentOptions, Identification};
-use tandem_plant::Fopdt;
+use tandem_ident::{identify, Dataset, Identification};
+use tandem_request::{AnalysisRequest, DesignRequest, IdentifyRequest, PlantRequest, RequestError};
 use tandem_robot::engine::{OwnedSample, RobotSample};
 use tandem_run::{Decimated, RunReport};
 use tandem_scenario::{Scenario, ValidScenario};
@@ -22,7 +19,7 @@ use tandem_tuning::pipeline::{
     analyse_methods_until, default_region_levels, MethodsAnalysis, RegionReport, StepReport,
     TuneReport,
 };
-use tandem_tuning::{AnalysisOptions, FastestSpec, Method, TuningError};
+use tandem_tuning::{AnalysisOptions, Method, TuningError};
 
 use crate::ApiError;
 
@@ -39,12 +36,10 @@ pub const MAX_METHODS: usize = 16;
 /// Most boundary points in one `/api/region` answer (levels × `points`): about 40 MB of JSON.
 pub const MAX_REGION_VERTICES: usize = 1_000_000;
 
-/// A report as the CLI prints it with `--json` and the API answers: pretty-printed with the
-/// keys sorted at every level, and a final newline (the CLI's `println!`).
+/// A report as the CLI prints it with `--json` and the API answers: the one formatter,
+/// [`tandem_json::to_text`] (pretty, keys sorted at every level, a final newline).
 pub fn json_text<T: Serialize>(report: &T) -> Result<String, serde_json::Error> {
-    let mut s = serde_json::to_string_pretty(&serde_json::to_value(report)?)?;
-    s.push('\n');
-    Ok(s)
+    tandem_json::to_text(report)
 }
 
 fn bad(msg: impl std::fmt::Display) -> ApiError {
@@ -55,198 +50,90 @@ fn internal(e: impl std::fmt::Display) -> ApiError {
     ApiError::internal(e.to_string())
 }
 
-/// Keys of the rule parameters ([`Rules`]) a tuning request may hold.
-const RULE_KEYS: [&str; 7] = [
-    "lambda",
-    "tau_c",
-    "kp",
-    "ki",
-    "max_overshoot",
-    "max_ms",
-    "gain_tolerance",
-];
-
-/// Parse a JSON object body into `T`, refusing keys outside `top` and [`RULE_KEYS`]; every
-/// error is one line naming the field.
-fn parse_json<T: DeserializeOwned>(body: &[u8], top: &[&str]) -> Result<T, ApiError> {
+/// Parse a JSON object body into `T` (a leading BOM skipped, a key given twice refused),
+/// refusing keys outside `top`, [`DesignRequest::KEYS`] and, with `analysis`,
+/// [`AnalysisRequest::KEYS`]; every error is one line naming the field.
+fn parse_json<T: DeserializeOwned>(
+    body: &[u8],
+    top: &[&str],
+    analysis: bool,
+) -> Result<T, ApiError> {
     if body.iter().all(u8::is_ascii_whitespace) {
         return Err(bad("empty body: send a JSON object"));
     }
+    let text = std::str::from_utf8(body).map_err(|_| bad("the body is not UTF-8 text"))?;
     let v: serde_json::Value =
-        serde_json::from_slice(body).map_err(|e| bad(format!("invalid JSON: {e}")))?;
+        tandem_json::from_text(text).map_err(|e| bad(format!("invalid JSON: {e}")))?;
     let Some(obj) = v.as_object() else {
         return Err(bad("the body must be a JSON object"));
     };
-    if let Some(k) = obj
-        .keys()
-        .find(|k| !top.contains(&k.as_str()) && !RULE_KEYS.contains(&k.as_str()))
-    {
-        let mut all: Vec<&str> = top.to_vec();
-        all.extend(RULE_KEYS);
+    let mut all: Vec<&str> = top.to_vec();
+    all.extend(DesignRequest::KEYS);
+    if analysis {
+        all.extend(AnalysisRequest::KEYS);
+    }
+    if let Some(k) = obj.keys().find(|k| !all.contains(&k.as_str())) {
         return Err(bad(format!(
             "unknown field '{k}': accepted {}",
             all.join(", ")
         )));
     }
-    serde_json::from_value(v).map_err(|e| bad(format!("invalid request: {e}")))
+    serde_path_to_error::deserialize(v).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        if path == "." {
+            bad(format!("invalid request: {inner}"))
+        } else {
+            bad(format!("{path}: {inner}"))
+        }
+    })
 }
 
-/// The plant of a request: `{"k": .., "h": .., "T": ..}` or `{"name": "seed-right"}`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PlantSpec {
-    /// A built-in plant: `seed-right` or `seed-left`.
-    pub name: Option<String>,
-    /// Static gain k \[(rad/s)/V\], finite and non-zero.
-    pub k: Option<f64>,
-    /// Dead time h \[s\], >= 0.
-    pub h: Option<f64>,
-    /// Time constant T \[s\], non-zero (T < 0: unstable plant).
-    #[serde(rename = "T")]
-    pub t: Option<f64>,
-}
+/// The plant of a request (the library's request type): `{"k": .., "h": .., "T": ..}` or
+/// `{"name": "seed-right"}`.
+pub type PlantSpec = PlantRequest;
 
-impl PlantSpec {
-    /// The validated plant and its display name (`custom` for k, h, T, as the CLI says).
-    pub fn resolve(&self) -> Result<(String, Fopdt), ApiError> {
-        match (&self.name, self.k, self.h, self.t) {
-            (Some(name), None, None, None) => Fopdt::builtin(name)
-                .map(|p| (name.clone(), p))
-                .map_err(|e| bad(format!("plant.name: {e}"))),
-            (None, Some(k), Some(h), Some(t)) => Fopdt::new(k, h, t)
-                .map(|p| ("custom".to_string(), p))
-                .map_err(|e| bad(format!("invalid plant: {e}"))),
-            _ => Err(bad(
-                "plant: give {\"k\": K, \"h\": H, \"T\": T} (k != 0, h >= 0 s, T != 0 s) or \
-                 {\"name\": \"seed-right\"|\"seed-left\"}",
-            )),
-        }
-    }
-}
-
-/// Rule parameters shared by `/api/tune`, `/api/step` and `/api/region` (the CLI's flags of
-/// the same names).
-#[derive(Debug, Clone, Default, Deserialize)]
-pub struct Rules {
-    /// Lambda tuning's closed-loop time constant λ \[s\], > 0 (default 3T).
-    pub lambda: Option<f64>,
-    /// SIMC's closed-loop time constant τc \[s\], > 0 (default h).
-    pub tau_c: Option<f64>,
-    /// Manual proportional gain Kp \[V/(rad/s)\] (method manual).
-    pub kp: Option<f64>,
-    /// Manual integral gain Ki \[V/rad\] (method manual).
-    pub ki: Option<f64>,
-    /// Method fastest: largest overshoot allowed \[%\], >= 0 (default 0).
-    pub max_overshoot: Option<f64>,
-    /// Method fastest: largest Ms, > 1; method sigma: the largest decay with Ms at or below.
-    pub max_ms: Option<f64>,
-    /// Method fastest: gain tolerance \[%\] in [0, 50) (default 1).
-    pub gain_tolerance: Option<f64>,
-}
-
-impl Rules {
-    /// The methods named, as the CLI's `--method` list: `all` is the five rules (plus manual
-    /// when gains are given), `fastest` must be named, and repeats anywhere in the list
-    /// (after `all` is expanded) are dropped, the first kept.
-    pub fn methods(&self, names: &[String], band: f64) -> Result<Vec<Method>, ApiError> {
-        if names.len() > MAX_METHODS {
-            return Err(bad(format!(
-                "methods: at most {MAX_METHODS} names, got {}",
-                names.len()
-            )));
-        }
-        let gains = match (self.kp, self.ki) {
-            (Some(kp), Some(ki)) => Some((kp, ki)),
-            (None, None) => None,
-            _ => return Err(bad("kp and ki go together: give both or neither")),
-        };
-        let spec = self.fastest_spec(band)?;
-        let param = |m: Method| match m {
-            Method::Lambda { .. } => Method::Lambda {
-                lambda: self.lambda,
-            },
-            Method::Simc { .. } => Method::Simc { tau_c: self.tau_c },
-            Method::Fastest(_) => Method::Fastest(spec),
-            Method::Sigma => match self.max_ms {
-                Some(max_ms) => Method::SigmaMs { max_ms },
-                None => Method::Sigma,
-            },
-            m => m,
-        };
-        let mut out = Vec::new();
-        for name in names.iter().map(|s| s.trim()).filter(|s| !s.is_empty()) {
-            match name {
-                "all" => {
-                    out.extend(Method::all_rules().into_iter().map(param));
-                    if let Some((kp, ki)) = gains {
-                        out.push(Method::Manual { kp, ki });
-                    }
-                }
-                "manual" => match gains {
-                    Some((kp, ki)) => out.push(Method::Manual { kp, ki }),
-                    None => {
-                        return Err(bad(
-                            "method 'manual' needs \"kp\" and \"ki\" (gains inside the stability region)",
-                        ))
-                    }
-                },
-                other => out.push(param(Method::parse_rule(other).map_err(bad)?)),
-            }
-        }
-        if out.is_empty() {
-            return Err(bad(
-                "methods: none given: accepted sigma, lambda, haalman, simc, amigo, fastest, manual, all",
-            ));
-        }
-        // Repeats anywhere in the list, after `all` is expanded, are one design each.
-        Ok(tandem_tuning::dedup_methods(out))
-    }
-
-    fn fastest_spec(&self, band: f64) -> Result<FastestSpec, ApiError> {
-        let max_overshoot = self.max_overshoot.unwrap_or(0.0);
-        if !(max_overshoot.is_finite() && max_overshoot >= 0.0) {
-            return Err(bad(format!(
-                "max_overshoot must be a finite percentage >= 0, got {max_overshoot}"
-            )));
-        }
-        let tol = self.gain_tolerance.unwrap_or(1.0);
-        if !(tol.is_finite() && (0.0..50.0).contains(&tol)) {
-            return Err(bad(format!(
-                "gain_tolerance must be a percentage in [0, 50), got {tol}"
-            )));
-        }
-        if let Some(m) = self.max_ms {
-            if !(m.is_finite() && m > 1.0) {
-                return Err(bad(format!("max_ms must be a finite number > 1, got {m}")));
-            }
-        }
-        Ok(FastestSpec {
-            max_overshoot_pct: max_overshoot,
-            settling_band: band,
-            max_ms: self.max_ms,
-            gain_tolerance: tol / 100.0,
-            uncertainty: None,
-        })
-    }
+fn request_error(e: RequestError) -> ApiError {
+    bad(e.to_string())
 }
 
 fn default_methods() -> Vec<String> {
     vec!["all".to_string()]
 }
 
-/// Body of `POST /api/tune` and `POST /api/step`.
+/// Body of `POST /api/tune` and `POST /api/step`: the library's request types, as the CLI
+/// flattens them into its flags.
 #[derive(Debug, Clone, Deserialize)]
 pub struct TuneRequest {
     /// The plant.
-    pub plant: PlantSpec,
+    pub plant: PlantRequest,
     /// Methods (default `["all"]`).
     #[serde(default = "default_methods")]
     pub methods: Vec<String>,
-    /// Settling band, a fraction in (0, 1) (default 0.02).
-    pub settling_band: Option<f64>,
-    /// Rule parameters and manual gains.
+    /// Rule parameters, manual gains, constraints and uncertainty.
     #[serde(flatten)]
-    pub rules: Rules,
+    pub design: DesignRequest,
+    /// Horizon, recording, settling band and control period.
+    #[serde(flatten)]
+    pub analysis: AnalysisRequest,
+}
+
+impl TuneRequest {
+    /// The methods asked for, the box-free `fastest` constraints applied (for admission).
+    pub fn methods(&self) -> Result<Vec<Method>, RequestError> {
+        let names: Vec<&str> = self.methods.iter().map(String::as_str).collect();
+        check_method_count(names.len())?;
+        self.design
+            .methods(&names, self.analysis.settling_band, None)
+    }
+}
+
+/// A method list longer than [`MAX_METHODS`] is refused before it is expanded.
+fn check_method_count(n: usize) -> Result<(), RequestError> {
+    if n > MAX_METHODS {
+        return Err(tandem_request::METHODS.error(format!("at most {MAX_METHODS} names, got {n}")));
+    }
+    Ok(())
 }
 
 /// The analysis every tuning request shares: plant, options as the CLI's defaults, designs.
@@ -262,21 +149,22 @@ fn analyse_request(
     record: bool,
     stop: &AtomicBool,
 ) -> Result<Analysed, ApiError> {
-    let (name, plant) = req.plant.resolve()?;
-    let band = req.settling_band.unwrap_or(0.02);
-    if !(band > 0.0 && band < 1.0) {
-        return Err(bad(format!("settling_band must be in (0, 1), got {band}")));
-    }
-    let methods = req.rules.methods(&req.methods, band)?;
-    // As the CLI without --duration/--dt/--control-period: 20 (h + |T|) at (h + |T|)/2000.
-    let mut opts = AnalysisOptions {
-        settling_band: band,
-        record,
-        ..AnalysisOptions::default()
-    };
-    opts.duration = Some(opts.effective(&plant).0);
+    let (name, plant) = req.plant.resolve().map_err(request_error)?;
+    let mut opts = req
+        .analysis
+        .options_for(&plant, record)
+        .map_err(request_error)?;
+    opts.round_digits = req.design.round_digits;
+    let names: Vec<&str> = req.methods.iter().map(String::as_str).collect();
+    check_method_count(names.len()).map_err(request_error)?;
+    let pbox = req.design.plant_box(&plant, None).map_err(request_error)?;
+    let methods = req
+        .design
+        .methods(&names, opts.settling_band, pbox)
+        .map_err(request_error)?;
     let ctx = PlantContext::new(&plant);
-    let m = analyse_methods_until(&ctx, &methods, &opts, None, stop).map_err(tuning_error)?;
+    let m =
+        analyse_methods_until(&ctx, &methods, &opts, pbox.as_ref(), stop).map_err(tuning_error)?;
     Ok(Analysed { name, ctx, opts, m })
 }
 
@@ -319,7 +207,7 @@ pub fn tune(body: &[u8]) -> Result<String, ApiError> {
 
 /// [`tune`] that stops with `503` soon after `stop` is set.
 pub fn tune_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
-    let req: TuneRequest = parse_json(body, &["plant", "methods", "settling_band"])?;
+    let req: TuneRequest = parse_json(body, &["plant", "methods"], true)?;
     let a = analyse_request(&req, false, stop)?;
     let report = TuneReport::new(&a.name, &a.ctx, &a.m, &a.opts).map_err(tuning_error)?;
     json_text(&report).map_err(internal)
@@ -380,7 +268,7 @@ pub fn step(body: &[u8]) -> Result<String, ApiError> {
 
 /// [`step`] that stops with `503` soon after `stop` is set.
 pub fn step_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
-    let req: TuneRequest = parse_json(body, &["plant", "methods", "settling_band"])?;
+    let req: TuneRequest = parse_json(body, &["plant", "methods"], true)?;
     let a = analyse_request(&req, true, stop)?;
     let report = StepReport::new(&a.name, &a.ctx.plant, &a.m);
     let series = a.m.analyses.iter().filter_map(series).collect();
@@ -391,7 +279,7 @@ pub fn step_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
 #[derive(Debug, Clone, Deserialize)]
 pub struct RegionRequest {
     /// The plant.
-    pub plant: PlantSpec,
+    pub plant: PlantRequest,
     /// Decay levels σ >= 0 \[1/s\] (default 0, 25, 50, 75 and 95 % of σ*).
     pub sigma: Option<Vec<f64>>,
     /// Designs to mark (default `["all"]`; `[]` for none).
@@ -401,7 +289,24 @@ pub struct RegionRequest {
     pub points: Option<usize>,
     /// Rule parameters and manual gains.
     #[serde(flatten)]
-    pub rules: Rules,
+    pub design: DesignRequest,
+}
+
+impl RegionRequest {
+    /// The designs to mark (none for an empty list).
+    pub fn methods(&self) -> Result<Vec<Method>, RequestError> {
+        let names: Vec<&str> = self
+            .methods
+            .iter()
+            .map(String::as_str)
+            .filter(|s| !s.trim().is_empty())
+            .collect();
+        check_method_count(names.len())?;
+        if names.is_empty() {
+            return Ok(Vec::new());
+        }
+        self.design.methods(&names, 0.02, None)
+    }
 }
 
 /// `POST /api/region`: what `tandem region --json` prints.
@@ -411,8 +316,8 @@ pub fn region(body: &[u8]) -> Result<String, ApiError> {
 
 /// [`region`] that stops with `503` soon after `stop` is set.
 pub fn region_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
-    let req: RegionRequest = parse_json(body, &["plant", "sigma", "methods", "points"])?;
-    let (name, plant) = req.plant.resolve()?;
+    let req: RegionRequest = parse_json(body, &["plant", "sigma", "methods", "points"], false)?;
+    let (name, plant) = req.plant.resolve().map_err(request_error)?;
     let levels = match &req.sigma {
         Some(l) => {
             if l.is_empty() || l.len() > MAX_LEVELS {
@@ -439,119 +344,58 @@ pub fn region_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> 
             levels.len()
         )));
     }
-    let names: Vec<String> = req
+    let methods = req.methods().map_err(request_error)?;
+    let names: Vec<&str> = req
         .methods
         .iter()
-        .filter(|s| !s.trim().is_empty())
-        .cloned()
+        .map(|s| s.trim())
+        .filter(|s| !s.is_empty())
         .collect();
-    let methods = if names.is_empty() {
-        Vec::new()
-    } else {
-        req.rules.methods(&names, 0.02)?
-    };
-    let strict = names.len() == 1 && names[0].trim() != "all";
+    let strict = names.len() == 1 && names[0] != "all";
     let report = RegionReport::new_until(&name, &plant, &levels, points, &methods, strict, stop)
         .map_err(tuning_error)?;
     json_text(&report).map_err(internal)
 }
 
-/// Options of `POST /api/identify`, from the query string (the CLI's flags of the same
-/// names).
-#[derive(Debug, Clone, Default)]
+/// Options of `POST /api/identify`, from the query string through `serde_urlencoded`: the
+/// library's [`IdentifyRequest`] (the CLI's flags of the same names) and `series`.
+#[derive(Debug, Clone, Default, Deserialize)]
 pub struct IdentifyQuery {
-    params: BTreeMap<String, String>,
+    /// The identification options.
+    #[serde(flatten)]
+    pub options: IdentifyRequest,
+    /// Also answer the data and the model output, decimated (`fit_series`).
+    #[serde(default, deserialize_with = "tandem_request::lenient::flag")]
+    pub series: bool,
 }
 
 impl IdentifyQuery {
-    /// Parse `a=1&b=2` (percent-decoded, `+` as space); unknown keys are refused.
+    /// Parse `a=1&b=2` (percent-decoded, `+` as space); unknown and repeated keys are
+    /// refused.
     pub fn parse(query: Option<&str>) -> Result<Self, ApiError> {
-        const KNOWN: [&str; 12] = [
-            "time_col",
-            "input_col",
-            "output_col",
-            "time_unit",
-            "input_unit",
-            "output_unit",
-            "swarm",
-            "iterations",
-            "seed",
-            "bounds",
-            "no_refine",
-            "series",
-        ];
-        let mut params = BTreeMap::new();
-        for pair in query.unwrap_or("").split('&').filter(|p| !p.is_empty()) {
-            let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
-            let (k, v) = (decode(k)?, decode(v)?);
-            if !KNOWN.contains(&k.as_str()) {
+        let q = query.unwrap_or("");
+        let pairs: Vec<(String, String)> =
+            serde_urlencoded::from_str(q).map_err(|e| bad(format!("query: {e}")))?;
+        let mut seen: Vec<&str> = Vec::new();
+        for (k, _) in &pairs {
+            if !IdentifyRequest::KEYS.contains(&k.as_str()) && k != "series" {
                 return Err(bad(format!(
-                    "unknown query parameter '{k}': accepted {}",
-                    KNOWN.join(", ")
+                    "unknown query parameter '{k}': accepted {}, series",
+                    IdentifyRequest::KEYS.join(", ")
                 )));
             }
-            if params.insert(k.clone(), v).is_some() {
+            if seen.contains(&k.as_str()) {
                 return Err(bad(format!("query parameter '{k}' given twice")));
             }
+            seen.push(k);
+            // Each value on its own first, so that an error names its parameter (the
+            // flattened options are read from a buffer that keeps no path).
+            let one = serde_urlencoded::to_string([(k, &pairs[seen.len() - 1].1)])
+                .map_err(|e| bad(format!("query: {e}")))?;
+            serde_urlencoded::from_str::<Self>(&one).map_err(|e| bad(format!("{k}: {e}")))?;
         }
-        Ok(Self { params })
+        serde_urlencoded::from_str(q).map_err(|e| bad(format!("query: {e}")))
     }
-
-    fn text(&self, key: &str, default: &str) -> String {
-        self.params
-            .get(key)
-            .cloned()
-            .unwrap_or_else(|| default.to_string())
-    }
-
-    fn number<T: std::str::FromStr>(&self, key: &str, default: T) -> Result<T, ApiError> {
-        match self.params.get(key) {
-            None => Ok(default),
-            Some(v) => v
-                .parse()
-                .map_err(|_| bad(format!("{key}: '{v}' is not a whole number"))),
-        }
-    }
-
-    fn flag(&self, key: &str) -> Result<bool, ApiError> {
-        match self.params.get(key).map(String::as_str) {
-            None | Some("0" | "false") => Ok(false),
-            Some("" | "1" | "true") => Ok(true),
-            Some(v) => Err(bad(format!("{key}: '{v}' is not 1, 0, true or false"))),
-        }
-    }
-}
-
-fn decode(s: &str) -> Result<String, ApiError> {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        match b[i] {
-            b'+' => out.push(b' '),
-            b'%' => {
-                let hex = b
-                    .get(i + 1..i + 3)
-                    .and_then(|h| std::str::from_utf8(h).ok())
-                    .and_then(|h| u8::from_str_radix(h, 16).ok())
-                    .ok_or_else(|| bad("query: bad percent escape"))?;
-                out.push(hex);
-                i += 2;
-            }
-            c => out.push(c),
-        }
-        i += 1;
-    }
-    String::from_utf8(out).map_err(|_| bad("query: not UTF-8"))
-}
-
-fn unit(key: &str, v: String) -> Result<String, ApiError> {
-    if v.is_empty() || v.chars().count() > 32 || v.chars().any(char::is_control) {
-        return Err(bad(format!(
-            "{key}: a unit label must be 1 to 32 printable characters"
-        )));
-    }
-    Ok(v)
 }
 
 /// Measured and model output of an identification, decimated (`/api/identify?series=1`).
@@ -581,35 +425,8 @@ struct IdentifyAnswer<'a> {
 /// [`MAX_CURVE_POINTS`].
 pub fn identify_csv(body: &[u8], query: Option<&str>) -> Result<String, ApiError> {
     let q = IdentifyQuery::parse(query)?;
-    let cols = Columns {
-        time: q.text("time_col", "time"),
-        input: q.text("input_col", "input"),
-        output: q.text("output_col", "output"),
-    };
-    let units = Units {
-        time: unit("time_unit", q.text("time_unit", "s"))?,
-        input: unit("input_unit", q.text("input_unit", "V"))?,
-        output: unit("output_unit", q.text("output_unit", "rad/s"))?,
-    };
-    let bounds = match q.params.get("bounds") {
-        Some(s) => Bounds::parse(s).map_err(|e| bad(format!("bounds: {e}")))?,
-        None => Bounds::default(),
-    };
-    let defaults = PsoOptions::default();
-    let opts = IdentOptions {
-        pso: PsoOptions {
-            swarm: q.number("swarm", defaults.swarm)?,
-            iterations: q.number("iterations", defaults.iterations)?,
-            seed: q.number("seed", defaults.seed)?,
-            ..defaults
-        },
-        bounds,
-        refine: !q.flag("no_refine")?,
-        units,
-    };
-    let with_series = q.flag("series")?;
-    tandem_ident::identify::check_swarm(&opts.pso, 10).map_err(|e| bad(format!("swarm: {e}")))?;
-    cols.check().map_err(bad)?;
+    let (cols, opts) = q.options.resolve().map_err(request_error)?;
+    let with_series = q.series;
     let data = Dataset::from_csv_bytes(body, "request body", &cols).map_err(bad)?;
     let id = identify(&data, &opts, |_, _| {})
         .map_err(|e| bad(format!("identification failed: {e}")))?;
@@ -815,10 +632,14 @@ mod tests {
 
     #[test]
     fn query_is_decoded_and_checked() {
-        let q = IdentifyQuery::parse(Some("time_col=t+s&output_col=w%2Fr&series=1")).unwrap();
-        assert_eq!(q.text("time_col", ""), "t s");
-        assert_eq!(q.text("output_col", ""), "w/r");
-        assert!(q.flag("series").unwrap());
+        let q =
+            IdentifyQuery::parse(Some("time_col=t+s&output_col=w%2Fr&series=1&swarm=16")).unwrap();
+        assert_eq!(q.options.time_col, "t s");
+        assert_eq!(q.options.output_col, "w/r");
+        assert_eq!(q.options.swarm, 16);
+        assert!(q.series);
+        assert!(!IdentifyQuery::parse(None).unwrap().series);
+        assert!(IdentifyQuery::parse(Some("swarm=x")).is_err());
         assert!(IdentifyQuery::parse(Some("nope=1")).is_err());
         assert!(IdentifyQuery::parse(Some("seed=1&seed=2")).is_err());
         assert!(IdentifyQuery::parse(Some("seed=%G1")).is_err());
@@ -827,8 +648,8 @@ mod tests {
     #[test]
     fn plant_spec_names_the_problem() {
         let p: PlantSpec = serde_json::from_str(r#"{"k": 1, "h": -1, "T": 1}"#).unwrap();
-        let e = p.resolve().unwrap_err();
-        assert!(e.message.contains("h"), "{}", e.message);
+        let e = p.resolve().unwrap_err().to_string();
+        assert!(e.contains("--h / plant.h"), "{e}");
         let p: PlantSpec = serde_json::from_str(r#"{"name": "seed-right"}"#).unwrap();
         assert_eq!(p.resolve().unwrap().0, "seed-right");
         let p: PlantSpec = serde_json::from_str(r#"{"k": 1}"#).unwrap();

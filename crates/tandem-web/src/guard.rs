@@ -354,8 +354,7 @@ pub fn admit_tune(body: &[u8], limits: &Limits) -> Result<(), ApiError> {
     let Ok(req) = serde_json::from_slice::<TuneRequest>(body) else {
         return Ok(());
     };
-    let band = req.settling_band.unwrap_or(0.02);
-    match req.rules.methods(&req.methods, band) {
+    match req.methods() {
         Ok(m) => admit_methods(&m, limits),
         Err(_) => Ok(()),
     }
@@ -367,16 +366,7 @@ pub fn admit_region(body: &[u8], limits: &Limits) -> Result<(), ApiError> {
     let Ok(req) = serde_json::from_slice::<RegionRequest>(body) else {
         return Ok(());
     };
-    let names: Vec<String> = req
-        .methods
-        .iter()
-        .filter(|s| !s.trim().is_empty())
-        .cloned()
-        .collect();
-    if names.is_empty() {
-        return Ok(());
-    }
-    match req.rules.methods(&names, 0.02) {
+    match req.methods() {
         Ok(m) => admit_methods(&m, limits),
         Err(_) => Ok(()),
     }

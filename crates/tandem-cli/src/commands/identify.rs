@@ -5,17 +5,14 @@ use std::path::PathBuf;
 
 use anyhow::{anyhow, bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::json;
 use tandem_bag::{Limits, SeriesSpec, TimeSource};
-use tandem_ident::identify::Units;
-use tandem_ident::pso::PsoOptions;
-use tandem_ident::{identify, Bounds, Columns, Dataset, IdentError, IdentOptions, Identification};
+use tandem_ident::{identify, Columns, Dataset, IdentError, Identification};
 use tandem_report::stacked_svg;
 use tandem_tuning::analysis::PlantContext;
 
 use super::{analyse_methods, write_file};
 use crate::figures::fit_plots;
-use crate::plant_args::{RuleArgs, SimArgs};
+use crate::plant_args::{self, AnalysisRequest, DesignRequest, IdentifyRequest};
 use crate::table::render;
 
 /// Arguments of `tandem identify`.
@@ -32,39 +29,8 @@ pub struct Args {
     /// Bag: sample times from the MCAP log time, or from header.stamp (log time for types without a header) [default: log].
     #[arg(long, value_enum)]
     time_source: Option<TimeSourceArg>,
-    /// Name of the time column.
-    #[arg(long, default_value = "time")]
-    time_col: String,
-    /// Name of the input column.
-    #[arg(long, default_value = "input")]
-    input_col: String,
-    /// Name of the output column.
-    #[arg(long, default_value = "output")]
-    output_col: String,
-    /// Unit of the time column (labels tables, JSON and SVG axes; the fit is unit-agnostic).
-    #[arg(long, default_value = "s")]
-    time_unit: String,
-    /// Unit of the input column.
-    #[arg(long, default_value = "V")]
-    input_unit: String,
-    /// Unit of the output column.
-    #[arg(long, default_value = "rad/s")]
-    output_unit: String,
-    /// Particles in the swarm (2 to 4096).
-    #[arg(long, default_value_t = 32)]
-    swarm: usize,
-    /// Maximum swarm iterations (1 to 100000; particles x (iterations + 1) x searched samples <= 2e10).
-    #[arg(long, default_value_t = 120)]
-    iterations: usize,
-    /// Seed: the same seed gives the same result.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Search bounds, e.g. k=0.5:2,h=0:0.2,T=0.01:1 (default: derived from the data).
-    #[arg(long, allow_hyphen_values = true)]
-    bounds: Option<String>,
-    /// Skip the Levenberg-Marquardt refinement (the best scan cell or swarm position, k and y0 projected).
-    #[arg(long)]
-    no_refine: bool,
+    #[command(flatten)]
+    ident: IdentifyRequest,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -75,9 +41,23 @@ pub struct Args {
     #[arg(long)]
     tune: Option<String>,
     #[command(flatten)]
-    rules: RuleArgs,
+    rules: DesignRequest,
     #[command(flatten)]
-    sim: SimArgs,
+    sim: AnalysisRequest,
+}
+
+/// What `identify --json` prints: the identification (`tandem.identification/1`), and what
+/// the bag reader saw and the designs of `--tune` when there are some.
+#[derive(serde::Serialize)]
+struct IdentifyReport<'a> {
+    #[serde(flatten)]
+    identification: &'a Identification,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bag: Option<&'a BagReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    designs: Option<Vec<&'a tandem_tuning::analysis::DesignReport>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    skipped: Option<&'a [tandem_tuning::pipeline::Skipped]>,
 }
 
 /// Where a bag's sample times come from.
@@ -90,8 +70,8 @@ enum TimeSourceArg {
 }
 
 /// What the bag reader reported, for the JSON output.
-#[derive(serde::Serialize)]
-struct BagReport {
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct BagReport {
     input: String,
     output: String,
     time_source: &'static str,
@@ -145,56 +125,17 @@ fn load(a: &Args, cols: &Columns) -> Result<(Dataset, Option<BagReport>)> {
     Ok((data, Some(report)))
 }
 
-/// A unit label: 1 to 32 printable characters.
-fn unit(flag: &str, v: &str) -> Result<String> {
-    if v.is_empty() || v.chars().count() > 32 || v.chars().any(char::is_control) {
-        bail!("{flag}: a unit label must be 1 to 32 printable characters");
-    }
-    Ok(v.to_string())
-}
-
-/// The library's structured errors, with this command's flag names added.
+/// The library's structured errors, with the request field they are about.
 fn flagged(e: IdentError) -> anyhow::Error {
-    let flag = match &e {
-        IdentError::SwarmSize { .. } => "--swarm",
-        IdentError::Iterations { .. } => "--iterations",
-        IdentError::SwarmWork { .. } => "--swarm/--iterations",
-        IdentError::Bounds(_) => "--bounds",
-        IdentError::SameColumn { .. } => "--time-col/--input-col/--output-col",
-        _ => return anyhow!(e),
-    };
-    anyhow!(e).context(flag)
+    match tandem_request::ident_field(&e) {
+        Some(f) => anyhow!(e).context(f.to_string()),
+        None => anyhow!(e),
+    }
 }
 
 pub fn run(a: &Args) -> Result<()> {
-    let cols = Columns {
-        time: a.time_col.clone(),
-        input: a.input_col.clone(),
-        output: a.output_col.clone(),
-    };
-    let units = Units {
-        time: unit("--time-unit", &a.time_unit)?,
-        input: unit("--input-unit", &a.input_unit)?,
-        output: unit("--output-unit", &a.output_unit)?,
-    };
-    let bounds = match &a.bounds {
-        Some(s) => Bounds::parse(s).map_err(|e| flagged(e.into()))?,
-        None => Bounds::default(),
-    };
-    let opts = IdentOptions {
-        pso: PsoOptions {
-            swarm: a.swarm,
-            iterations: a.iterations,
-            seed: a.seed,
-            ..PsoOptions::default()
-        },
-        bounds,
-        refine: !a.no_refine,
-        units,
-    };
     // Options first (cheap), then the data.
-    tandem_ident::identify::check_swarm(&opts.pso, 10).map_err(flagged)?;
-    cols.check().map_err(flagged)?;
+    let (cols, opts) = a.ident.resolve()?;
     let (data, bag) = load(a, &cols)?;
     if let Some(b) = &bag {
         for w in &b.warnings {
@@ -202,7 +143,7 @@ pub fn run(a: &Args) -> Result<()> {
         }
     }
     let bar = std::io::stderr().is_terminal().then(|| {
-        let b = ProgressBar::new(a.iterations as u64);
+        let b = ProgressBar::new(a.ident.iterations as u64);
         b.set_style(
             ProgressStyle::with_template("identifying {bar:30} {pos}/{len} swarm iterations")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -233,22 +174,25 @@ pub fn run(a: &Args) -> Result<()> {
     let designs = match &a.tune {
         Some(list) => {
             let ctx = PlantContext::new(&id.plant);
-            let (an, skipped) = analyse_methods(&ctx, &a.rules.methods(list)?, &a.sim.options()?)?;
+            let (an, skipped) = analyse_methods(
+                &ctx,
+                &plant_args::methods(&a.rules, list, a.sim.settling_band, None)?,
+                &a.sim.options_for(&id.plant, false)?,
+            )?;
             Some((an, skipped))
         }
         None => None,
     };
     if a.json {
-        let mut v = serde_json::to_value(&id)?;
-        if let Some(b) = &bag {
-            v["bag"] = serde_json::to_value(b)?;
-        }
-        if let Some((an, skipped)) = &designs {
-            let reports: Vec<_> = an.iter().map(|x| &x.report).collect();
-            v["designs"] = json!(reports);
-            v["skipped"] = json!(skipped);
-        }
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        let report = IdentifyReport {
+            identification: &id,
+            bag: bag.as_ref(),
+            designs: designs
+                .as_ref()
+                .map(|(an, _)| an.iter().map(|x| &x.report).collect()),
+            skipped: designs.as_ref().map(|(_, s)| s.as_slice()),
+        };
+        print!("{}", tandem_json::to_text(&report)?);
         return Ok(());
     }
     print_identification(data.source(), &id);

@@ -11,7 +11,7 @@ use tandem_tuning::StabilityRegion;
 
 use super::write_file;
 use crate::figures::region_plot;
-use crate::plant_args::{PlantArgs, RuleArgs};
+use crate::plant_args::{self, DesignRequest, PlantArgs};
 use crate::table::{num, render};
 
 /// Arguments of `tandem region`.
@@ -27,7 +27,7 @@ pub struct Args {
     #[arg(long, default_value = "all")]
     methods: String,
     #[command(flatten)]
-    rules: RuleArgs,
+    rules: DesignRequest,
     /// Points on each boundary arc, 8 to 100000.
     #[arg(long, default_value_t = 240)]
     points: usize,
@@ -90,7 +90,7 @@ pub fn run(a: &Args) -> Result<()> {
     let methods = if a.methods == "none" {
         Vec::new()
     } else {
-        a.rules.methods_for(&a.methods, 0.02, None)?
+        plant_args::methods(&a.rules, &a.methods, 0.02, None)?
     };
     // One method named: its failure is the error; in a list, failures are left out.
     let single = a

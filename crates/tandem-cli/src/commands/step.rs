@@ -8,7 +8,7 @@ use tandem_tuning::analysis::PlantContext;
 
 use super::{responses_csv, write_file};
 use crate::figures::{disturbance_plot, step_plot};
-use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
+use crate::plant_args::{self, AnalysisRequest, DesignRequest, PlantArgs};
 
 /// Arguments of `tandem step`.
 #[derive(clap::Args, Debug)]
@@ -19,9 +19,9 @@ pub struct Args {
     #[arg(long, default_value = "all")]
     methods: String,
     #[command(flatten)]
-    rules: RuleArgs,
+    rules: DesignRequest,
     #[command(flatten)]
-    sim: SimArgs,
+    sim: AnalysisRequest,
     /// Write the reference-step comparison as SVG.
     #[arg(long)]
     svg: Option<PathBuf>,
@@ -44,8 +44,9 @@ pub fn run(a: &Args) -> Result<()> {
     let record = a.svg.is_some() || a.disturbance_svg.is_some() || a.csv.is_some();
     let mut opts = a.sim.options_for(&plant, record)?;
     opts.round_digits = a.rules.round_digits;
-    let pbox = a.rules.plant_box(&plant, a.plant.from.as_deref())?;
-    let methods = a.rules.methods_for(&a.methods, opts.settling_band, pbox)?;
+    a.rules.check()?;
+    let pbox = plant_args::plant_box(&a.rules, &plant, a.plant.from.as_deref())?;
+    let methods = plant_args::methods(&a.rules, &a.methods, opts.settling_band, pbox)?;
     if let Some(p) = a.csv_period {
         if !(p.is_finite() && p > 0.0) {
             anyhow::bail!("--csv-period must be a finite number of seconds > 0, got {p}");

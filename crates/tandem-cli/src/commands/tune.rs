@@ -4,7 +4,7 @@ use anyhow::Result;
 use tandem_tuning::analysis::{Analysis, PlantContext};
 
 use super::Skipped;
-use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
+use crate::plant_args::{self, AnalysisRequest, DesignRequest, PlantArgs};
 use crate::table::{fixed_or_sci, num, render};
 
 /// Arguments of `tandem tune`.
@@ -17,9 +17,9 @@ pub struct Args {
     #[arg(long, default_value = "all")]
     method: String,
     #[command(flatten)]
-    rules: RuleArgs,
+    rules: DesignRequest,
     #[command(flatten)]
-    sim: SimArgs,
+    sim: AnalysisRequest,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -29,8 +29,9 @@ pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
     let mut opts = a.sim.options_for(&plant, false)?;
     opts.round_digits = a.rules.round_digits;
-    let pbox = a.rules.plant_box(&plant, a.plant.from.as_deref())?;
-    let methods = a.rules.methods_for(&a.method, opts.settling_band, pbox)?;
+    a.rules.check()?;
+    let pbox = plant_args::plant_box(&a.rules, &plant, a.plant.from.as_deref())?;
+    let methods = plant_args::methods(&a.rules, &a.method, opts.settling_band, pbox)?;
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
