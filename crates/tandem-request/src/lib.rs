@@ -8,6 +8,7 @@
 //!   parser).
 //! - [`AnalysisRequest`]: horizon, recording period, settling band, control period.
 //! - [`IdentifyRequest`]: columns, unit labels, swarm, bounds, refinement.
+//! - [`RegionRequest`]: the decay levels and the boundary resolution of a region.
 //!
 //! Each derives `Deserialize` (the server's JSON bodies and query strings) and, with the
 //! `clap` feature, `clap::Args` (the CLI flattens them). A [`RequestError`] names the CLI
@@ -24,9 +25,11 @@ mod field;
 mod identify;
 pub mod lenient;
 mod plant;
+mod region;
 
 pub use analysis::{AnalysisRequest, MAX_DURATION_SCALES};
 pub use design::{resolve_uncertainty, split_list, DesignRequest, METHODS, METHOD_NAMES};
 pub use field::{num, Field, RequestError};
 pub use identify::{ident_field, IdentifyRequest};
 pub use plant::PlantRequest;
+pub use region::{RegionRequest, MAX_LEVELS, MAX_REGION_VERTICES};

@@ -16,8 +16,7 @@ use tandem_run::{Decimated, RunReport};
 use tandem_scenario::{Scenario, ValidScenario};
 use tandem_tuning::analysis::{Analysis, PlantContext};
 use tandem_tuning::pipeline::{
-    analyse_methods_until, default_region_levels, MethodsAnalysis, RegionReport, StepReport,
-    TuneReport,
+    analyse_methods_until, MethodsAnalysis, RegionReport, StepReport, TuneReport,
 };
 use tandem_tuning::{AnalysisOptions, Method, TuningError};
 
@@ -28,13 +27,13 @@ use crate::ApiError;
 pub const MAX_CURVE_POINTS: usize = 2000;
 
 /// Most decay levels in one `/api/region` request.
-pub const MAX_LEVELS: usize = 32;
+pub use tandem_request::MAX_LEVELS;
 
 /// Most methods in one request.
 pub const MAX_METHODS: usize = 16;
 
 /// Most boundary points in one `/api/region` answer (levels × `points`): about 40 MB of JSON.
-pub const MAX_REGION_VERTICES: usize = 1_000_000;
+pub use tandem_request::MAX_REGION_VERTICES;
 
 /// A report as the CLI prints it with `--json` and the API answers: the one formatter,
 /// [`tandem_json::to_text`] (pretty, keys sorted at every level, a final newline).
@@ -280,13 +279,12 @@ pub fn step_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
 pub struct RegionRequest {
     /// The plant.
     pub plant: PlantRequest,
-    /// Decay levels σ >= 0 \[1/s\] (default 0, 25, 50, 75 and 95 % of σ*).
-    pub sigma: Option<Vec<f64>>,
     /// Designs to mark (default `["all"]`; `[]` for none).
     #[serde(default = "default_methods")]
     pub methods: Vec<String>,
-    /// Points on each boundary arc, 8 to 100000 (default 240).
-    pub points: Option<usize>,
+    /// Decay levels `sigma` \[1/s\] and `points` per boundary arc.
+    #[serde(flatten)]
+    pub region: tandem_request::RegionRequest,
     /// Rule parameters and manual gains.
     #[serde(flatten)]
     pub design: DesignRequest,
@@ -318,32 +316,8 @@ pub fn region(body: &[u8]) -> Result<String, ApiError> {
 pub fn region_until(body: &[u8], stop: &AtomicBool) -> Result<String, ApiError> {
     let req: RegionRequest = parse_json(body, &["plant", "sigma", "methods", "points"], false)?;
     let (name, plant) = req.plant.resolve().map_err(request_error)?;
-    let levels = match &req.sigma {
-        Some(l) => {
-            if l.is_empty() || l.len() > MAX_LEVELS {
-                return Err(bad(format!(
-                    "sigma: give 1 to {MAX_LEVELS} decay levels, got {}",
-                    l.len()
-                )));
-            }
-            if let Some(v) = l.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
-                return Err(bad(format!(
-                    "sigma: decay levels must be finite and >= 0 (1/s), got {v}"
-                )));
-            }
-            l.clone()
-        }
-        None => default_region_levels(&plant),
-    };
-    let points = req.points.unwrap_or(240);
-    if levels.len().saturating_mul(points) > MAX_REGION_VERTICES {
-        return Err(bad(format!(
-            "points x levels = {} x {} is above the bound of {MAX_REGION_VERTICES} boundary \
-             points per answer: ask for fewer points or levels",
-            points,
-            levels.len()
-        )));
-    }
+    let levels = req.region.levels(&plant).map_err(request_error)?;
+    let points = req.region.points;
     let methods = req.methods().map_err(request_error)?;
     let names: Vec<&str> = req
         .methods

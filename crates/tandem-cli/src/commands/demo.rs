@@ -46,7 +46,7 @@ fn run_plant(name: &'static str) -> Result<PlantResult> {
     let mut methods = Method::all_rules().to_vec();
     methods.push(Method::Fastest(tandem_tuning::FastestSpec::default()));
     let (analyses, _) = analyse_methods(&ctx, &methods, &AnalysisOptions::default())?;
-    let levels = super::region::levels(None, &plant)?;
+    let levels = tandem_request::RegionRequest::default().levels(&plant)?;
     let regions = super::region::regions(&plant, &levels, 240)?
         .into_iter()
         .filter_map(|(_, r)| r)

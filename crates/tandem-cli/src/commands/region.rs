@@ -2,10 +2,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use tandem_plant::Fopdt;
 use tandem_report::line_plot_svg;
-use tandem_tuning::pipeline::{default_region_levels, RegionReport, REGION_POINTS};
+use tandem_request::{split_list, RegionRequest};
+use tandem_tuning::pipeline::RegionReport;
 use tandem_tuning::region::{stability_region_with, RegionOptions};
 use tandem_tuning::StabilityRegion;
 
@@ -19,47 +20,20 @@ use crate::table::{num, render};
 pub struct Args {
     #[command(flatten)]
     plant: PlantArgs,
-    /// Comma-separated decay levels σ >= 0 [1/s]; default 0, 25, 50, 75 and 95 % of σ*.
-    #[arg(long, allow_hyphen_values = true)]
-    sigma: Option<String>,
     /// Designs to mark (sigma, lambda, haalman, simc, amigo, fastest, manual, all; "none" for
     /// none).
     #[arg(long, default_value = "all")]
     methods: String,
     #[command(flatten)]
     rules: DesignRequest,
-    /// Points on each boundary arc, 8 to 100000.
-    #[arg(long, default_value_t = 240)]
-    points: usize,
+    #[command(flatten)]
+    region: RegionRequest,
     /// Write the regions as SVG.
     #[arg(long)]
     svg: Option<PathBuf>,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
-}
-
-/// Largest `--points` (each level then holds at most 1.6 MB of polygon).
-pub const MAX_POINTS: usize = *REGION_POINTS.end();
-
-/// Parse `--sigma`, or the default levels relative to σ*.
-pub fn levels(spec: Option<&str>, plant: &Fopdt) -> Result<Vec<f64>> {
-    match spec {
-        Some(s) => s
-            .split(',')
-            .map(|x| {
-                let v: f64 = x
-                    .trim()
-                    .parse()
-                    .with_context(|| format!("--sigma: '{x}' is not a number"))?;
-                if !(v.is_finite() && v >= 0.0) {
-                    bail!("--sigma: decay levels must be finite and >= 0 (1/s), got {v}");
-                }
-                Ok(v)
-            })
-            .collect(),
-        None => Ok(default_region_levels(plant)),
-    }
 }
 
 /// Regions for each level (`None` where empty).
@@ -80,27 +54,15 @@ pub fn regions(
 
 pub fn run(a: &Args) -> Result<()> {
     let (name, plant) = a.plant.resolve()?;
-    if !REGION_POINTS.contains(&a.points) {
-        bail!(
-            "--points must be in 8..={MAX_POINTS} (memory bound), got {}",
-            a.points
-        );
-    }
-    let lv = levels(a.sigma.as_deref(), &plant)?;
+    let lv = a.region.levels(&plant)?;
     let methods = if a.methods == "none" {
         Vec::new()
     } else {
         plant_args::methods(&a.rules, &a.methods, 0.02, None)?
     };
     // One method named: its failure is the error; in a list, failures are left out.
-    let single = a
-        .methods
-        .split(',')
-        .filter(|x| !x.trim().is_empty())
-        .count()
-        == 1
-        && a.methods.trim() != "all";
-    let report = RegionReport::new(&name, &plant, &lv, a.points, &methods, single)
+    let single = split_list(&a.methods).len() == 1 && a.methods.trim() != "all";
+    let report = RegionReport::new(&name, &plant, &lv, a.region.points, &methods, single)
         .map_err(super::explain)?;
     let marks: Vec<(&str, f64, f64)> = report
         .designs
