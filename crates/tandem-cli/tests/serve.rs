@@ -1187,3 +1187,87 @@ fn serve_flags_out_of_range_are_one_line_errors() {
         assert!(err.contains(flag) && err.contains(range), "{err}");
     }
 }
+
+/// The CLI and the server parse through the same request types: the same bad field gives
+/// the same message, naming the CLI flag and the JSON key.
+#[test]
+fn cli_and_server_name_a_bad_field_the_same_way() {
+    let s = Server::start();
+    let cases: [(&[&str], &str, &str, &str); 8] = [
+        (
+            &["tune", "--plant", "seed-right", "--max-ms", "0.5"],
+            "/api/tune",
+            r#"{"plant": {"name": "seed-right"}, "max_ms": 0.5}"#,
+            "--max-ms / max_ms",
+        ),
+        (
+            &[
+                "tune",
+                "--plant",
+                "seed-right",
+                "--gain-tolerance",
+                "60",
+                "--method",
+                "fastest",
+            ],
+            "/api/tune",
+            r#"{"plant": {"name": "seed-right"}, "gain_tolerance": 60, "methods": ["fastest"]}"#,
+            "--gain-tolerance / gain_tolerance",
+        ),
+        (
+            &["tune", "--k", "1", "--h", "-0.1", "--T", "1"],
+            "/api/tune",
+            r#"{"plant": {"k": 1, "h": -0.1, "T": 1}}"#,
+            "--h / plant.h",
+        ),
+        (
+            &["tune", "--plant", "seed-right", "--method", "pid"],
+            "/api/tune",
+            r#"{"plant": {"name": "seed-right"}, "methods": ["pid"]}"#,
+            "unknown method 'pid'",
+        ),
+        (
+            &["step", "--plant", "seed-right", "--settling-band", "1.5"],
+            "/api/step",
+            r#"{"plant": {"name": "seed-right"}, "settling_band": 1.5}"#,
+            "--settling-band / settling_band",
+        ),
+        (
+            &["tune", "--plant", "seed-right", "--duration", "1e300"],
+            "/api/tune",
+            r#"{"plant": {"name": "seed-right"}, "duration": 1e300}"#,
+            "--duration / duration",
+        ),
+        (
+            &["tune", "--plant", "seed-right", "--uncertainty", "k=10"],
+            "/api/tune",
+            r#"{"plant": {"name": "seed-right"}, "uncertainty": "k=10"}"#,
+            "--uncertainty / uncertainty",
+        ),
+        (
+            &["region", "--plant", "seed-right", "--sigma=-1"],
+            "/api/region",
+            r#"{"plant": {"name": "seed-right"}, "sigma": [-1]}"#,
+            "--sigma / sigma",
+        ),
+    ];
+    for (args, path, body, needle) in cases {
+        let out = tandem().args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        let cli = stderr
+            .lines()
+            .find_map(|l| l.strip_prefix("error: "))
+            .unwrap_or_else(|| panic!("{args:?}: {stderr}"))
+            .to_string();
+        let (status, text) = post(s.addr, path, body);
+        assert_eq!(status, 400, "{path} {body}: {text}");
+        let v: Value = serde_json::from_str(&text).unwrap();
+        let api = v["error"].as_str().unwrap().to_string();
+        assert!(cli.contains(needle), "CLI {args:?}: {cli}");
+        assert!(api.contains(needle), "API {body}: {api}");
+        // The same words after the field (the CLI may add context before it).
+        let tail = |m: &str| m[m.find(needle).unwrap_or(0)..].to_string();
+        assert_eq!(tail(&cli), tail(&api), "{args:?} vs {body}");
+    }
+}
