@@ -10,7 +10,7 @@
 //!    then refined on the full record.
 //! 3. **Profile scan** (deterministic): `h` on a grid dense near zero — `0`, `Δ/4`, `Δ/2`,
 //!    `3Δ/4`, then every sample `jΔ` for `j = 1..=`[`SCAN_DENSE_SAMPLES`], then log-spaced by
-//!    8 % up to the bound — times `T` on a log grid (8 points per decade, 16 to 64 points).
+//!    8 % up to the bound — times `T` on a log grid (8 points per decade, 16 to 96 points).
 //!    Cost: cells × samples.
 //! 4. **PSO** ([`crate::pso`], the paper's method) searches the same `(h, ln T)` box.
 //! 5. **Refinement**: box-constrained Levenberg–Marquardt on `(k, h, T, y0)` from the best
@@ -451,14 +451,18 @@ pub struct SearchSummary {
     /// Time-constant grid points of the profile scan.
     pub scan_t_points: usize,
     /// SSE of the best scan cell (search record).
+    #[serde(with = "tandem_json::unbounded")]
     pub scan_best_cost: f64,
     /// Local minima of the scan refined.
     pub scan_candidates: usize,
     /// Best refined scan minimum (search record).
+    #[serde(with = "tandem_json::unbounded")]
     pub scan_refined_cost: f64,
     /// The swarm's refined minimum (search record).
+    #[serde(with = "tandem_json::unbounded")]
     pub swarm_refined_cost: f64,
     /// `100 (swarm_refined / best − 1)`: how far above the best the swarm alone ended \[%\].
+    #[serde(with = "tandem_json::unbounded")]
     pub swarm_excess_percent: f64,
     /// Swarm restarts (0 or 1: a second swarm, seed `seed ^` [`RESTART_SALT`], runs when the
     /// first one's refined minimum is above the scan's).

@@ -426,3 +426,49 @@ mod tests {
         }
     }
 }
+
+/// `#[serde(with = "tandem_json::unbounded")]` for an `f64` that may be `+∞` (a cost of
+/// nothing found): JSON has no infinity, so `+∞` is written as `null` (serde_json's own
+/// choice for every non-finite number) and `null` reads back as `+∞`, so the report
+/// round-trips. A NaN is written as `null` too and reads back as `+∞`: a NaN is a defect
+/// upstream, and `+∞` the conservative cost.
+pub mod unbounded {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Write `v`, or `null` when it is not finite.
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    /// Read a number, or `null` as `+∞`.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+}
+
+#[cfg(test)]
+mod unbounded_tests {
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Serialize, Deserialize, PartialEq, Debug)]
+    struct Cost {
+        #[serde(with = "crate::unbounded")]
+        sse: f64,
+    }
+
+    #[test]
+    fn infinity_round_trips_through_null() {
+        for v in [0.5, f64::INFINITY] {
+            let text = crate::to_text(&Cost { sse: v }).unwrap();
+            let back: Cost = crate::from_text(&text).unwrap();
+            assert_eq!(back, Cost { sse: v }, "{text}");
+        }
+        assert!(crate::to_text(&Cost { sse: f64::INFINITY })
+            .unwrap()
+            .contains("null"));
+    }
+}
