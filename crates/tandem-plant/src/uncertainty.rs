@@ -698,10 +698,11 @@ enum SpecForm {
 }
 
 impl UncertaintySpec {
-    /// Parse `ci95`, `cov` or a box (see [`BoxSpread::parse`]).
+    /// Parse `ci95` (also spelt `from-ident`: the identification's 95 % box), `cov` or a
+    /// box (see [`BoxSpread::parse`]).
     pub fn parse(spec: &str) -> Result<Self, PlantError> {
         match spec.trim() {
-            "ci95" => Ok(Self::Ci95),
+            "ci95" | "from-ident" => Ok(Self::Ci95),
             "cov" => Ok(Self::Covariance),
             s => Ok(Self::Box(BoxSpread::parse(s)?)),
         }
@@ -766,6 +767,10 @@ mod tests {
         }
         assert_eq!(
             UncertaintySpec::parse("ci95").unwrap(),
+            UncertaintySpec::Ci95
+        );
+        assert_eq!(
+            UncertaintySpec::parse("from-ident").unwrap(),
             UncertaintySpec::Ci95
         );
         assert_eq!(
