@@ -743,6 +743,70 @@ impl Fleet {
     }
 }
 
+/// Largest delay beyond the least one seen that [`StampDelay`] attributes to the transport
+/// \[s\]; a larger one is taken as a jump of the sender's clock (or stamps that do not follow
+/// the wall clock) and resets the estimate.
+pub const MAX_EXTRA_DELAY_S: f64 = 0.05;
+
+/// How fast [`StampDelay`]'s least delay may rise \[s per s\] (a drifting or adjusted clock
+/// is followed at 1 ms per second, far above a real clock's drift).
+pub const DELAY_LEAK: f64 = 1e-3;
+
+/// When a stamped measurement was taken, in the receiver's clock, from the sender's stamps:
+/// the delay `receipt - stamp` (any clock offset included) is compared with the least delay
+/// seen lately, and what exceeds it is the time the sample spent late in the transport or in
+/// a scheduler queue. The sender's clock need not be synchronised with this one: only
+/// differences of delays count. A zero stamp (a sender that does not stamp) or a delay more
+/// than [`MAX_EXTRA_DELAY_S`] above the least means "taken at receipt".
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StampDelay {
+    least: Option<(i128, Instant)>,
+}
+
+impl StampDelay {
+    /// The extra delay \[s\] of a sample stamped `stamp` received at wall time `recv_ns`
+    /// (ns since the epoch) and at instant `now`: how long before its receipt it was taken,
+    /// beyond the least delay.
+    pub fn extra(&mut self, stamp: &crate::wire::msg::Time, recv_ns: i128, now: Instant) -> f64 {
+        if stamp.sec == 0 && stamp.nanosec == 0 {
+            return 0.0;
+        }
+        let d = recv_ns - (i128::from(stamp.sec) * 1_000_000_000 + i128::from(stamp.nanosec));
+        let least = match self.least {
+            Some((l, at)) => {
+                let leak =
+                    (now.saturating_duration_since(at).as_secs_f64() * DELAY_LEAK * 1e9) as i128;
+                (l + leak).min(d)
+            }
+            None => d,
+        };
+        let extra = (d - least) as f64 * 1e-9;
+        if extra > MAX_EXTRA_DELAY_S {
+            self.least = Some((d, now));
+            return 0.0;
+        }
+        self.least = Some((least, now));
+        extra
+    }
+}
+
+fn wall_ns() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i128)
+}
+
+/// The instant a measurement stamped `stamp`, received now, was taken.
+fn taken_at(delay: &Mutex<StampDelay>, stamp: &crate::wire::msg::Time) -> Instant {
+    let now = Instant::now();
+    let extra = delay
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .extra(stamp, wall_ns(), now);
+    now.checked_sub(Duration::from_secs_f64(extra.clamp(0.0, MAX_EXTRA_DELAY_S)))
+        .unwrap_or(now)
+}
+
 /// A measured pose advanced to `now` along the exact arc of its measured body rates (the
 /// odometry is up to one odometry period old when the law uses it).
 fn predicted(m: &Measured, now: Instant) -> Pose {
@@ -801,6 +865,7 @@ fn subscribe_robot(
     let l = Arc::clone(latest);
     let i = iface.clone();
     let r = Arc::clone(rec);
+    let delay = Mutex::new(StampDelay::default());
     subs.push(node.subscribe_checked::<Odometry, _>(
         &iface.odom_topic,
         Arc::clone(&h),
@@ -830,7 +895,7 @@ fn subscribe_robot(
                 pose,
                 v,
                 w,
-                at: Instant::now(),
+                at: taken_at(&delay, &o.header.stamp),
             });
             r.record(rec_topic(index, 1), m.raw);
             Ok(())
@@ -842,6 +907,7 @@ fn subscribe_robot(
         let l = Arc::clone(latest);
         let i = iface.clone();
         let r = Arc::clone(rec);
+        let delay = Mutex::new(StampDelay::default());
         subs.push(node.subscribe_checked::<PoseStamped, _>(
             &iface.pose_topic,
             Arc::clone(&h),
@@ -856,7 +922,7 @@ fn subscribe_robot(
                 check_frame(&i, &m.message.header.frame_id)?;
                 l.lock()
                     .unwrap_or_else(std::sync::PoisonError::into_inner)
-                    .pose = Some((pose, Instant::now()));
+                    .pose = Some((pose, taken_at(&delay, &m.message.header.stamp)));
                 r.record(rec_topic(index, 2), m.raw);
                 Ok(())
             },
@@ -1354,6 +1420,51 @@ mod tests {
             .unwrap();
         assert!(v.config().safety.is_some() && v.config().robots.len() == 3);
         live_equals_simulate(&v);
+    }
+
+    /// A sender 1000 s ahead of this clock, 2 ms of transport at best: a sample held up
+    /// 7 ms more is dated 7 ms before its receipt, one on time at its receipt; a zero stamp
+    /// and a clock jump mean "taken at receipt"; the least delay rises by 1 ms a second.
+    #[test]
+    fn stamp_delay_dates_late_samples_by_their_stamps() {
+        use crate::wire::msg::Time;
+        let t0 = Instant::now();
+        let ahead: i128 = 1_000_000_000_000;
+        let stamp = |ns: i128| Time {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        };
+        let base: i128 = 1_700_000_000_000_000_000;
+        let mut d = StampDelay::default();
+        let ms = 1_000_000i128;
+        // Taken at base + 20k ms (sender's clock: + ahead), received 2 ms later.
+        let at = |k: i128| base + ahead + 20 * k * ms;
+        let recv = |k: i128, late: i128| base + 20 * k * ms + 2 * ms + late;
+        let inst = |k: u64| t0 + Duration::from_millis(20 * k);
+        assert_eq!(d.extra(&stamp(at(0)), recv(0, 0), inst(0)), 0.0);
+        assert_eq!(d.extra(&stamp(at(1)), recv(1, 0), inst(1)), 0.0);
+        // (Less the 20 us the least rose by over the 20 ms since the last sample.)
+        let late = d.extra(&stamp(at(2)), recv(2, 7 * ms), inst(2));
+        assert!((late - 0.007).abs() < 2.1e-5, "{late}");
+        let on_time = d.extra(&stamp(at(3)), recv(3, 0), inst(3));
+        assert!(on_time.abs() < 1e-9, "{on_time}");
+        assert_eq!(d.extra(&Time::default(), recv(4, 0), inst(4)), 0.0);
+        // The sender's clock steps back 10 s: the first sample resets, the next is on time.
+        assert_eq!(
+            d.extra(&stamp(at(5) - 10_000 * ms), recv(5, 0), inst(5)),
+            0.0
+        );
+        let after = d.extra(&stamp(at(6) - 10_000 * ms), recv(6, 3 * ms), inst(6));
+        assert!((after - 0.003).abs() < 2.1e-5, "{after}");
+        // One second without a new least: the least rose by 1 ms.
+        let mut d = StampDelay::default();
+        d.extra(&stamp(at(0)), recv(0, 0), t0);
+        let x = d.extra(
+            &stamp(at(50)),
+            recv(50, 5 * ms),
+            t0 + Duration::from_secs(1),
+        );
+        assert!((x - 0.004).abs() < 1e-6, "{x}");
     }
 
     #[test]

@@ -219,9 +219,13 @@ pub fn compose(origin: &kinematics::Pose, local: &kinematics::Pose) -> kinematic
 /// Wall-clock time as a ROS stamp.
 #[must_use]
 pub fn now_stamp() -> Time {
-    let d = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
+    stamp_of(SystemTime::now())
+}
+
+/// A wall-clock time as a ROS stamp (times before 1970 give 0, saturates at `i32::MAX` s).
+#[must_use]
+pub fn stamp_of(t: SystemTime) -> Time {
+    let d = t.duration_since(UNIX_EPOCH).unwrap_or_default();
     Time {
         sec: i32::try_from(d.as_secs()).unwrap_or(i32::MAX),
         nanosec: d.subsec_nanos(),
@@ -358,9 +362,14 @@ pub fn run_sim_robot(
         OdomOrigin::World => (iface.world_frame.clone(), format!("{name}/base_link")),
     };
     let start_pose = robot.start_pose();
-    let publish_all = |robot: &SimRobot| -> Result<(), RosError> {
+    let step = robot.step_size();
+    let start = Instant::now();
+    let start_wall = SystemTime::now();
+    // Each message is stamped with the time its state is of (the start plus the steps
+    // taken), not the time it leaves: a step run late, in a catch-up, keeps its own time.
+    let publish_all = |robot: &SimRobot, k: u64| -> Result<(), RosError> {
         let s = robot.state();
-        let stamp = now_stamp();
+        let stamp = stamp_of(start_wall + Duration::from_secs_f64(k as f64 * step));
         let pose = match opts.odom_origin {
             OdomOrigin::Start => relative_to(&start_pose, &s.pose),
             OdomOrigin::World => s.pose,
@@ -412,16 +421,14 @@ pub fn run_sim_robot(
         Ok(())
     };
 
-    let step = robot.step_size();
     let per_odom = ((1.0 / (opts.odom_rate * step)).round() as u64).max(1);
     let timeout = Duration::from_secs_f64(opts.cmd_timeout);
-    let start = Instant::now();
     let end = opts.duration.map(|d| start + Duration::from_secs_f64(d));
     let mut k: u64 = 0;
     let mut late = 0u64;
     let mut seen_seq = 0u64;
     let mut clamped = 0u64;
-    publish_all(&robot)?;
+    publish_all(&robot, 0)?;
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         if end.is_some_and(|e| now >= e) {
@@ -455,7 +462,7 @@ pub fn run_sim_robot(
             robot.step();
             k += 1;
             if k.is_multiple_of(per_odom) {
-                publish_all(&robot)?;
+                publish_all(&robot, k)?;
             }
         }
         let next = start + Duration::from_secs_f64((k + 1) as f64 * step);

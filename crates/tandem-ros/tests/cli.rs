@@ -164,7 +164,7 @@ fn malformed_commands_are_dropped_and_the_robot_keeps_running() {
         })
         .wait()
         .unwrap();
-    let p = s.declare_publisher(cmd_key).wait().unwrap();
+    let p = common::blocking_publisher(&s, cmd_key);
     let t0 = Instant::now();
     while log.lock().unwrap().is_empty() {
         assert!(t0.elapsed() < Duration::from_secs(10), "no odometry");
@@ -261,6 +261,135 @@ fn malformed_commands_are_dropped_and_the_robot_keeps_running() {
         .count();
     assert!((1..=4).contains(&warnings), "{warnings} warnings:\n{err}");
     assert!(err.lines().all(|l| !l.starts_with("error")), "{err}");
+}
+
+/// Twenty kinds of malformed command on the other two command types (unstamped `Twist`, a
+/// car's `AckermannDriveStamped`): each is dropped and counted, the robot keeps publishing
+/// odometry at rest, and then follows a valid command.
+#[test]
+fn malformed_twist_and_ackermann_commands_are_dropped_too() {
+    use tandem_ros::wire::msg::{AckermannDrive, AckermannDriveStamped};
+    let scn = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/mixed3.toml");
+    // linear.x just above 0.1 m/s, its low bytes 7f f0 (a NaN byte-swapped).
+    let odd = f64::from_bits(0x3fb9_9999_9999_f07f);
+    let plain = |v: f64| Twist {
+        linear: Vector3 {
+            x: v,
+            y: 0.0,
+            z: 0.0,
+        },
+        angular: Vector3::default(),
+    };
+    let drive = |speed: f64| AckermannDriveStamped {
+        header: Header {
+            stamp: Time { sec: 1, nanosec: 2 },
+            frame_id: "base_link".into(),
+        },
+        drive: AckermannDrive {
+            speed,
+            ..AckermannDrive::default()
+        },
+    };
+    for (what, args, key, hostile, go) in [
+        (
+            "twist",
+            vec!["--name", "r1", "--cmd-type", "twist"],
+            topic_keyexpr::<Twist>(0, "/r1/cmd_vel").unwrap(),
+            common::hostile_payloads_without_strings(&plain(odd).to_cdr()),
+            plain(0.2).to_cdr(),
+        ),
+        (
+            "ackermann",
+            vec![
+                "--scenario",
+                scn,
+                "--name",
+                "car",
+                "--cmd-type",
+                "ackermann_drive_stamped",
+            ],
+            topic_keyexpr::<AckermannDriveStamped>(0, "/car/cmd_vel").unwrap(),
+            hostile_payloads(&drive(0.1).to_cdr()),
+            drive(0.2).to_cdr(),
+        ),
+    ] {
+        let name = if what == "twist" { "r1" } else { "car" };
+        let port = free_port();
+        let e = ep(port);
+        let mut a = vec!["sim-robot", "--listen", &e, "--duration", "9"];
+        a.extend_from_slice(&args);
+        let robot = Proc::spawn("robot", &a);
+        let s = raw_session(&ep(port));
+        type Log = Arc<Mutex<Vec<(Instant, Result<Odometry, String>)>>>;
+        let log: Log = Arc::default();
+        let l = Arc::clone(&log);
+        let _sub = s
+            .declare_subscriber(topic_keyexpr::<Odometry>(0, &format!("/{name}/odom")).unwrap())
+            .callback(move |sample| {
+                let r = Odometry::from_cdr(&sample.payload().to_bytes()).map_err(|e| e.to_string());
+                l.lock().unwrap().push((Instant::now(), r));
+            })
+            .wait()
+            .unwrap();
+        let p = common::blocking_publisher(&s, key);
+        let t0 = Instant::now();
+        while log.lock().unwrap().is_empty() {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "{what}: no odometry"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let h0 = Instant::now();
+        for _ in 0..2 {
+            for (_, b) in &hostile {
+                p.put(b.clone()).wait().unwrap();
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        let h1 = Instant::now();
+        {
+            let l = log.lock().unwrap();
+            let during: Vec<_> = l.iter().filter(|(t, _)| *t >= h0 && *t <= h1).collect();
+            let span = h1.duration_since(h0).as_secs_f64();
+            assert!(
+                during.len() as f64 >= span * 30.0,
+                "{what}: {} odometry in {span} s",
+                during.len()
+            );
+            for (_, o) in &during {
+                let o = o.as_ref().expect("odometry decodes");
+                assert!(o.twist.twist.linear.x.abs() < 1e-9, "{what}: {o:?}");
+            }
+        }
+        let g0 = Instant::now();
+        while g0.elapsed() < Duration::from_secs(3) {
+            p.put(go.clone()).wait().unwrap();
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let g1 = Instant::now();
+        let (code, out, err) = robot.wait(Duration::from_secs(20));
+        assert_eq!(code, Some(0), "{what}: {out}\n{err}");
+        let l = log.lock().unwrap();
+        let moving: Vec<_> = l
+            .iter()
+            .filter(|(t, _)| *t > g0 + Duration::from_secs(2) && *t < g1)
+            .filter_map(|(_, o)| o.as_ref().ok())
+            .collect();
+        assert!(!moving.is_empty(), "{what}");
+        assert!(
+            moving
+                .iter()
+                .all(|o| (o.twist.twist.linear.x - 0.2).abs() < 0.01),
+            "{what}: {:?}",
+            moving.last()
+        );
+        assert!(
+            out.contains(&format!("({} dropped", 2 * hostile.len())),
+            "{what}: {out}\n{err}"
+        );
+        assert!(err.lines().all(|l| !l.starts_with("error")), "{err}");
+    }
 }
 
 /// Any scenario `simulate` runs is accepted: a fleet (here two differential robots and a car

@@ -111,10 +111,8 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
     // Malformed odometry on r1's topic from an independent session, twice each of twenty
     // kinds (NaN and infinities among them): dropped, the run goes on.
     let hostile = raw_session(&ep(port));
-    let hp = hostile
-        .declare_publisher(topic_keyexpr::<Odometry>(0, "/r1/odom").unwrap())
-        .wait()
-        .unwrap();
+    let hp =
+        common::blocking_publisher(&hostile, topic_keyexpr::<Odometry>(0, "/r1/odom").unwrap());
     let valid = tandem_ros::robot_node::odometry_of(
         "r1",
         &tandem_ros::sim::SimRobot::from_scenario(
@@ -510,7 +508,7 @@ enabled = true
     std::thread::sleep(Duration::from_secs(6));
     let hostile = raw_session(&ep(port));
     let pose_key = topic_keyexpr::<PoseStamped>(0, "/d2/pose").unwrap();
-    let hp = hostile.declare_publisher(pose_key).wait().unwrap();
+    let hp = common::blocking_publisher(&hostile, pose_key);
     let far = PoseStamped {
         header: Header {
             stamp: Time::default(),
@@ -523,10 +521,7 @@ enabled = true
         std::thread::sleep(Duration::from_millis(30));
     }
     hp.put(far.to_cdr()).wait().unwrap();
-    let tp = hostile
-        .declare_publisher(topic_keyexpr::<Odometry>(0, "/t/odom").unwrap())
-        .wait()
-        .unwrap();
+    let tp = common::blocking_publisher(&hostile, topic_keyexpr::<Odometry>(0, "/t/odom").unwrap());
     let wrong = tandem_ros::robot_node::odometry_in(
         "t/odom",
         "t/base_link",

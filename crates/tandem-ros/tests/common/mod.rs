@@ -113,6 +113,41 @@ pub fn raw_session(ep: &str) -> zenoh::Session {
     zenoh::open(c).wait().unwrap()
 }
 
+/// A publisher of the test's own session on `key` that blocks rather than drops when the
+/// transport is busy (zenoh's default for a put is to drop), so that every sample the test
+/// counts on, a 16 MiB one included, reaches the node.
+pub fn blocking_publisher(s: &zenoh::Session, key: String) -> zenoh::pubsub::Publisher<'_> {
+    use zenoh::Wait;
+    s.declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .wait()
+        .unwrap()
+}
+
+/// Twenty kinds of malformed payload for a message without strings (a
+/// `geometry_msgs/msg/Twist`) whose valid CDR encoding is `valid`: the first sixteen of
+/// [`hostile_payloads`], then NaN, +inf and 1e308 in the first double and -1e308 in the last
+/// (in place of the string corruptions). For the big-endian kind to be malformed, the first
+/// double of `valid` must read as a non-finite number byte-swapped (its low two bytes
+/// `7f f0`).
+pub fn hostile_payloads_without_strings(valid: &[u8]) -> Vec<(&'static str, Vec<u8>)> {
+    let mut v: Vec<_> = hostile_payloads(valid).into_iter().take(16).collect();
+    assert_eq!(v[10].0, "big-endian header on little-endian data");
+    assert_eq!(&valid[4..6], &[0x7f, 0xf0], "see the doc comment");
+    for (what, at, x) in [
+        ("NaN in the first double", 4, f64::NAN),
+        ("+inf in the first double", 4, f64::INFINITY),
+        ("1e308 in the first double", 4, 1e308),
+        ("-1e308 in the last double", valid.len() - 8, -1e308),
+    ] {
+        let mut b = valid.to_vec();
+        b[at..at + 8].copy_from_slice(&x.to_le_bytes());
+        v.push((what, b));
+    }
+    assert_eq!(v.len(), 20);
+    v
+}
+
 /// Twenty kinds of malformed payload for a message whose valid CDR encoding is `valid`:
 /// empty, short, bad encapsulations, truncations, trailing data, corrupted lengths and
 /// numbers, and a 16 MiB one.
