@@ -257,11 +257,28 @@ impl SessionOptions {
     /// line (the configuration is built, so a bad one is an error here already).
     pub fn describe(&self) -> Result<String, RosError> {
         let c = self.to_config()?;
+        let mode = c
+            .get_json("mode")
+            .unwrap_or_default()
+            .trim_matches('"')
+            .to_string();
+        // Endpoints are a list, or a map from mode to list (zenoh's defaults): the mode's.
+        let of_mode = |k: &str| {
+            let v: serde_json::Value =
+                serde_json::from_str(&c.get_json(k).unwrap_or_default()).unwrap_or_default();
+            let v = match v {
+                serde_json::Value::Object(m) => m
+                    .get(&mode)
+                    .cloned()
+                    .unwrap_or(serde_json::Value::Array(Vec::new())),
+                v => v,
+            };
+            v.to_string()
+        };
         Ok(format!(
-            "{} session, connect {}, listen {}",
-            c.get_json("mode").unwrap_or_default().trim_matches('"'),
-            c.get_json("connect/endpoints").unwrap_or_default(),
-            c.get_json("listen/endpoints").unwrap_or_default()
+            "{mode} session, connect {}, listen {}",
+            of_mode("connect/endpoints"),
+            of_mode("listen/endpoints")
         ))
     }
 
@@ -771,6 +788,22 @@ mod tests {
         assert_eq!(
             v["connect"]["endpoints"],
             serde_json::json!(["tcp/127.0.0.1:9"])
+        );
+    }
+
+    #[test]
+    fn the_log_line_names_the_endpoints_of_the_mode() {
+        assert_eq!(
+            SessionOptions::default().describe().unwrap(),
+            format!("client session, connect [\"{DEFAULT_ROUTER}\"], listen []")
+        );
+        let peer = SessionOptions {
+            peer: true,
+            ..Default::default()
+        };
+        assert_eq!(
+            peer.describe().unwrap(),
+            format!("peer session, connect [], listen [\"{DEFAULT_PEER_LISTEN}\"]")
         );
     }
 
