@@ -113,7 +113,7 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
     let hostile = raw_session(&ep(port));
     let hp =
         common::blocking_publisher(&hostile, topic_keyexpr::<Odometry>(0, "/r1/odom").unwrap());
-    let valid = tandem_ros::robot_node::odometry_of(
+    let odom0 = tandem_ros::robot_node::odometry_of(
         "r1",
         &tandem_ros::sim::SimRobot::from_scenario(
             &tandem_scenario::Scenario::builtin()
@@ -126,8 +126,8 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
         .unwrap()
         .state(),
         tandem_ros::wire::msg::Time::default(),
-    )
-    .to_cdr();
+    );
+    let valid = odom0.to_cdr();
     std::thread::sleep(Duration::from_secs(3));
     for _ in 0..2 {
         for (_, b) in hostile_payloads(&valid) {
@@ -135,6 +135,11 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
             std::thread::sleep(Duration::from_millis(30));
         }
     }
+    // And a well-formed odometry, stamped now, whose position is NaN.
+    let mut nan = odom0.clone();
+    nan.header.stamp = tandem_ros::robot_node::now_stamp();
+    nan.pose.pose.position.x = f64::NAN;
+    hp.put(nan.to_cdr()).wait().unwrap();
     std::thread::sleep(Duration::from_secs(15));
     // Commands were moving the robots.
     let moving = logs[0]
@@ -232,11 +237,9 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
         live["lost_robots"][0]["since_s"].as_f64().unwrap() > 15.0,
         "{live}"
     );
-    // All forty malformed odometry samples dropped and counted against r1, none against r2.
-    assert!(
-        live["measurements_dropped"][0].as_u64().unwrap() >= 40,
-        "{live}"
-    );
+    // All forty malformed odometry samples and the NaN one dropped and counted against r1,
+    // none against r2.
+    assert_eq!(live["measurements_dropped"][0], 41, "{live}");
     assert_eq!(live["measurements_dropped"][1], 0, "{live}");
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     let header = csv.lines().next().unwrap();
