@@ -748,9 +748,10 @@ impl Fleet {
 /// the wall clock) and resets the estimate.
 pub const MAX_EXTRA_DELAY_S: f64 = 0.05;
 
-/// How fast [`StampDelay`]'s least delay may rise \[s per s\] (a drifting or adjusted clock
-/// is followed at 1 ms per second, far above a real clock's drift).
-pub const DELAY_LEAK: f64 = 1e-3;
+/// How fast [`StampDelay`]'s least delay may rise \[s per s\]: 100 µs per second follows two
+/// free-running clocks apart by up to 100 ppm (crystals are within ±50 ppm), while the
+/// estimate between two of the fastest samples stays within a few microseconds.
+pub const DELAY_LEAK: f64 = 1e-4;
 
 /// When a stamped measurement was taken, in the receiver's clock, from the sender's stamps:
 /// the delay `receipt - stamp` (any clock offset included) is compared with the least delay
@@ -1424,7 +1425,7 @@ mod tests {
 
     /// A sender 1000 s ahead of this clock, 2 ms of transport at best: a sample held up
     /// 7 ms more is dated 7 ms before its receipt, one on time at its receipt; a zero stamp
-    /// and a clock jump mean "taken at receipt"; the least delay rises by 1 ms a second.
+    /// and a clock jump mean "taken at receipt"; the least delay rises by 100 us a second.
     #[test]
     fn stamp_delay_dates_late_samples_by_their_stamps() {
         use crate::wire::msg::Time;
@@ -1443,9 +1444,9 @@ mod tests {
         let inst = |k: u64| t0 + Duration::from_millis(20 * k);
         assert_eq!(d.extra(&stamp(at(0)), recv(0, 0), inst(0)), 0.0);
         assert_eq!(d.extra(&stamp(at(1)), recv(1, 0), inst(1)), 0.0);
-        // (Less the 20 us the least rose by over the 20 ms since the last sample.)
+        // (Less the 2 us the least rose by over the 20 ms since the last sample.)
         let late = d.extra(&stamp(at(2)), recv(2, 7 * ms), inst(2));
-        assert!((late - 0.007).abs() < 2.1e-5, "{late}");
+        assert!((late - 0.007).abs() < 2.1e-6, "{late}");
         let on_time = d.extra(&stamp(at(3)), recv(3, 0), inst(3));
         assert!(on_time.abs() < 1e-9, "{on_time}");
         assert_eq!(d.extra(&Time::default(), recv(4, 0), inst(4)), 0.0);
@@ -1455,8 +1456,8 @@ mod tests {
             0.0
         );
         let after = d.extra(&stamp(at(6) - 10_000 * ms), recv(6, 3 * ms), inst(6));
-        assert!((after - 0.003).abs() < 2.1e-5, "{after}");
-        // One second without a new least: the least rose by 1 ms.
+        assert!((after - 0.003).abs() < 2.1e-6, "{after}");
+        // One second without a new least: the least rose by 100 us.
         let mut d = StampDelay::default();
         d.extra(&stamp(at(0)), recv(0, 0), t0);
         let x = d.extra(
@@ -1464,7 +1465,7 @@ mod tests {
             recv(50, 5 * ms),
             t0 + Duration::from_secs(1),
         );
-        assert!((x - 0.004).abs() < 1e-6, "{x}");
+        assert!((x - 0.0049).abs() < 1e-6, "{x}");
     }
 
     #[test]
