@@ -2,7 +2,10 @@
 //! node at a 10 ms control period, across processes on loopback, and `tandem simulate`'s
 //! engine on the same scenario. After settling, every formation error of the live run (and
 //! each robot's tracking error) stays within twice the simulated one: the transport, the
-//! odometry's 50 Hz rate and the loop's timing cost at most a factor of two.
+//! odometry's 50 Hz rate and the loop's timing cost at most a factor of two. The tightest is
+//! the bearing: 1.5e-5 rad simulated at the settling time, 7.5 µm of relative position.
+//! `TANDEM_ROS_KEEP_OUT=DIR` keeps the live run's outputs there, to compare its
+//! `timeseries.csv` with `tandem simulate`'s.
 
 mod common;
 
@@ -77,7 +80,7 @@ fn live_pair_at_10_ms_stays_within_twice_the_simulated_errors() {
     assert_eq!(summary["verdict"], "pass", "{stdout}");
 
     let mut lines = Vec::new();
-    let mut worse = Vec::new();
+    let mut within = Vec::new();
     for (k, s) in [
         ("xc", &sim_pair.errors.xc),
         ("yc", &sim_pair.errors.yc),
@@ -91,13 +94,13 @@ fn live_pair_at_10_ms_stays_within_twice_the_simulated_errors() {
             "{k}: live {l:.3e}, simulated {:.3e}",
             s.max_abs_after_settling
         ));
-        worse.push((k, l <= 2.0 * s.max_abs_after_settling));
+        within.push(l <= 2.0 * s.max_abs_after_settling);
     }
     if let Ok(keep) = std::env::var("TANDEM_ROS_KEEP_OUT") {
         let _ = std::fs::rename(&out, keep);
     }
     assert!(
-        worse.iter().all(|w| w.1),
+        within.iter().all(|w| *w),
         "live max |e| after settling above twice the simulated:\n{}",
         lines.join("\n")
     );
