@@ -641,7 +641,7 @@ fn zero_all(cmd: &[CmdPublisher]) {
 
 /// Send zero commands to every robot of the running formation, if one runs (for a panic
 /// hook: the binary installs one that calls this before it exits). Every later command of
-/// this process is a stop too, and the call returns after [`EMERGENCY_FLUSH_S`] so that the
+/// this process is a stop too, and the call returns after 0.2 s (`EMERGENCY_FLUSH_S`) so that the
 /// transport has sent the stops when the process exits.
 pub fn emergency_stop() {
     HALTED.store(true, Ordering::SeqCst);
