@@ -311,6 +311,17 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
 
 #[test]
 fn sigint_sends_zero_commands_and_still_writes_the_outputs() {
+    a_signal_stops_the_fleet("-INT");
+}
+
+#[test]
+fn sigterm_sends_zero_commands_and_still_writes_the_outputs() {
+    a_signal_stops_the_fleet("-TERM");
+}
+
+/// `signal` (a `kill` option) to a running formation: zero commands to every robot (the last
+/// command each robot heard), exit 0, the outputs written, the run marked interrupted.
+fn a_signal_stops_the_fleet(signal: &str) {
     let port = free_port();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("int");
@@ -389,7 +400,7 @@ fn sigint_sends_zero_commands_and_still_writes_the_outputs() {
     }
     let pid = formation.0.as_ref().unwrap().id().to_string();
     let st = std::process::Command::new("kill")
-        .args(["-INT", &pid])
+        .args([signal, &pid])
         .status()
         .unwrap();
     assert!(st.success());
