@@ -111,11 +111,9 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
     // Malformed odometry on r1's topic from an independent session, twice each of twenty
     // kinds (NaN and infinities among them): dropped, the run goes on.
     let hostile = raw_session(&ep(port));
-    let hp = hostile
-        .declare_publisher(topic_keyexpr::<Odometry>(0, "/r1/odom").unwrap())
-        .wait()
-        .unwrap();
-    let valid = tandem_ros::robot_node::odometry_of(
+    let hp =
+        common::blocking_publisher(&hostile, topic_keyexpr::<Odometry>(0, "/r1/odom").unwrap());
+    let odom0 = tandem_ros::robot_node::odometry_of(
         "r1",
         &tandem_ros::sim::SimRobot::from_scenario(
             &tandem_scenario::Scenario::builtin()
@@ -128,8 +126,8 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
         .unwrap()
         .state(),
         tandem_ros::wire::msg::Time::default(),
-    )
-    .to_cdr();
+    );
+    let valid = odom0.to_cdr();
     std::thread::sleep(Duration::from_secs(3));
     for _ in 0..2 {
         for (_, b) in hostile_payloads(&valid) {
@@ -137,6 +135,11 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
             std::thread::sleep(Duration::from_millis(30));
         }
     }
+    // And a well-formed odometry, stamped now, whose position is NaN.
+    let mut nan = odom0.clone();
+    nan.header.stamp = tandem_ros::robot_node::now_stamp();
+    nan.pose.pose.position.x = f64::NAN;
+    hp.put(nan.to_cdr()).wait().unwrap();
     std::thread::sleep(Duration::from_secs(15));
     // Commands were moving the robots.
     let moving = logs[0]
@@ -234,11 +237,9 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
         live["lost_robots"][0]["since_s"].as_f64().unwrap() > 15.0,
         "{live}"
     );
-    // All forty malformed odometry samples dropped and counted against r1, none against r2.
-    assert!(
-        live["measurements_dropped"][0].as_u64().unwrap() >= 40,
-        "{live}"
-    );
+    // All forty malformed odometry samples and the NaN one dropped and counted against r1,
+    // none against r2.
+    assert_eq!(live["measurements_dropped"][0], 41, "{live}");
     assert_eq!(live["measurements_dropped"][1], 0, "{live}");
     let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
     let header = csv.lines().next().unwrap();
@@ -310,6 +311,17 @@ fn live_formation_converges_and_a_lost_robot_stops_the_fleet() {
 
 #[test]
 fn sigint_sends_zero_commands_and_still_writes_the_outputs() {
+    a_signal_stops_the_fleet("-INT");
+}
+
+#[test]
+fn sigterm_sends_zero_commands_and_still_writes_the_outputs() {
+    a_signal_stops_the_fleet("-TERM");
+}
+
+/// `signal` (a `kill` option) to a running formation: zero commands to every robot (the last
+/// command each robot heard), exit 0, the outputs written, the run marked interrupted.
+fn a_signal_stops_the_fleet(signal: &str) {
     let port = free_port();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("int");
@@ -388,7 +400,7 @@ fn sigint_sends_zero_commands_and_still_writes_the_outputs() {
     }
     let pid = formation.0.as_ref().unwrap().id().to_string();
     let st = std::process::Command::new("kill")
-        .args(["-INT", &pid])
+        .args([signal, &pid])
         .status()
         .unwrap();
     assert!(st.success());
@@ -510,7 +522,7 @@ enabled = true
     std::thread::sleep(Duration::from_secs(6));
     let hostile = raw_session(&ep(port));
     let pose_key = topic_keyexpr::<PoseStamped>(0, "/d2/pose").unwrap();
-    let hp = hostile.declare_publisher(pose_key).wait().unwrap();
+    let hp = common::blocking_publisher(&hostile, pose_key);
     let far = PoseStamped {
         header: Header {
             stamp: Time::default(),
@@ -523,10 +535,7 @@ enabled = true
         std::thread::sleep(Duration::from_millis(30));
     }
     hp.put(far.to_cdr()).wait().unwrap();
-    let tp = hostile
-        .declare_publisher(topic_keyexpr::<Odometry>(0, "/t/odom").unwrap())
-        .wait()
-        .unwrap();
+    let tp = common::blocking_publisher(&hostile, topic_keyexpr::<Odometry>(0, "/t/odom").unwrap());
     let wrong = tandem_ros::robot_node::odometry_in(
         "t/odom",
         "t/base_link",
