@@ -339,3 +339,99 @@ fn regression_output_files_respect_the_umask() {
         & 0o777;
     assert_eq!(mode, 0o666 & !umask(), "{mode:o}");
 }
+
+/// `tune --export` writes the one design for its target: the gains are those of
+/// `tune --json`, the file is written whole with `--export-out`, and the period mismatch and
+/// a list of designs are refused or warned about in one line.
+#[test]
+fn tune_export_writes_the_json_design_for_its_target() {
+    let base = [
+        "tune",
+        "--plant",
+        "seed-right",
+        "--method",
+        "fastest",
+        "--control-period",
+        "0.001",
+    ];
+    let json = tandem().args(base).arg("--json").output().unwrap();
+    assert!(json.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    let (kp, ki) = (
+        v["designs"][0]["kp"].as_f64().unwrap(),
+        v["designs"][0]["ki"].as_f64().unwrap(),
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("pid.yaml");
+    let out = tandem()
+        .args(base)
+        .args([
+            "--export",
+            "ros2-control",
+            "--joint",
+            "right_wheel",
+            "--export-out",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&file).unwrap();
+    let line = |key: &str| -> f64 {
+        text.lines()
+            .find_map(|l| l.trim().strip_prefix(&format!("{key}: ")))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert_eq!((line("p"), line("i")), (kp, ki));
+    let h = tandem()
+        .args(base)
+        .args(["--export", "c-header", "--export-period", "0.002"])
+        .output()
+        .unwrap();
+    assert!(h.status.success());
+    let stderr = String::from_utf8_lossy(&h.stderr);
+    assert!(
+        stderr.contains("warning: the target's loop period 0.002 s"),
+        "{stderr}"
+    );
+    assert!(String::from_utf8_lossy(&h.stdout).contains("#define TANDEM_PI_TS (2e-3)"));
+    for (args, needle) in [
+        (
+            &["--method", "all", "--export", "rust"][..],
+            "exactly one design",
+        ),
+        (
+            &["--method", "sigma", "--export", "rust"][..],
+            "needs the loop period",
+        ),
+        (
+            &[
+                "--method",
+                "sigma",
+                "--export",
+                "yaml",
+                "--control-period",
+                "0.001",
+            ][..],
+            "unknown target 'yaml'",
+        ),
+    ] {
+        let out = tandem()
+            .args(["tune", "--plant", "seed-right"])
+            .args(args)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            e.contains(needle) && e.lines().count() == 1,
+            "{args:?}: {e}"
+        );
+    }
+}

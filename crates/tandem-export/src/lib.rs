@@ -140,10 +140,10 @@ fn provenance(w: &WheelLoop, comment: &str) -> String {
          {comment}   with k = {} (rad/s)/V, h = {} s, T = {} s; loop period Ts = {} s.\n",
         w.name,
         w.method,
-        lit(w.plant.k()),
-        lit(w.plant.h()),
-        lit(w.plant.t()),
-        lit(w.sample_period)
+        w.plant.k(),
+        w.plant.h(),
+        w.plant.t(),
+        w.sample_period
     )
 }
 
@@ -271,7 +271,7 @@ fn c_header(wheels: &[WheelLoop]) -> String {
     let many = wheels.len() > 1;
     let mut s = String::from(
         "/* PI wheel-speed loops, written by tandem. Units: KP [V/(rad/s)], KI [V/rad],\n\
-         * TS [s], U_MIN and U_MAX [V]; reference and measurement in rad/s, output in V.\n",
+         \x20* TS [s], U_MIN and U_MAX [V]; reference and measurement in rad/s, output in V.\n",
     );
     let _ = writeln!(s, " * Discretisation: {DISCRETISATION}.");
     for w in wheels {

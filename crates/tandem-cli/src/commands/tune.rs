@@ -23,6 +23,41 @@ pub struct Args {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+    #[command(flatten)]
+    export: ExportArgs,
+}
+
+/// `--export TARGET`: the one design as a file for the controller that runs it.
+#[derive(clap::Args, Debug)]
+struct ExportArgs {
+    /// Print the design as a file for its target instead of a table: ros2-control (a
+    /// pid_controller parameter YAML), tandem-pi (TOML), rust (consts) or c-header. Needs
+    /// exactly one stable design and a loop period (--control-period or --export-period).
+    #[arg(long, value_name = "TARGET")]
+    export: Option<String>,
+    /// Write the export to this file (atomically) instead of stdout.
+    #[arg(long, value_name = "FILE", requires = "export")]
+    export_out: Option<std::path::PathBuf>,
+    /// The target's loop period [s] (default: --control-period, the period the design was
+    /// analysed at); a warning when the two differ by more than 10 %.
+    #[arg(
+        long,
+        value_name = "TS",
+        requires = "export",
+        allow_negative_numbers = true
+    )]
+    export_period: Option<f64>,
+    /// The command's limit [V]: the output clamp and the integral clamp, > 0.
+    #[arg(
+        long,
+        default_value_t = 12.0,
+        requires = "export",
+        allow_negative_numbers = true
+    )]
+    voltage_limit: f64,
+    /// The wheel's joint name in the exported file (an identifier).
+    #[arg(long, default_value = "wheel", requires = "export")]
+    joint: String,
 }
 
 pub fn run(a: &Args) -> Result<()> {
@@ -35,6 +70,9 @@ pub fn run(a: &Args) -> Result<()> {
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
+    if let Some(target) = &a.export.export {
+        return export(a, target, &plant, &m.analyses, opts.control_period);
+    }
     let report = tandem_tuning::pipeline::TuneReport::new(&name, &ctx, &m, &opts)?;
     if a.json {
         print!("{}", super::json_text(&report)?);
@@ -290,4 +328,81 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
             })
             .unwrap_or_else(|| "continuous".to_string())
     );
+}
+
+/// `--export`: the one stable design written for its target.
+fn export(
+    a: &Args,
+    target: &str,
+    plant: &tandem_plant::Fopdt,
+    analyses: &[Analysis],
+    design_period: Option<f64>,
+) -> Result<()> {
+    use anyhow::{bail, Context};
+    let names: Vec<&str> = tandem_export::Target::ALL.iter().map(|t| t.0).collect();
+    let Some(t) = tandem_export::Target::parse(target) else {
+        bail!(
+            "--export: unknown target '{target}': accepted {}",
+            names.join(", ")
+        );
+    };
+    let [design] = analyses else {
+        bail!(
+            "--export needs exactly one design, got {}: name one method (e.g. --method fastest)",
+            analyses.len()
+        );
+    };
+    if !design.report.stable {
+        bail!(
+            "--export: the {} design is not stable",
+            design.report.method
+        );
+    }
+    let e = &a.export;
+    if let Some(p) = e.export_period {
+        if !(p.is_finite() && p > 0.0) {
+            bail!("--export-period must be a finite number of seconds > 0, got {p}");
+        }
+    }
+    let period = match (e.export_period, design_period) {
+        (Some(p), Some(d)) => {
+            if let Some(rel) = tandem_export::period_mismatch(d, p) {
+                eprintln!(
+                    "warning: the target's loop period {p} s differs from the {d} s the design \
+                     was analysed at by {:.0} %: its margins and settling time hold for {d} s",
+                    100.0 * rel
+                );
+            }
+            p
+        }
+        (Some(p), None) => {
+            eprintln!(
+                "warning: the design was analysed as a continuous PI; add --control-period {p} \
+                 to analyse the digital loop the target runs"
+            );
+            p
+        }
+        (None, Some(d)) => d,
+        (None, None) => bail!(
+            "--export needs the loop period: --control-period TS (the design is then analysed \
+             at it) or --export-period TS"
+        ),
+    };
+    let wheel = tandem_export::WheelLoop {
+        name: e.joint.clone(),
+        plant: *plant,
+        method: design.report.method.to_string(),
+        gains: tandem_pi::PiGains::new(design.report.kp, design.report.ki)?,
+        sample_period: period,
+        voltage_limit: e.voltage_limit,
+    };
+    let text = tandem_export::export(t, &[wheel]).context("--export")?;
+    match &e.export_out {
+        Some(path) => {
+            super::write_file(path, &text)?;
+            eprintln!("wrote {target} export: {}", path.display());
+        }
+        None => print!("{text}"),
+    }
+    Ok(())
 }
