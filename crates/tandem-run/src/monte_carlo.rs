@@ -19,7 +19,7 @@ use tandem_plant::Uncertainty;
 use tandem_report::{line_plot_svg, LinePlot, ReportError, Series};
 use tandem_robot::engine::Discard;
 use tandem_robot::{FormationConfig, Summary, WheelSetup};
-use tandem_scenario::Scenario;
+use tandem_scenario::{Scenario, ValidScenario};
 
 use crate::RunError;
 
@@ -206,19 +206,63 @@ pub fn monte_carlo(
     progress: impl Fn(usize) + Sync,
 ) -> Result<MonteCarloReport, RunError> {
     let spread: Uncertainty = spread.into();
-    let redrawn = AtomicUsize::new(0);
     check_runs(runs)?;
     // Validated (and so tuned) once: every run keeps the nominal design and only swaps the
     // plants it simulates.
     let nominal = scenario.validate()?;
-    let reference = nominal
-        .config()
-        .robots
-        .first()
-        .map(|r| r.actuators()[0].design);
     let start = Instant::now();
+    let shard = shard_of(&nominal, 0..runs, seed, &spread, progress)?;
+    assemble(
+        &nominal,
+        runs,
+        seed,
+        spread,
+        vec![shard],
+        start.elapsed().as_secs_f64(),
+    )
+}
+
+/// The runs `range` of a study of `runs` runs: what [`monte_carlo`] computes for those
+/// indices, the same whichever shard they fall in (run `i` draws from `(seed, i)`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct McShard {
+    /// One entry per run of the range, in index order.
+    pub per_run: Vec<McRun>,
+    /// Draws rejected and redrawn in the range (unstable or invalid plants).
+    pub redrawn: usize,
+}
+
+/// Run the indices `range` (within `0..runs`) of a study, for studies split over processes
+/// or machines; [`assemble`] joins the shards into the report [`monte_carlo`] gives.
+pub fn monte_carlo_shard(
+    scenario: &Scenario,
+    range: std::ops::Range<usize>,
+    runs: usize,
+    seed: u64,
+    spread: &Uncertainty,
+    progress: impl Fn(usize) + Sync,
+) -> Result<McShard, RunError> {
+    check_runs(runs)?;
+    if range.start > range.end || range.end > runs {
+        return Err(RunError::MonteCarlo(format!(
+            "shard {}..{} is not within the study's 0..{runs} runs",
+            range.start, range.end
+        )));
+    }
+    shard_of(&scenario.validate()?, range, seed, spread, progress)
+}
+
+/// The runs `range` of the validated nominal scenario.
+fn shard_of(
+    nominal: &ValidScenario,
+    range: std::ops::Range<usize>,
+    seed: u64,
+    spread: &Uncertainty,
+    progress: impl Fn(usize) + Sync,
+) -> Result<McShard, RunError> {
+    let redrawn = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let per_run = (0..runs)
+    let per_run = range
         .into_par_iter()
         .map(|i| {
             let mut rng = run_rng(seed, i);
@@ -247,6 +291,38 @@ pub fn monte_carlo(
             Ok(run)
         })
         .collect::<Result<Vec<McRun>, RunError>>()?;
+    Ok(McShard {
+        per_run,
+        redrawn: redrawn.into_inner(),
+    })
+}
+
+/// The report of a study of `runs` runs of `nominal` (the scenario validated as it is) from
+/// shards that together hold every index `0..runs` once (in any order); `compute_time_s` is
+/// what the caller measured.
+pub fn assemble(
+    nominal: &ValidScenario,
+    runs: usize,
+    seed: u64,
+    spread: Uncertainty,
+    shards: Vec<McShard>,
+    compute_time_s: f64,
+) -> Result<MonteCarloReport, RunError> {
+    check_runs(runs)?;
+    let reference = nominal
+        .config()
+        .robots
+        .first()
+        .map(|r| r.actuators()[0].design);
+    let redrawn = shards.iter().map(|s| s.redrawn).sum();
+    let mut per_run: Vec<McRun> = shards.into_iter().flat_map(|s| s.per_run).collect();
+    per_run.sort_by_key(|r| r.run);
+    if per_run.len() != runs || per_run.iter().enumerate().any(|(i, r)| r.run != i) {
+        return Err(RunError::MonteCarlo(format!(
+            "the shards hold {} runs, not each of the study's 0..{runs} once",
+            per_run.len()
+        )));
+    }
     let frac =
         |f: &dyn Fn(&McRun) -> bool| per_run.iter().filter(|r| f(r)).count() as f64 / runs as f64;
     let col = |f: fn(&McRun) -> f64| Percentiles::of(per_run.iter().map(f).collect());
@@ -267,7 +343,7 @@ pub fn monte_carlo(
             None => spread.widths(&tandem_plant::Fopdt::seed_right()),
         },
         distribution: spread,
-        redrawn: redrawn.into_inner(),
+        redrawn,
         pass_rate: frac(&|r| r.passed),
         collision_rate: frac(&|r| r.collision),
         max_position_error_m: col(|r| r.max_position_error_m),
@@ -279,7 +355,7 @@ pub fn monte_carlo(
             .iter()
             .map(|r| r.min_distance_m)
             .fold(f64::INFINITY, f64::min),
-        compute_time_s: start.elapsed().as_secs_f64(),
+        compute_time_s,
         per_run,
     })
 }

@@ -1,0 +1,631 @@
+//! `tandem._tandem`: the native half of the `tandem` Python package (distribution
+//! `tandem-robotics`).
+//!
+//! A thin layer over the library calls the CLI makes: every function validates its options
+//! exactly as the matching subcommand does (the CLI's own `plant_args.rs`, compiled in here),
+//! calls the same pipeline, and returns the same report, converted from its
+//! `serde_json::Value` into Python objects, so that `to_dict()` in Python equals what
+//! `tandem ... --json` prints. Arrays cross as bytes of native-endian `f64` (NumPy reads them
+//! with `frombuffer`, without a copy).
+//!
+//! Long calls run on a worker thread with the GIL released; the calling thread checks for
+//! signals every 50 ms and, on Ctrl-C, raises the signal's exception after asking the work to
+//! stop (tune, step, region and simulate stop within milliseconds; identify and Monte Carlo
+//! studies stop when they end). Units: SI and radians.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::Duration;
+
+use anyhow::Context;
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyRuntimeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyList, PyString};
+use serde_json::Value;
+use tandem_ident::IdentError;
+use tandem_tuning::analysis::PlantContext;
+use tandem_tuning::TuningError;
+
+// The CLI's flag validation, byte for byte: the same checks and the same one-line messages,
+// without depending on the binary crate.
+#[allow(dead_code)]
+#[path = "../../tandem-cli/src/plant_args.rs"]
+mod plant_args;
+#[allow(dead_code)]
+#[path = "../../tandem-cli/src/table.rs"]
+mod table;
+
+mod options;
+mod shards;
+
+use options::Kw;
+
+create_exception!(
+    _tandem,
+    TandemError,
+    PyException,
+    "Base class of tandem's errors."
+);
+create_exception!(
+    _tandem,
+    InvalidInput,
+    TandemError,
+    "The input was refused: a bad plant, option, array or scenario (the CLI's message)."
+);
+create_exception!(
+    _tandem,
+    NotConverged,
+    TandemError,
+    "No answer was found: an infeasible design constraint, or a record the model cannot fit."
+);
+
+/// The CLI's one-line form of an error chain: contexts joined by ": ", whitespace folded.
+fn one_line(e: &anyhow::Error) -> String {
+    format!("{e:#}")
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Whether an error means "no answer exists or was found" rather than "bad input".
+fn is_not_converged(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        let tuning = c
+            .downcast_ref::<TuningError>()
+            .or_else(|| c.downcast_ref::<Explained>().map(|x| &x.inner));
+        if let Some(t) = tuning {
+            return matches!(
+                t,
+                TuningError::Infeasible { .. } | TuningError::NoSigmaDesign(_)
+            );
+        }
+        if let Some(i) = c.downcast_ref::<IdentError>() {
+            return matches!(
+                i,
+                IdentError::NoFit { .. }
+                    | IdentError::NoResponse { .. }
+                    | IdentError::NonFiniteFit { .. }
+            );
+        }
+        false
+    })
+}
+
+fn is_cancelled(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<TuningError>(),
+            Some(TuningError::Cancelled { .. })
+        ) || matches!(
+            c.downcast_ref::<tandem_robot::RobotError>(),
+            Some(tandem_robot::RobotError::Cancelled { .. })
+        )
+    })
+}
+
+/// A library error as a Python exception with the CLI's message.
+fn py_err(e: anyhow::Error) -> PyErr {
+    let msg = one_line(&e);
+    if is_cancelled(&e) {
+        PyKeyboardInterrupt::new_err(msg)
+    } else if is_not_converged(&e) {
+        NotConverged::new_err(msg)
+    } else {
+        InvalidInput::new_err(msg)
+    }
+}
+
+/// The CLI's `explain` (commands/mod.rs): a tuning error with the constraints named by
+/// their flags; the typed error stays in the chain (for [`is_not_converged`]).
+fn explain(e: TuningError) -> anyhow::Error {
+    fn flag(c: &'static str) -> &'static str {
+        match c {
+            "max_overshoot_pct" => "--max-overshoot",
+            "max_ms" => "--max-ms",
+            "uncertainty" => "--uncertainty",
+            "gain_tolerance" => "--gain-tolerance",
+            "settling_band" => "--settling-band",
+            other => other,
+        }
+    }
+    let text = match &e {
+        TuningError::Method { method, source } => match source.as_ref() {
+            TuningError::Infeasible { constraint, detail } => format!(
+                "method '{method}': no stable PI meets the constraint {}: {detail}",
+                flag(constraint)
+            ),
+            other => format!("method '{method}': {other}"),
+        },
+        TuningError::Infeasible { constraint, detail } => format!(
+            "no stable PI meets the constraint {}: {detail}",
+            flag(constraint)
+        ),
+        _ => return e.into(),
+    };
+    let inner = match e {
+        TuningError::Method { source, .. } => *source,
+        e => e,
+    };
+    Explained { text, inner }.into()
+}
+
+/// A tuning error re-worded for the CLI, with the library's error as its typed payload.
+#[derive(Debug, thiserror::Error)]
+#[error("{text}")]
+struct Explained {
+    text: String,
+    inner: TuningError,
+}
+
+/// Run `work` on a worker thread with the GIL released, checking for signals every 50 ms;
+/// on a signal's exception, set the stop flag, wait for the work and raise that exception.
+fn interruptible<T, F>(py: Python<'_>, work: F) -> PyResult<T>
+where
+    T: Send,
+    F: FnOnce(&AtomicBool) -> anyhow::Result<T> + Send,
+{
+    let stop = AtomicBool::new(false);
+    let mut interrupted: Option<PyErr> = None;
+    let out = std::thread::scope(|s| {
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let stop_ref = &stop;
+        let handle = s.spawn(move || {
+            let r = work(stop_ref);
+            let _ = tx.send(());
+            r
+        });
+        let mut rx = rx;
+        loop {
+            // The receiver moves in and out: it is Send, not Sync.
+            let (back, done) = py.detach(move || {
+                let done = match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(()) | Err(RecvTimeoutError::Disconnected) => true,
+                    Err(RecvTimeoutError::Timeout) => false,
+                };
+                (rx, done)
+            });
+            rx = back;
+            if done {
+                break;
+            }
+            if interrupted.is_none() {
+                if let Err(e) = py.check_signals() {
+                    stop.store(true, Ordering::Relaxed);
+                    interrupted = Some(e);
+                }
+            }
+        }
+        py.detach(|| handle.join())
+    });
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
+    match out {
+        Ok(r) => r.map_err(py_err),
+        Err(_) => Err(PyRuntimeError::new_err(
+            "internal error: the computation panicked (please report it)",
+        )),
+    }
+}
+
+/// A JSON value as Python objects: objects as dicts, arrays as lists, numbers as int or
+/// float, null as None (what `json.loads` of the CLI's text gives).
+fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => {
+            if let Some(i) = n.as_i64() {
+                i.into_pyobject(py)?.into_any()
+            } else if let Some(u) = n.as_u64() {
+                u.into_pyobject(py)?.into_any()
+            } else {
+                PyFloat::new(py, n.as_f64().unwrap_or(f64::NAN)).into_any()
+            }
+        }
+        Value::String(s) => PyString::new(py, s).into_any(),
+        Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        Value::Object(m) => {
+            let d = PyDict::new(py);
+            for (k, x) in m {
+                d.set_item(k, to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+/// A report as Python objects, through the same `serde_json::Value` the CLI prints.
+fn report_to_py<'py, T: serde::Serialize>(py: Python<'py>, r: &T) -> PyResult<Bound<'py, PyAny>> {
+    let v = serde_json::to_value(r)
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot encode the report: {e}")))?;
+    to_py(py, &v)
+}
+
+/// `f64` samples as bytes (native endian) for `numpy.frombuffer`.
+fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
+    let mut out = Vec::with_capacity(v.len() * 8);
+    for x in v {
+        out.extend_from_slice(&x.to_ne_bytes());
+    }
+    PyBytes::new(py, &out)
+}
+
+/// Bytes of native-endian `f64` back to numbers (`numpy.ndarray.tobytes()` of float64).
+fn bytes_f64(what: &str, b: &[u8]) -> PyResult<Vec<f64>> {
+    if !b.len().is_multiple_of(8) {
+        return Err(InvalidInput::new_err(format!(
+            "{what}: {} bytes is not a whole number of float64 samples",
+            b.len()
+        )));
+    }
+    Ok(b.chunks_exact(8)
+        .map(|c| {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(c);
+            f64::from_ne_bytes(a)
+        })
+        .collect())
+}
+
+/// Validated plant (k, h, T) from a built-in name or from the three numbers.
+#[pyfunction]
+#[pyo3(signature = (options))]
+fn plant(options: &Bound<'_, PyDict>) -> PyResult<(String, f64, f64, f64)> {
+    let mut kw = Kw::new(options)?;
+    let p = kw.plant_args()?;
+    kw.finish()?;
+    let (name, q) = p.resolve().map_err(py_err)?;
+    Ok((name, q.k(), q.h(), q.t()))
+}
+
+/// `tandem tune --json` with the flags of `options` (`plant`/`k`/`h`/`T`/`from`, `method`,
+/// the rule and simulation flags, with `_` for `-`).
+#[pyfunction]
+fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyAny>> {
+    let mut kw = Kw::new(options)?;
+    let p = kw.plant_args()?;
+    let method = kw.string("method")?.unwrap_or_else(|| "all".into());
+    let rules = kw.rule_args()?;
+    let sim = kw.sim_args()?;
+    kw.finish()?;
+    let report = interruptible(py, |stop| {
+        let (name, plant) = p.resolve()?;
+        let mut opts = sim.options_for(&plant, false)?;
+        opts.round_digits = rules.round_digits;
+        let pbox = rules.plant_box(&plant, p.from.as_deref())?;
+        let methods = rules.methods_for(&method, opts.settling_band, pbox)?;
+        let ctx = PlantContext::new(&plant);
+        let m = tandem_tuning::pipeline::analyse_methods_until(
+            &ctx,
+            &methods,
+            &opts,
+            pbox.as_ref(),
+            stop,
+        )
+        .map_err(explain)?;
+        Ok(tandem_tuning::pipeline::TuneReport::new(
+            &name, &ctx, &m, &opts,
+        )?)
+    })?;
+    report_to_py(py, &report)
+}
+
+/// One design's sampled responses: method, then t, y, u (reference step) and t, yd, ud (load
+/// step), each as float64 bytes.
+type Curves<'py> = (
+    String,
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+);
+
+/// `tandem step --json` (the metrics) plus every stable design's recorded responses.
+#[pyfunction]
+fn step<'py>(
+    py: Python<'py>,
+    options: &Bound<'py, PyDict>,
+) -> PyResult<(Bound<'py, PyAny>, Vec<Curves<'py>>)> {
+    let mut kw = Kw::new(options)?;
+    let p = kw.plant_args()?;
+    let method = kw.string("methods")?.unwrap_or_else(|| "all".into());
+    let rules = kw.rule_args()?;
+    let sim = kw.sim_args()?;
+    kw.finish()?;
+    let (report, m) = interruptible(py, |stop| {
+        let (name, plant) = p.resolve()?;
+        let mut opts = sim.options_for(&plant, true)?;
+        opts.round_digits = rules.round_digits;
+        let pbox = rules.plant_box(&plant, p.from.as_deref())?;
+        let methods = rules.methods_for(&method, opts.settling_band, pbox)?;
+        let ctx = PlantContext::new(&plant);
+        let m = tandem_tuning::pipeline::analyse_methods_until(
+            &ctx,
+            &methods,
+            &opts,
+            pbox.as_ref(),
+            stop,
+        )
+        .map_err(explain)?;
+        let report = tandem_tuning::pipeline::StepReport::new(&name, &plant, &m);
+        Ok((report, m))
+    })?;
+    let curves = m
+        .analyses
+        .iter()
+        .map(|a| {
+            (
+                a.report.method.to_string(),
+                f64_bytes(py, &a.servo.t),
+                f64_bytes(py, &a.servo.y),
+                f64_bytes(py, &a.servo.u),
+                f64_bytes(py, &a.regulator.t),
+                f64_bytes(py, &a.regulator.y),
+                f64_bytes(py, &a.regulator.u),
+            )
+        })
+        .collect();
+    Ok((report_to_py(py, &report)?, curves))
+}
+
+/// `tandem region --json`: `sigma` (a list of decay levels [1/s]), `methods`, `points` and the
+/// rule flags.
+#[pyfunction]
+fn region<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyAny>> {
+    use tandem_tuning::pipeline::{default_region_levels, RegionReport, REGION_POINTS};
+    let mut kw = Kw::new(options)?;
+    let p = kw.plant_args()?;
+    let sigma = kw.f64_list("sigma")?;
+    let methods_text = kw.string("methods")?.unwrap_or_else(|| "all".into());
+    let points = kw.usize("points")?.unwrap_or(240);
+    let rules = kw.rule_args()?;
+    kw.finish()?;
+    let report = interruptible(py, |stop| {
+        let (name, plant) = p.resolve()?;
+        if !REGION_POINTS.contains(&points) {
+            anyhow::bail!(
+                "--points must be in 8..={} (memory bound), got {points}",
+                REGION_POINTS.end()
+            );
+        }
+        // The CLI's `levels` (commands/region.rs).
+        let levels = match &sigma {
+            Some(l) => {
+                for &v in l {
+                    if !(v.is_finite() && v >= 0.0) {
+                        anyhow::bail!(
+                            "--sigma: decay levels must be finite and >= 0 (1/s), got {v}"
+                        );
+                    }
+                }
+                l.clone()
+            }
+            None => default_region_levels(&plant),
+        };
+        let methods = if methods_text == "none" {
+            Vec::new()
+        } else {
+            rules.methods_for(&methods_text, 0.02, None)?
+        };
+        let single = methods_text
+            .split(',')
+            .filter(|x| !x.trim().is_empty())
+            .count()
+            == 1
+            && methods_text.trim() != "all";
+        RegionReport::new_until(&name, &plant, &levels, points, &methods, single, stop)
+            .map_err(explain)
+    })?;
+    report_to_py(py, &report)
+}
+
+/// `tandem identify --json` on the samples `t`, `u`, `y` (float64 bytes), named `source`,
+/// with the options of the CLI's flags (`swarm`, `iterations`, `seed`, `bounds`, `refine`,
+/// units, `tune` and the rule/simulation flags for it).
+#[pyfunction]
+#[pyo3(signature = (t, u, y, source, options))]
+fn identify<'py>(
+    py: Python<'py>,
+    t: &[u8],
+    u: &[u8],
+    y: &[u8],
+    source: &str,
+    options: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyAny>> {
+    use tandem_ident::identify::Units;
+    use tandem_ident::pso::PsoOptions;
+    use tandem_ident::{Bounds, Dataset, IdentOptions};
+    let (t, u, y) = (bytes_f64("t", t)?, bytes_f64("u", u)?, bytes_f64("y", y)?);
+    let mut kw = Kw::new(options)?;
+    let swarm = kw.usize("swarm")?.unwrap_or(32);
+    let iterations = kw.usize("iterations")?.unwrap_or(120);
+    let seed = kw.u64("seed")?.unwrap_or(1);
+    let bounds = kw.string("bounds")?;
+    let refine = kw.bool("refine")?.unwrap_or(true);
+    let unit = |kw: &mut Kw, key: &'static str, flag: &str, default: &str| -> PyResult<String> {
+        let v = kw.string(key)?.unwrap_or_else(|| default.into());
+        if v.is_empty() || v.chars().count() > 32 || v.chars().any(char::is_control) {
+            return Err(InvalidInput::new_err(format!(
+                "{flag}: a unit label must be 1 to 32 printable characters"
+            )));
+        }
+        Ok(v)
+    };
+    let units = Units {
+        time: unit(&mut kw, "time_unit", "--time-unit", "s")?,
+        input: unit(&mut kw, "input_unit", "--input-unit", "V")?,
+        output: unit(&mut kw, "output_unit", "--output-unit", "rad/s")?,
+    };
+    let tune_list = kw.string("tune")?;
+    let rules = kw.rule_args()?;
+    let sim = kw.sim_args()?;
+    kw.finish()?;
+    let source = source.to_string();
+    let v = interruptible(py, move |_stop| {
+        // The CLI's `flagged` (commands/identify.rs).
+        let flagged = |e: IdentError| -> anyhow::Error {
+            let flag = match &e {
+                IdentError::SwarmSize { .. } => "--swarm",
+                IdentError::Iterations { .. } => "--iterations",
+                IdentError::SwarmWork { .. } => "--swarm/--iterations",
+                IdentError::Bounds(_) => "--bounds",
+                _ => return anyhow::anyhow!(e),
+            };
+            anyhow::anyhow!(e).context(flag)
+        };
+        let bounds = match &bounds {
+            Some(s) => Bounds::parse(s).map_err(|e| flagged(e.into()))?,
+            None => Bounds::default(),
+        };
+        let opts = IdentOptions {
+            pso: PsoOptions {
+                swarm,
+                iterations,
+                seed,
+                ..PsoOptions::default()
+            },
+            bounds,
+            refine,
+            units,
+        };
+        tandem_ident::identify::check_swarm(&opts.pso, 10).map_err(flagged)?;
+        let data = Dataset::new(t, u, y, &source)?;
+        let id = tandem_ident::identify(&data, &opts, |_, _| {})
+            .map_err(flagged)
+            .with_context(|| format!("identification of {source} failed"))?;
+        let mut v = serde_json::to_value(&id)?;
+        if let Some(list) = &tune_list {
+            let ctx = PlantContext::new(&id.plant);
+            let m = tandem_tuning::pipeline::analyse_methods(
+                &ctx,
+                &rules.methods(list)?,
+                &sim.options()?,
+                None,
+            )
+            .map_err(explain)?;
+            let reports: Vec<_> = m.analyses.iter().map(|x| &x.report).collect();
+            v["designs"] = serde_json::to_value(reports)?;
+            v["skipped"] = serde_json::to_value(&m.skipped)?;
+        }
+        Ok(v)
+    })?;
+    to_py(py, &v)
+}
+
+/// Scenario TOML from `kind` (`toml`: the text; `path`: a file; `json`: a JSON object, e.g.
+/// a Python dict, turned into TOML) with the CLI's `--set` overrides; returns the source
+/// name and the text.
+fn scenario_text(kind: &str, payload: &str) -> anyhow::Result<(String, String)> {
+    match kind {
+        "toml" => Ok(("python string".into(), payload.to_string())),
+        "default" => Ok((
+            "built-in default".into(),
+            tandem_scenario::DEFAULT_TOML.to_string(),
+        )),
+        "path" => {
+            let p = PathBuf::from(payload);
+            let text = tandem_run::read_scenario(&p).with_context(|| p.display().to_string())?;
+            Ok((p.display().to_string(), text))
+        }
+        "json" => {
+            let v: toml::Value = serde_json::from_str(payload)
+                .context("scenario: a dict of TOML-representable values (no None)")?;
+            Ok((
+                "python dict".into(),
+                toml::to_string(&v).context("scenario: not representable as TOML")?,
+            ))
+        }
+        other => anyhow::bail!("unknown scenario kind '{other}'"),
+    }
+}
+
+/// A run's summary, its column names and its columns (float64 bytes).
+type Simulated<'py> = (Bound<'py, PyAny>, Vec<String>, Vec<Bound<'py, PyBytes>>);
+
+/// `tandem simulate --json`: the run's summary, and its `timeseries.csv` as columns (header
+/// names, then one float64-bytes column per name).
+#[pyfunction]
+#[pyo3(signature = (kind, payload, sets))]
+fn simulate<'py>(
+    py: Python<'py>,
+    kind: &str,
+    payload: &str,
+    sets: Vec<String>,
+) -> PyResult<Simulated<'py>> {
+    let (kind, payload) = (kind.to_string(), payload.to_string());
+    let (report, header, cols) = interruptible(py, move |stop| {
+        let (mut source, text) = scenario_text(&kind, &payload)?;
+        let valid = tandem_scenario::Scenario::parse_with_overrides(&text, &sets)
+            .and_then(|s| s.validate())
+            .with_context(|| source.clone())?;
+        if !sets.is_empty() {
+            source = format!("{source} with --set {}", sets.join(" --set "));
+        }
+        let mut csv = tandem_run::sinks::CsvSink::new(Vec::new(), valid.config());
+        let report = tandem_run::run_until(&valid, &source, &mut csv, |_| {}, stop)
+            .with_context(|| format!("simulation of {source}"))?;
+        let bytes = csv.finish()?;
+        let (header, cols) = columns(&bytes)?;
+        Ok((report, header, cols))
+    })?;
+    let cols = cols.iter().map(|c| f64_bytes(py, c)).collect();
+    Ok((report_to_py(py, &report)?, header, cols))
+}
+
+/// `timeseries.csv` text as named numeric columns.
+fn columns(bytes: &[u8]) -> anyhow::Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let mut r = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .from_reader(bytes);
+    let header: Vec<String> = r.headers()?.iter().map(str::to_string).collect();
+    let mut cols = vec![Vec::new(); header.len()];
+    for row in r.records() {
+        let row = row?;
+        for (c, field) in cols.iter_mut().zip(row.iter()) {
+            c.push(match field {
+                "true" => 1.0,
+                "false" => 0.0,
+                f => f
+                    .parse::<f64>()
+                    .with_context(|| format!("timeseries value '{f}' is not a number"))?,
+            });
+        }
+    }
+    Ok((header, cols))
+}
+
+/// The built-in default scenario (what `tandem scenario` prints).
+#[pyfunction]
+fn default_scenario() -> &'static str {
+    tandem_scenario::DEFAULT_TOML
+}
+
+/// The native module.
+#[pymodule]
+fn _tandem(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("TandemError", py.get_type::<TandemError>())?;
+    m.add("InvalidInput", py.get_type::<InvalidInput>())?;
+    m.add("NotConverged", py.get_type::<NotConverged>())?;
+    m.add_function(wrap_pyfunction!(plant, m)?)?;
+    m.add_function(wrap_pyfunction!(tune, m)?)?;
+    m.add_function(wrap_pyfunction!(step, m)?)?;
+    m.add_function(wrap_pyfunction!(region, m)?)?;
+    m.add_function(wrap_pyfunction!(identify, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(default_scenario, m)?)?;
+    shards::register(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,141 @@
+"""Every function against the CLI's --json output for the same input."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tandem
+from conftest import strip_timing
+
+
+def test_tune_all_methods_equals_cli(cli):
+    r = tandem.tune("seed-right")
+    assert r.to_dict() == cli.json("tune", "--plant", "seed-right")
+    assert [d.method for d in r.designs] == ["sigma", "lambda", "haalman", "simc", "amigo"]
+    assert "sigma" in str(r) and "Kp" in str(r)
+
+
+def test_tune_with_rule_flags_equals_cli(cli):
+    r = tandem.tune((1.2, 0.05, 0.3), ["sigma", "lambda", "simc"], lambda_=0.2, tau_c=0.04,
+                    max_ms=1.6, round_digits=3, settling_band=0.05)
+    assert r.to_dict() == cli.json("tune", "--k", 1.2, "--h", 0.05, "--T", 0.3,
+                                   "--method", "sigma,lambda,simc", "--lambda", 0.2,
+                                   "--tau-c", 0.04, "--max-ms", 1.6, "--round-digits", 3,
+                                   "--settling-band", 0.05)
+
+
+def test_analyse_equals_cli_manual_design(cli):
+    d = tandem.analyse("seed-left", 0.2, 3.0)
+    want = cli.json("tune", "--plant", "seed-left", "--method", "manual", "--kp", 0.2, "--ki", 3.0)
+    assert d.to_dict() == want["designs"][0]
+    assert d.method == "manual" and d.kp == 0.2 and d.ki == 3.0
+
+
+def test_region_equals_cli(cli):
+    r = tandem.region("seed-right", sigma=[0.0, 5.0, 10.0], points=64)
+    assert r.to_dict() == cli.json("region", "--plant", "seed-right", "--sigma", "0,5,10",
+                                   "--points", 64)
+    polys = r.polygons()
+    assert polys and all(p.shape[1] == 2 for _, p in polys)
+
+
+def test_region_default_levels_equals_cli(cli):
+    assert tandem.region("seed-left", methods="none").to_dict() == cli.json(
+        "region", "--plant", "seed-left", "--methods", "none")
+
+
+def test_step_metrics_and_arrays_equal_cli(cli, tmp_path):
+    r = tandem.step("seed-right", "sigma,simc", duration=1.0, dt=1e-3)
+    csv = tmp_path / "r.csv"
+    want = cli.json("step", "--plant", "seed-right", "--methods", "sigma,simc",
+                    "--duration", 1.0, "--dt", 1e-3, "--csv", csv)
+    assert r.to_dict() == want
+    data = np.genfromtxt(csv, delimiter=",", names=True)
+    for m in ("sigma", "simc"):
+        resp = r.responses[m]
+        assert len(resp.t) == len(data["t"]) == 1001
+        np.testing.assert_allclose(resp.t, data["t"], rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(resp.y, data[f"y_{m}"], rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(resp.u, data[f"u_{m}"], rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(resp.yd, data[f"yd_{m}"], rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(resp.ud, data[f"ud_{m}"], rtol=1e-8, atol=1e-12)
+
+
+def test_step_on_a_given_grid(cli):
+    t = np.linspace(0.0, 2.0, 401)
+    r = tandem.step("seed-left", ["sigma"], t=t)
+    np.testing.assert_allclose(r.responses["sigma"].t, t, rtol=0, atol=1e-12)
+    assert r.to_dict() == cli.json("step", "--plant", "seed-left", "--methods", "sigma",
+                                   "--duration", 2.0, "--dt", 2.0 / 400)
+
+
+def test_step_of_tuned_designs(cli):
+    designs = tandem.tune("seed-right", "sigma,amigo").designs
+    r = tandem.step("seed-right", designs)
+    assert set(r.responses) == {"sigma", "amigo"}
+    assert r.to_dict() == cli.json("step", "--plant", "seed-right", "--methods", "sigma,amigo")
+
+
+def _synth(cli, tmp_path, *args):
+    path = tmp_path / "rec.csv"
+    cli.run("synth", *args, "--out", path)
+    return path
+
+
+def test_identify_equals_cli(cli, tmp_path):
+    path = _synth(cli, tmp_path, "--plant", "seed-left", "--noise", 0.01, "--seed", 4)
+    data = np.genfromtxt(path, delimiter=",", names=True)
+    id_ = tandem.identify(data["time"], data["input"], data["output"], source=str(path),
+                          iterations=40, seed=3)
+    want = cli.json("identify", path, "--iterations", 40, "--seed", 3)
+    assert strip_timing(id_.to_dict()) == strip_timing(want)
+
+
+def test_identify_dataframe_with_tune_equals_cli(cli, tmp_path):
+    pd = pytest.importorskip("pandas")
+    path = _synth(cli, tmp_path, "--plant", "seed-right", "--noise", 0.02, "--seed", 9)
+    df = pd.read_csv(path)
+    id_ = tandem.identify(df, source=str(path), tune="sigma,simc")
+    want = cli.json("identify", path, "--tune", "sigma,simc")
+    assert strip_timing(id_.to_dict()) == strip_timing(want)
+    assert [d["method"] for d in id_.designs] == ["sigma", "simc"]
+
+
+def test_simulate_equals_cli_summary_and_timeseries(cli, tmp_path):
+    out = tmp_path / "out"
+    sets = ["simulation.duration=12"]
+    r = tandem.simulate(None, sets=sets)
+    want = cli.json("simulate", "--set", sets[0], "--out", out)
+    assert strip_timing(r.to_dict()) == strip_timing(want)
+    data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    assert list(r.timeseries) == list(data.dtype.names)
+    for name in data.dtype.names:
+        np.testing.assert_array_equal(r.timeseries[name], data[name], err_msg=name)
+
+
+def test_simulate_from_a_path_a_toml_string_and_a_dict(cli, tmp_path):
+    import tomllib
+
+    text = tandem.default_scenario().replace("duration = 200.0 ", "duration = 12.0 ", 1)
+    assert "duration = 12.0 " in text
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    want = strip_timing(cli.json("simulate", path, "--out", tmp_path / "o"))
+    from_path = strip_timing(tandem.simulate(path).to_dict())
+    assert from_path == want
+    for other in (tandem.simulate(text), tandem.simulate(tomllib.loads(text))):
+        d = strip_timing(other.to_dict())
+        assert d.pop("scenario") != want["scenario"]
+        assert d == {k: v for k, v in want.items() if k != "scenario"}
+
+
+def test_monte_carlo_equals_cli(cli, tmp_path):
+    out = tmp_path / "mc"
+    cli.run("simulate", "--set", "simulation.duration=12", "--monte-carlo", 6, "--uncertainty",
+            "k=10%,h=20%,T=20%", "--seed", 5, "--out", out)
+    want = json.loads((out / "monte_carlo.json").read_text())
+    r = tandem.monte_carlo(None, 6, uncertainty="k=10%,h=20%,T=20%", seed=5,
+                           sets={"simulation.duration": 12})
+    assert strip_timing(r.to_dict()) == strip_timing(want)
+    assert r.runs == 6 and len(r.per_run) == 6

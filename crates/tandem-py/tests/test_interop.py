@@ -1,0 +1,79 @@
+"""python-control and Matplotlib interoperability; results pickle; Ctrl-C."""
+
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import tandem
+
+control = pytest.importorskip("control")
+
+
+def test_to_control_warns_and_matches_exact_step_closely():
+    p = tandem.Plant.builtin("seed-right")
+    d = tandem.tune(p, "sigma").designs[0]
+    with pytest.warns(tandem.PadeWarning):
+        g = p.to_control(8)
+    c = control.tf([d.kp, d.ki], [1.0, 0.0])
+    cl = control.feedback(c * g, 1)
+    r = tandem.step(p, "sigma", duration=2.0, dt=1e-3).responses["sigma"]
+    _, y = control.step_response(cl, r.t)
+    # Order-8 Padé against the exact delay: close, not equal.
+    err = np.max(np.abs(y - r.y))
+    assert 1e-9 < err < 1e-2
+
+
+def test_from_control_roundtrip():
+    p = tandem.Plant(1.5, 0.07, 0.3)
+    g = control.tf([3.0], [0.6, 2.0])  # 1.5 / (0.3 s + 1)
+    q = tandem.Plant.from_control(g, delay=0.07)
+    assert q == p
+    assert tandem.Plant.from_control(control.tf2ss(g), 0.07).to_dict() == pytest.approx(p.to_dict())
+    with pytest.raises(tandem.InvalidInput, match="first-order"):
+        tandem.Plant.from_control(control.tf([1.0], [1.0, 2.0, 1.0]))
+    assert tandem.Plant(1.0, 0.0, 0.2).to_control().dcgain() == pytest.approx(1.0)
+
+
+def test_design_plot_and_region_plot():
+    mpl = pytest.importorskip("matplotlib")
+    mpl.use("Agg")
+    d = tandem.tune("seed-left", "simc").designs[0]
+    ax = d.plot()
+    assert len(ax.get_lines()) == 2
+    ax = tandem.region("seed-left", sigma=[0.0, 5.0], points=32).plot()
+    assert len(ax.get_lines()) >= 2
+
+
+def test_results_pickle():
+    r = tandem.tune("seed-right", "sigma")
+    assert pickle.loads(pickle.dumps(r)) == r
+    s = tandem.step("seed-right", "sigma", duration=0.5)
+    s2 = pickle.loads(pickle.dumps(s))
+    assert s2.to_dict() == s.to_dict()
+    np.testing.assert_array_equal(s2.responses["sigma"].y, s.responses["sigma"].y)
+
+
+def test_ctrl_c_interrupts_a_long_call():
+    code = (
+        "import time, tandem\n"
+        "print('ready', flush=True)\n"
+        "t = time.perf_counter()\n"
+        "try:\n"
+        "    tandem.simulate(None, sets=['simulation.duration=2000'])\n"
+        "    print('finished')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', time.perf_counter() - t)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    assert out.startswith("interrupted"), out
+    assert float(out.split()[1]) < 20.0
