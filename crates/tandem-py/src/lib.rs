@@ -331,19 +331,21 @@ type Curves<'py> = (
     Bound<'py, PyBytes>,
 );
 
-/// `tandem step --json` (the metrics) plus every stable design's recorded responses.
+/// `tandem step --json` (the metrics), every stable design's recorded responses, and the
+/// seconds the library call took (for measuring this layer's overhead).
 #[pyfunction]
 fn step<'py>(
     py: Python<'py>,
     options: &Bound<'py, PyDict>,
-) -> PyResult<(Bound<'py, PyAny>, Vec<Curves<'py>>)> {
+) -> PyResult<(Bound<'py, PyAny>, Vec<Curves<'py>>, f64)> {
     let mut kw = Kw::new(options)?;
     let p = kw.plant_args()?;
     let method = kw.string("methods")?.unwrap_or_else(|| "all".into());
     let rules = kw.rule_args()?;
     let sim = kw.sim_args()?;
     kw.finish()?;
-    let (report, m) = interruptible(py, |stop| {
+    let (report, m, native_s) = interruptible(py, |stop| {
+        let start = std::time::Instant::now();
         let (name, plant) = p.resolve()?;
         let mut opts = sim.options_for(&plant, true)?;
         opts.round_digits = rules.round_digits;
@@ -359,7 +361,7 @@ fn step<'py>(
         )
         .map_err(explain)?;
         let report = tandem_tuning::pipeline::StepReport::new(&name, &plant, &m);
-        Ok((report, m))
+        Ok((report, m, start.elapsed().as_secs_f64()))
     })?;
     let curves = m
         .analyses
@@ -376,7 +378,7 @@ fn step<'py>(
             )
         })
         .collect();
-    Ok((report_to_py(py, &report)?, curves))
+    Ok((report_to_py(py, &report)?, curves, native_s))
 }
 
 /// `tandem region --json`: `sigma` (a list of decay levels [1/s]), `methods`, `points` and the

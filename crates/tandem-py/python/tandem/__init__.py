@@ -322,17 +322,19 @@ class StepResult(Report):
     """``tandem step --json`` (``plant``, ``responses`` with each design's metrics,
     ``skipped``) plus :attr:`responses`: the sampled signals of each design as arrays."""
 
-    __slots__ = ("curves",)
+    __slots__ = ("curves", "native_time_s")
 
-    def __init__(self, data: dict, curves: dict):
+    def __init__(self, data: dict, curves: dict, native_time_s: float = float("nan")):
         super().__init__(data)
         self.curves = curves
+        #: Seconds spent in the Rust library call (the rest of the call is this layer).
+        self.native_time_s = native_time_s
 
     def __getstate__(self):
-        return (self._data, self.curves)
+        return (self._data, self.curves, self.native_time_s)
 
     def __setstate__(self, state):
-        self._data, self.curves = state
+        self._data, self.curves, self.native_time_s = state
 
     @property
     def responses(self) -> dict:
@@ -498,7 +500,7 @@ def step(plant: Any = "seed-right", designs: Any = "all", t: Any = None, **optio
                 raise InvalidInput("t: the grid must be finite and uniformly increasing")
             o["duration"] = float(ta[-1])
             o["dt"] = float(ta[-1] / (len(ta) - 1))
-    report, curves = _tandem.step(o)
+    report, curves, native_s = _tandem.step(o)
     out = {}
     for method, t_, y, u, td, yd, ud in curves:
         r = Response(method, _array(t_), _array(y), _array(u), _array(td), _array(yd), _array(ud))
@@ -507,7 +509,7 @@ def step(plant: Any = "seed-right", designs: Any = "all", t: Any = None, **optio
                 f"t: the responses were sampled at {len(r.t)} points, not on the given grid of {len(grid)}"
             )
         out[method] = r
-    return StepResult(report, out)
+    return StepResult(report, out, native_s)
 
 
 def identify(t: Any, u: Any = None, y: Any = None, *, time_col: str = "time",

@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""tandem.step against python-control's Padé step, in the same process, and the Python
+layer's per-call overhead.
+
+    target/py-venv/bin/python bench/python_step.py [--reps N] [--pade ORDER]
+
+tandem.step runs what `tandem step --methods sigma` runs: the exact-delay reference step and
+load step of the PI-sigma loop on seed-right, with metrics converged to 0.01 pp / 0.1 %.
+python-control gets the same loop with e^{-hs} replaced by an order-ORDER Padé approximation
+and computes only the reference step, on the same time grid. Overhead = wall time of
+tandem.step minus the seconds spent inside the Rust library call (StepResult.native_time_s):
+option parsing, the worker thread, converting the report and the arrays.
+"""
+
+import argparse
+import statistics
+import time
+import warnings
+
+import control
+import numpy as np
+
+import tandem
+
+
+def best_and_median(f, reps):
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--reps", type=int, default=30)
+    ap.add_argument("--pade", type=int, default=5)
+    a = ap.parse_args()
+
+    p = tandem.Plant.builtin("seed-right")
+    d = tandem.tune(p, "sigma").designs[0]
+    r = tandem.step(p, "sigma")
+    t = r.responses["sigma"].t
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tandem.PadeWarning)
+        g = p.to_control(a.pade)
+    cl = control.feedback(control.tf([d.kp, d.ki], [1.0, 0.0]) * g, 1)
+
+    best_t, med_t = best_and_median(lambda: tandem.step(p, "sigma"), a.reps)
+    best_c, med_c = best_and_median(lambda: control.step_response(cl, t), a.reps)
+    _, y_pade = control.step_response(cl, t)
+    err = float(np.max(np.abs(y_pade - r.responses["sigma"].y)))
+
+    over = []
+    for _ in range(max(a.reps, 200)):
+        t0 = time.perf_counter()
+        s = tandem.step(p, "sigma", duration=0.5, dt=1e-3)
+        over.append(time.perf_counter() - t0 - s.native_time_s)
+
+    print(f"samples per response: {len(t)} (t up to {t[-1]:.3f} s)")
+    print(f"tandem.step (exact delay, reference + load step, converged metrics): "
+          f"best {best_t * 1e3:.3f} ms, median {med_t * 1e3:.3f} ms")
+    print(f"python-control step_response (Padé order {a.pade}, reference step only): "
+          f"best {best_c * 1e3:.3f} ms, median {med_c * 1e3:.3f} ms")
+    print(f"ratio python-control / tandem (medians): {med_c / med_t:.2f}x")
+    print(f"max |y_pade - y_exact|: {err:.3e} rad/s")
+    print(f"per-call overhead above the Rust call (500-sample step, {len(over)} calls): "
+          f"median {statistics.median(over) * 1e6:.1f} us, min {min(over) * 1e6:.1f} us")
+
+
+if __name__ == "__main__":
+    main()
