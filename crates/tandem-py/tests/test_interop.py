@@ -77,3 +77,26 @@ def test_ctrl_c_interrupts_a_long_call():
     out, _ = p.communicate(timeout=60)
     assert out.startswith("interrupted"), out
     assert float(out.split()[1]) < 20.0
+
+
+def test_the_gil_is_released_during_a_call():
+    import threading
+
+    done = threading.Event()
+    ticks = 0
+
+    def work():
+        tandem.simulate(None)
+        done.set()
+
+    th = threading.Thread(target=work)
+    start = time.perf_counter()
+    th.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0.001)
+    th.join()
+    elapsed = time.perf_counter() - start
+    # Holding the GIL, the call would leave this thread a tick or two; released, it ticks
+    # throughout (at most one per millisecond).
+    assert elapsed > 0.02 and ticks > 0.02 * elapsed / 0.001, (ticks, elapsed)
