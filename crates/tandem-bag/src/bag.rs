@@ -34,6 +34,10 @@ pub const MAX_MESSAGES: usize = 10_000_000;
 /// the MCAP writers make chunks of about 1 MiB).
 pub const MAX_CHUNK_BYTES: usize = 256 << 20;
 
+/// Largest magnitude accepted for a sample value, the same as `tandem-ident`'s
+/// `MAX_ABS_VALUE` (squares and sums of squares of 1e7 such values stay finite).
+pub const MAX_ABS_VALUE: f64 = 1e100;
+
 /// The MCAP magic, at the start and at the end of a file (MCAP spec, "Magic").
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
@@ -423,6 +427,15 @@ fn message(
         smp.non_finite += 1;
         return Ok(());
     }
+    if v.abs() > MAX_ABS_VALUE {
+        return Err(BagError::BadValue {
+            topic: s.topic.clone(),
+            index,
+            time_s: t as f64 * 1e-9,
+            value: v,
+            max_abs: MAX_ABS_VALUE,
+        });
+    }
     if smp.tv.len() >= limits.max_messages {
         return Err(BagError::TooMany {
             topic: s.topic.clone(),
@@ -510,6 +523,9 @@ pub fn read_series(
     time: TimeSource,
     limits: &Limits,
 ) -> Result<BagSeries, BagError> {
+    if input == output {
+        return Err(BagError::SameSeries(clip(&input.to_string())));
+    }
     let path = &bag_file(path)?;
     let p = path.display().to_string();
     let io = |source| BagError::Io {

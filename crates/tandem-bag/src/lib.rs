@@ -22,8 +22,8 @@ pub mod schema;
 pub mod writer;
 
 pub use bag::{
-    bag_file, is_mcap, read_series, BagSeries, Limits, SeriesSpec, TimeSource, MAX_BAG_BYTES,
-    MAX_CHUNK_BYTES, MAX_MESSAGES,
+    bag_file, is_mcap, read_series, BagSeries, Limits, SeriesSpec, TimeSource, MAX_ABS_VALUE,
+    MAX_BAG_BYTES, MAX_CHUNK_BYTES, MAX_MESSAGES,
 };
 pub use cdr::CdrError;
 pub use schema::{FieldPath, Prim, Schema};
@@ -149,6 +149,26 @@ pub enum BagError {
         topic: String,
         /// The cap.
         max: usize,
+    },
+    /// The same topic field asked for as both the input and the output.
+    #[error("{0} is given as both the input and the output: the two series must differ")]
+    SameSeries(String),
+    /// A sample value too large in magnitude to fit a model with.
+    #[error(
+        "{topic}: message {index} (time {time_s:.9} s): the value {value:e} is out of range \
+         (accepted: |value| <= {max_abs:e})"
+    )]
+    BadValue {
+        /// The topic.
+        topic: String,
+        /// Index of the message on that topic, from 0 in file order.
+        index: u64,
+        /// The message's time (log time or header.stamp) \[s\].
+        time_s: f64,
+        /// The value.
+        value: f64,
+        /// The largest magnitude accepted.
+        max_abs: f64,
     },
     /// Too few usable samples once aligned.
     #[error("{0}")]

@@ -8,6 +8,7 @@
 
 mod commands;
 mod figures;
+mod interrupt;
 mod plant_args;
 mod table;
 
@@ -102,6 +103,9 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
+    if matches!(cli.command, Command::Simulate(_) | Command::Demo(_)) {
+        interrupt::install();
+    }
     let result = match cli.command {
         Command::Tune(a) => commands::tune::run(&a),
         Command::Region(a) => commands::region::run(&a),
@@ -117,8 +121,18 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the chain of contexts joined by ": ", newlines folded.
-            let msg = format!("{e:#}");
+            // One line: the chain of contexts joined by ": ", newlines folded; a cause whose
+            // text its context already ends with (a library error that prints its source)
+            // is not repeated.
+            let mut parts: Vec<String> = Vec::new();
+            for c in e.chain() {
+                let s = c.to_string();
+                if parts.last().is_some_and(|l| l.ends_with(&s)) {
+                    continue;
+                }
+                parts.push(s);
+            }
+            let msg = parts.join(": ");
             eprintln!(
                 "error: {}",
                 msg.split_whitespace().collect::<Vec<_>>().join(" ")

@@ -155,18 +155,21 @@ impl RuleArgs {
         if !(self.max_overshoot.is_finite() && self.max_overshoot >= 0.0) {
             bail!(
                 "--max-overshoot must be a finite percentage >= 0, got {}",
-                self.max_overshoot
+                tandem_json::Num(self.max_overshoot)
             );
         }
         if !(self.gain_tolerance.is_finite() && (0.0..50.0).contains(&self.gain_tolerance)) {
             bail!(
                 "--gain-tolerance must be a percentage in [0, 50), got {}",
-                self.gain_tolerance
+                tandem_json::Num(self.gain_tolerance)
             );
         }
         if let Some(m) = self.max_ms {
             if !(m.is_finite() && m > 1.0) {
-                bail!("--max-ms must be a finite number > 1, got {m}");
+                bail!(
+                    "--max-ms must be a finite number > 1, got {}",
+                    tandem_json::Num(m)
+                );
             }
         }
         Ok(FastestSpec {
@@ -296,14 +299,17 @@ impl SimArgs {
         ] {
             if let Some(v) = v {
                 if !(v.is_finite() && v > 0.0) {
-                    bail!("{name} must be a finite number of seconds > 0, got {v}");
+                    bail!(
+                        "{name} must be a finite number of seconds > 0, got {}",
+                        tandem_json::Num(v)
+                    );
                 }
             }
         }
         if !(self.settling_band > 0.0 && self.settling_band < 1.0) {
             bail!(
                 "--settling-band must be in (0, 1), got {}",
-                self.settling_band
+                tandem_json::Num(self.settling_band)
             );
         }
         let mut o = tandem_tuning::AnalysisOptions {
@@ -319,17 +325,24 @@ impl SimArgs {
         let dur_name = if self.duration.is_some() {
             "--duration".to_string()
         } else {
-            format!("the default duration 20 (h + |T|) = {duration} s")
+            format!(
+                "the default duration 20 (h + |T|) = {} s",
+                tandem_json::Num(duration)
+            )
         };
         if duration > MAX_DURATION_SCALES * scale {
             bail!(
                 "--duration must be at most {MAX_DURATION_SCALES:.0e} (h + |T|) = {} s for this plant \
-                 (compute bound), got {duration}",
-                crate::table::sig(MAX_DURATION_SCALES * scale)
+                 (compute bound), got {}",
+                crate::table::sig(MAX_DURATION_SCALES * scale),
+                tandem_json::Num(duration)
             );
         }
         if self.dt.is_some() && dt >= duration {
-            bail!("--dt ({dt} s) must be shorter than {dur_name}");
+            bail!(
+                "--dt ({} s) must be shorter than {dur_name}",
+                tandem_json::Num(dt)
+            );
         }
         if record {
             let n = duration / dt + 1.0;
@@ -343,13 +356,17 @@ impl SimArgs {
         }
         if let Some(tc) = self.control_period {
             if tc >= duration {
-                bail!("--control-period ({tc} s) must be shorter than {dur_name}");
+                bail!(
+                    "--control-period ({} s) must be shorter than {dur_name}",
+                    tandem_json::Num(tc)
+                );
             }
             let fast = tandem_plant::continuous::fastest_scale(plant);
             if tc < fast / 1e4 {
                 bail!(
-                    "--control-period must be at least min(h, |T|)/1e4 = {} s for this plant, got {tc}",
-                    crate::table::sig(fast / 1e4)
+                    "--control-period must be at least min(h, |T|)/1e4 = {} s for this plant, got {}",
+                    crate::table::sig(fast / 1e4),
+                    tandem_json::Num(tc)
                 );
             }
         }

@@ -104,7 +104,7 @@ impl Dataset {
                         path: source.to_string(),
                         line: i as u64 + 1,
                         column: name.into(),
-                        value: v.to_string(),
+                        value: tandem_json::Num(v).to_string(),
                         max_abs: MAX_ABS_VALUE,
                     });
                 }

@@ -109,7 +109,11 @@ pub enum IdentError {
         max_abs: f64,
     },
     /// Time does not strictly increase.
-    #[error("{path}: line {line}: time {time} does not increase (previous {previous}); samples must be in strictly increasing time")]
+    #[error(
+        "{path}: line {line}: time {} does not increase (previous {}); samples must be in strictly increasing time",
+        tandem_json::Num(*.time),
+        tandem_json::Num(*.previous)
+    )]
     TimeNotIncreasing {
         /// The path.
         path: String,
@@ -145,7 +149,10 @@ pub enum IdentError {
         y: usize,
     },
     /// The input never changes, so the plant is not identifiable.
-    #[error("{what}: the input never changes (constant {value}); the plant is unidentifiable from this record, excite it with a step, steps or a PRBS")]
+    #[error(
+        "{what}: the input never changes (constant {}); the plant is unidentifiable from this record, excite it with a step, steps or a PRBS",
+        tandem_json::Num(*.value)
+    )]
     ConstantInput {
         /// Source name.
         what: String,
@@ -154,7 +161,8 @@ pub enum IdentError {
     },
     /// The output never changes: there is no response to identify.
     #[error(
-        "{what}: the output never changes (constant {value}); there is no response to identify"
+        "{what}: the output never changes (constant {}); there is no response to identify",
+        tandem_json::Num(*.value)
     )]
     ConstantOutput {
         /// Source name.
@@ -224,7 +232,7 @@ pub enum IdentError {
     #[error(transparent)]
     Bounds(#[from] BoundsError),
     /// A synthetic-record parameter is out of range.
-    #[error("{field} = {value}: {accepted}")]
+    #[error("{field} = {}: {accepted}", tandem_json::Num(*.value))]
     SynthParam {
         /// Field of [`crate::synth::SynthSpec`] (`duration`, `sample_period`, `prbs_period`, ...).
         field: &'static str,

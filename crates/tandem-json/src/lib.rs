@@ -12,6 +12,9 @@
 //! * **Strict reading.** [`from_text`] accepts a leading UTF-8 byte-order mark (editors on
 //!   Windows write one) and refuses a key given twice in one object (serde_json keeps the
 //!   last silently), naming the key and where it is.
+//! * **Numbers in messages.** [`Num`] prints a user's value in an error line: plain decimal for
+//!   ordinary magnitudes, exponent form for large and small ones, so `1e300` never prints as
+//!   301 digits.
 //!
 //! ```
 //! use serde::{Deserialize, Serialize};
@@ -39,6 +42,32 @@ use std::marker::PhantomData;
 
 use serde::de::{self, DeserializeOwned, DeserializeSeed, MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+/// An `f64` for messages: the shortest text that reads back, in plain decimal when
+/// `1e-4 <= |x| < 1e7` (or `x = 0`) and in exponent form (`1e300`, `-2.5e-9`) otherwise;
+/// `NaN`, `inf` and `-inf` as such.
+///
+/// ```
+/// use tandem_json::Num;
+/// assert_eq!(Num(0.25).to_string(), "0.25");
+/// assert_eq!(Num(1e300).to_string(), "1e300");
+/// assert_eq!(Num(-3e-9).to_string(), "-3e-9");
+/// assert_eq!(Num(f64::MAX).to_string(), "1.7976931348623157e308");
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Num(pub f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let x = self.0;
+        let a = x.abs();
+        if !x.is_finite() || a == 0.0 || (1e-4..1e7).contains(&a) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
 
 /// A report kind's schema tag, `tandem.<kind>/<version>`; declare one with [`schema!`].
 pub trait SchemaId {

@@ -48,14 +48,29 @@ pub enum PiError {
     },
 }
 
+/// A value in a message, as `tandem_json::Num` writes it (this crate has no dependencies):
+/// plain decimal for `1e-4 <= |x| < 1e7` or 0, exponent form otherwise.
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (x, a) = (self.0, self.0.abs());
+        if !x.is_finite() || a == 0.0 || (1e-4..1e7).contains(&a) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
 impl fmt::Display for PiError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             PiError::NotFinite { name, value } => {
-                write!(f, "{name} must be a finite number, got {value}")
+                write!(f, "{name} must be a finite number, got {}", Num(*value))
             }
             PiError::NotPositive { name, value } => {
-                write!(f, "{name} must be > 0, got {value}")
+                write!(f, "{name} must be > 0, got {}", Num(*value))
             }
             PiError::EmptyLimits { u_min, u_max } => write!(
                 f,

@@ -5,7 +5,7 @@ use thiserror::Error;
 #[non_exhaustive]
 pub enum PlantError {
     /// A parameter was NaN or infinite.
-    #[error("{name} must be a finite number, got {value}")]
+    #[error("{name} must be a finite number, got {}", tandem_json::Num(*.value))]
     NotFinite {
         /// Parameter name.
         name: &'static str,
@@ -13,7 +13,7 @@ pub enum PlantError {
         value: f64,
     },
     /// A parameter outside its accepted range.
-    #[error("{name} = {value} is out of range: accepted {accepted}")]
+    #[error("{name} = {} is out of range: accepted {accepted}", tandem_json::Num(*.value))]
     OutOfRange {
         /// Parameter name.
         name: &'static str,
@@ -78,7 +78,7 @@ pub enum PlantError {
         bound: f64,
     },
     /// The simulated loop diverged to non-finite values.
-    #[error("the response diverged (non-finite) at t = {time} s")]
+    #[error("the response diverged (non-finite) at t = {} s", tandem_json::Num(*.time))]
     Diverged {
         /// Time \[s\].
         time: f64,

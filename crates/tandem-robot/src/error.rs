@@ -10,7 +10,7 @@ use thiserror::Error;
 #[non_exhaustive]
 pub enum RobotError {
     /// A parameter was NaN or infinite.
-    #[error("{name} must be a finite number, got {value}")]
+    #[error("{name} must be a finite number, got {}", tandem_json::Num(*.value))]
     NotFinite {
         /// Parameter name.
         name: String,
@@ -18,7 +18,7 @@ pub enum RobotError {
         value: f64,
     },
     /// A parameter outside its accepted range.
-    #[error("{name} = {value} is out of range: accepted {accepted}")]
+    #[error("{name} = {} is out of range: accepted {accepted}", tandem_json::Num(*.value))]
     OutOfRange {
         /// Parameter name.
         name: String,
@@ -28,7 +28,11 @@ pub enum RobotError {
         accepted: String,
     },
     /// A period that is not a whole multiple of the integration step.
-    #[error("{name} = {period} s must be a whole multiple of the integration step {step} s")]
+    #[error(
+        "{name} = {} s must be a whole multiple of the integration step {} s",
+        tandem_json::Num(*.period),
+        tandem_json::Num(*.step)
+    )]
     StepNotMultiple {
         /// Parameter name.
         name: String,
@@ -92,10 +96,12 @@ pub enum RobotError {
     },
     /// A formation gain too high for the sampled law at this control period.
     #[error(
-        "{name} = {gain} 1/s is out of range: accepted < 2 / control period = {:.6} 1/s \
-         (sampled every {control_period} s, the error e[n+1] = (1 - k Tc) e[n] diverges for \
+        "{name} = {} 1/s is out of range: accepted < 2 / control period = {} 1/s \
+         (sampled every {} s, the error e[n+1] = (1 - k Tc) e[n] diverges for \
          k Tc >= 2; k Tc < 1 avoids oscillation)",
-        2.0 / control_period
+        tandem_json::Num(*gain),
+        tandem_json::Num(2.0 / control_period),
+        tandem_json::Num(*control_period)
     )]
     GainTooHighForPeriod {
         /// Parameter name.

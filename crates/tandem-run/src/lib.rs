@@ -150,6 +150,27 @@ pub fn write_run(
     draw: bool,
     progress: impl FnMut(f64),
 ) -> Result<WrittenRun, RunError> {
+    write_run_until(
+        valid,
+        source,
+        dir,
+        draw,
+        progress,
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+}
+
+/// [`write_run`] whose simulation stops with [`tandem_robot::RobotError::Cancelled`] soon
+/// after `stop` is set ([`run_until`]); the files then written are incomplete, and
+/// the caller drops its [`OutputDir`] to remove them.
+pub fn write_run_until(
+    valid: &ValidScenario,
+    source: &str,
+    dir: &Path,
+    draw: bool,
+    progress: impl FnMut(f64),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<WrittenRun, RunError> {
     let csv_path = dir.join("timeseries.csv");
     let file = File::create(&csv_path).map_err(io("cannot write", &csv_path))?;
     let out = BufWriter::with_capacity(1 << 16, file);
@@ -160,7 +181,7 @@ pub fn write_run(
     let mut files = vec!["timeseries.csv".to_string(), "summary.json".to_string()];
     let mut csv = CsvSink::new(out, valid.config());
     let mut plot = Decimated::new(plot_rows(valid.config().robots.len()));
-    let report = run(valid, source, &mut Tee(&mut csv, &mut plot), progress)?;
+    let report = run_until(valid, source, &mut Tee(&mut csv, &mut plot), progress, stop)?;
     csv.finish()?
         .flush()
         .map_err(io("cannot write", &csv_path))?;

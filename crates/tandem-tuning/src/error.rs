@@ -14,8 +14,9 @@ pub enum TuningError {
     },
     /// A method defined only for stable plants got `T < 0`.
     #[error(
-        "method '{method}' is defined for open-loop stable plants (T > 0) only, got T = {t}; \
-         use 'sigma' or 'manual' for unstable plants"
+        "method '{method}' is defined for open-loop stable plants (T > 0) only, got T = {}; \
+         use 'sigma' or 'manual' for unstable plants",
+        tandem_json::Num(*.t)
     )]
     UnstablePlant {
         /// Method name.
@@ -27,7 +28,7 @@ pub enum TuningError {
     #[error("no PI-sigma design: {0}")]
     NoSigmaDesign(String),
     /// A tuning parameter outside its range.
-    #[error("{name} = {value} is out of range: accepted {accepted}")]
+    #[error("{name} = {} is out of range: accepted {accepted}", tandem_json::Num(*.value))]
     BadParameter {
         /// Parameter name.
         name: &'static str,

@@ -20,6 +20,9 @@
 //!
 //! Settling times are jump-discontinuous in the gains, so no gradient method is used.
 //!
+//! A plant with `k < 0` is solved by symmetry: the loop depends on `k Kp` and `k Ki` only, so
+//! the design for `−k` (and the box mirrored in `k`) with its gains negated is the design.
+//!
 //! [`fastest_until`] is the same search with a stop flag (a server drops the search of a
 //! client that went away): it is read before every gain pair evaluated, so the search ends
 //! within one evaluation per worker thread of the flag being set.
@@ -34,7 +37,7 @@ use tandem_plant::{
     ResponseSpec,
 };
 
-use crate::margins::margins;
+use crate::margins::{margins, max_sensitivity};
 use crate::region::stability_region;
 use crate::robust::PlantBox;
 use crate::TuningError;
@@ -222,9 +225,12 @@ impl Problem<'_> {
         }
         let ts = run(&self.nominal, kp, ki)??;
         if let Some(max_ms) = self.spec.max_ms {
-            for (a, b) in self.gain_points(kp, ki) {
+            // The sensitivity peak alone (not the full margins, 30x dearer): with a limit
+            // that does not bind the search then costs little more than without it.
+            for (a, b) in gp {
                 let g = PiGains::new(a, b).ok()?;
-                if margins(&self.nominal, &g).ok()?.ms > max_ms {
+                let (ms, _) = max_sensitivity(&self.nominal, &g).ok()?;
+                if ms.is_nan() || ms > max_ms {
                     return None;
                 }
             }
@@ -271,6 +277,9 @@ pub fn fastest_until(
     stop: &AtomicBool,
 ) -> Result<(PiGains, FastestInfo), TuningError> {
     spec.validate()?;
+    if plant.k() < 0.0 {
+        return mirrored(plant, spec, stop);
+    }
     if plant.h() <= 0.0 {
         return Err(TuningError::NeedsDelay {
             method: "fastest",
@@ -347,6 +356,7 @@ pub fn fastest_until(
     let limit = spec.max_overshoot_pct + OVERSHOOT_SLACK_PP;
     let rspec = prob.spec_for(false);
     let mut rejected = 0;
+    let mut rejected_on_ms = 0;
     for &(ts, kp, ki) in &cands {
         prob.check()?;
         let mut worst_os: f64 = 0.0;
@@ -377,6 +387,15 @@ pub fn fastest_until(
             .collect::<Result<Vec<f64>, TuningError>>()?
             .into_iter()
             .fold(0.0, f64::max);
+        if spec
+            .max_ms
+            .is_some_and(|m| worst_ms.is_nan() || worst_ms > m)
+        {
+            // The search's Ms (coarse grid, refined) passed but the full margins did not.
+            rejected += 1;
+            rejected_on_ms += 1;
+            continue;
+        }
         let robust = match &spec.uncertainty {
             Some(b) => {
                 prob.check()?;
@@ -409,9 +428,38 @@ pub fn fastest_until(
         return Ok((PiGains::new(kp, ki)?, info));
     }
     Err(TuningError::Infeasible {
-        constraint: "max_overshoot_pct",
+        constraint: if rejected > 0 && rejected_on_ms == rejected {
+            "max_ms"
+        } else {
+            "max_overshoot_pct"
+        },
         detail: "every candidate of the search failed the converged re-check".into(),
     })
+}
+
+/// `k < 0`: the design of the plant with `−k` (the box mirrored too), gains negated, and its
+/// report in the caller's terms (search box, box and worst plants mirrored back).
+fn mirrored(
+    plant: &Fopdt,
+    spec: &FastestSpec,
+    stop: &AtomicBool,
+) -> Result<(PiGains, FastestInfo), TuningError> {
+    let flip = |b: &PlantBox| PlantBox::new([-b.k[1], -b.k[0]], b.h, b.t);
+    let m = Fopdt::new(-plant.k(), plant.h(), plant.t())?;
+    let mspec = FastestSpec {
+        uncertainty: spec.uncertainty.as_ref().map(flip).transpose()?,
+        ..*spec
+    };
+    let (g, mut info) = fastest_until(&m, &mspec, stop)?;
+    info.spec = *spec;
+    let [[kp0, kp1], [ki0, ki1]] = info.search_box;
+    info.search_box = [[-kp1, -kp0], [-ki1, -ki0]];
+    if let (Some(r), Some(b)) = (info.box_verification.as_mut(), spec.uncertainty) {
+        r.plant_box = b;
+        r.worst_plant.k = -r.worst_plant.k;
+        r.worst_settling_plant.k = -r.worst_settling_plant.k;
+    }
+    Ok((PiGains::new(-g.kp(), -g.ki())?, info))
 }
 
 /// The search plants of the box: its 8 corners, 6 face centres and centre (the 3×3×3 grid
@@ -553,7 +601,7 @@ fn infeasible(
                 detail: format!(
                     "no PI in the stability region has Ms <= {} together with the other \
                      constraints",
-                    spec.max_ms.unwrap_or(f64::NAN)
+                    tandem_json::Num(spec.max_ms.unwrap_or(f64::NAN))
                 ),
             };
         }
@@ -568,13 +616,28 @@ fn infeasible(
             };
         }
     }
+    let default_band = FastestSpec::default().settling_band;
+    if spec.settling_band < default_band {
+        relaxed.settling_band = default_band;
+        named.push("settling_band");
+        if any(&relaxed) {
+            return TuningError::Infeasible {
+                constraint: "settling_band",
+                detail: format!(
+                    "no PI settles into a band of {} of the step within the search horizon \
+                     together with the other constraints (a band of {default_band} would)",
+                    tandem_json::Num(spec.settling_band)
+                ),
+            };
+        }
+    }
     TuningError::Infeasible {
         constraint: "max_overshoot_pct",
         detail: format!(
             "no stable PI keeps the overshoot <= {} % with gains perturbed by {} % \
              (relaxed too: {})",
-            spec.max_overshoot_pct,
-            100.0 * spec.gain_tolerance,
+            tandem_json::Num(spec.max_overshoot_pct),
+            tandem_json::Num(100.0 * spec.gain_tolerance),
             if named.is_empty() {
                 "nothing".to_string()
             } else {
@@ -741,6 +804,56 @@ mod tests {
         let (g0, _) = fastest(&p, &FastestSpec::default()).unwrap();
         let r0 = crate::robust::worst_case(&g0, &b, 0.02, 32).unwrap();
         assert!(r0.worst_overshoot_pct.unwrap() > 0.1, "{r0:?}");
+    }
+
+    #[test]
+    fn fastest_mirrors_a_plant_with_negative_gain() {
+        let pos = Fopdt::new(1.0646, 0.084, 0.056).unwrap();
+        let neg = Fopdt::new(-1.0646, 0.084, 0.056).unwrap();
+        let spec = FastestSpec::default();
+        let (g, info) = fastest(&pos, &spec).unwrap();
+        let (gn, infon) = fastest(&neg, &spec).unwrap();
+        // Bit for bit: the search ran on the same numbers.
+        assert_eq!(gn.kp().to_bits(), (-g.kp()).to_bits());
+        assert_eq!(gn.ki().to_bits(), (-g.ki()).to_bits());
+        assert_eq!(
+            infon.search_settling_time_s.to_bits(),
+            info.search_settling_time_s.to_bits()
+        );
+        assert_eq!(
+            infon.search_box[0].map(f64::to_bits),
+            [-info.search_box[0][1], -info.search_box[0][0]].map(f64::to_bits)
+        );
+        // Independent check: the negated gains settle the k < 0 plant without overshoot.
+        let s = converged(&neg, &gn);
+        assert!(s.overshoot_pct <= OVERSHOOT_SLACK_PP, "{s:?}");
+        assert!(s.settling_time_s.is_some(), "{s:?}");
+        // A box in k < 0 is mirrored too, and reported in the caller's terms.
+        let b = PlantBox::relative(&neg, 0.05, 0.1, 0.1).unwrap();
+        let robust = FastestSpec {
+            uncertainty: Some(b),
+            ..spec
+        };
+        let (gr, ir) = fastest(&neg, &robust).unwrap();
+        assert!(gr.kp() < 0.0 && gr.ki() < 0.0);
+        let v = ir.box_verification.unwrap();
+        assert_eq!(v.plant_box, b);
+        assert!(v.worst_plant.k < 0.0);
+    }
+
+    #[test]
+    fn an_infeasible_settling_band_is_blamed_on_the_band() {
+        let spec = FastestSpec {
+            settling_band: 1e-9,
+            ..FastestSpec::default()
+        };
+        match fastest(&Fopdt::seed_right(), &spec) {
+            Err(TuningError::Infeasible { constraint, detail }) => {
+                assert_eq!(constraint, "settling_band", "{detail}");
+                assert!(detail.contains("1e-9"), "{detail}");
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

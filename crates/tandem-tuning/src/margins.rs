@@ -170,6 +170,94 @@ pub fn margins(plant: &Fopdt, gains: &PiGains) -> Result<Margins, TuningError> {
     })
 }
 
+/// Coarse grid points per decade of [`max_sensitivity`].
+const PEAK_GRID_PER_DECADE: usize = 40;
+/// Coarse local maxima of `|S|` refined by [`max_sensitivity`].
+const PEAK_REFINED: usize = 3;
+
+/// The maximum sensitivity `Ms = max_ω |1/(1 + L(jω))|` and its frequency \[rad/s\], the
+/// `ms` and `ms_frequency_rad_s` of [`margins`] at a small fraction of its cost (no
+/// crossovers): a coarse logarithmic grid (40 points per decade over the same eight decades)
+/// whose largest local maxima are each refined by golden-section search over their two grid
+/// cells, so a peak narrower than the coarse spacing is still found (a sharp peak between two
+/// samples makes one of them a local maximum). For searches that test `Ms` at many gain
+/// pairs; it agrees with [`margins`] to about 1e-9 relative. Not finite when the loop passes
+/// through −1 (treat `NaN` as failing a limit).
+pub fn max_sensitivity(plant: &Fopdt, gains: &PiGains) -> Result<(f64, f64), TuningError> {
+    let l = Loop {
+        a: plant.k() * gains.kp(),
+        b: plant.k() * gains.ki(),
+        h: plant.h(),
+        t: plant.t(),
+    };
+    let tau = plant.h() + plant.t().abs();
+    // |S|² = |1 + jωT|² / |(1 + jωT) + (a − j b/ω) e^{−jωh}|², in real arithmetic.
+    let s_mag = |w: f64| {
+        let (sn, cs) = (w * l.h).sin_cos();
+        let bw = l.b / w;
+        let re = 1.0 + l.a * cs - bw * sn;
+        let im = w * l.t - l.a * sn - bw * cs;
+        ((1.0 + (w * l.t).powi(2)) / (re * re + im * im)).sqrt()
+    };
+    let n = 8 * PEAK_GRID_PER_DECADE;
+    let ratio = 10f64.powf(1.0 / PEAK_GRID_PER_DECADE as f64);
+    let w0 = 1e-4 / tau;
+    let mut grid = Vec::with_capacity(n + 1);
+    let mut w = w0;
+    for _ in 0..=n {
+        grid.push((w, s_mag(w)));
+        w *= ratio;
+    }
+    // Local maxima of the coarse samples (ends included), largest first.
+    let mut peaks: Vec<usize> = (0..=n)
+        .filter(|&i| {
+            let v = grid[i].1;
+            (i == 0 || v >= grid[i - 1].1) && (i == n || v >= grid[i + 1].1)
+        })
+        .collect();
+    peaks.sort_by(|&i, &j| grid[j].1.total_cmp(&grid[i].1));
+    peaks.truncate(PEAK_REFINED);
+    let (mut best, mut wbest) = (0.0, w0);
+    for (w, v) in &grid {
+        if *v > best {
+            best = *v;
+            wbest = *w;
+        }
+    }
+    let gr = 0.5 * (5f64.sqrt() - 1.0);
+    for i in peaks {
+        let (mut a, mut b) = (grid[i.saturating_sub(1)].0, grid[(i + 1).min(n)].0);
+        let mut c = b - gr * (b - a);
+        let mut d = a + gr * (b - a);
+        let (mut fc, mut fd) = (s_mag(c), s_mag(d));
+        for _ in 0..80 {
+            if fc > fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - gr * (b - a);
+                fc = s_mag(c);
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + gr * (b - a);
+                fd = s_mag(d);
+            }
+            if b - a <= 1e-10 * b {
+                break;
+            }
+        }
+        let wm = 0.5 * (a + b);
+        let v = s_mag(wm);
+        if v > best {
+            best = v;
+            wbest = wm;
+        }
+    }
+    Ok((best, wbest))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,5 +297,50 @@ mod tests {
             assert!((r.im.abs() - m.gain_crossover_rad_s.unwrap()).abs() < 1e-6);
             assert!(m.ms > 1.0 && m.ms < 3.0);
         }
+    }
+
+    #[test]
+    fn max_sensitivity_agrees_with_margins() {
+        // Gains over the sigma = 0 region of both seeds and a lag-free-ish plant: the fast peak
+        // equals the full margins' Ms (never below it by more than rounding).
+        let plants = [
+            Fopdt::seed_right(),
+            Fopdt::seed_left(),
+            Fopdt::new(2.0, 0.01, 1.0).unwrap(),
+            Fopdt::new(-1.0646, 0.084, 0.056).unwrap(),
+        ];
+        let mut n = 0;
+        for p in plants {
+            let Some(r) = crate::region::stability_region(&p, 0.0).unwrap() else {
+                continue;
+            };
+            let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+            for q in &r.polygon {
+                for i in 0..2 {
+                    lo[i] = lo[i].min(q[i]);
+                    hi[i] = hi[i].max(q[i]);
+                }
+            }
+            for i in 0..12 {
+                for j in 0..12 {
+                    let kp = lo[0] + (hi[0] - lo[0]) * (i as f64 + 0.5) / 12.0;
+                    let ki = lo[1] + (hi[1] - lo[1]) * (j as f64 + 0.5) / 12.0;
+                    if !r.contains(kp, ki) {
+                        continue;
+                    }
+                    let Ok(g) = PiGains::new(kp, ki) else {
+                        continue;
+                    };
+                    let exact = margins(&p, &g).unwrap().ms;
+                    let (fast, _) = max_sensitivity(&p, &g).unwrap();
+                    assert!(
+                        (fast - exact).abs() <= 1e-9 * exact,
+                        "{p:?} kp {kp} ki {ki}: fast {fast} exact {exact}"
+                    );
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 100, "{n}");
     }
 }

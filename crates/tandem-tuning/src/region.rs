@@ -37,6 +37,11 @@ impl Default for RegionOptions {
     }
 }
 
+/// Plant gains `|k|` \[(rad/s)/V\] for which regions are computed, `[1e-100, 1e100]`: the
+/// region's gains scale as `1/k` and its area as `1/k²`, which leaves the range of `f64`
+/// beyond (at `k = 1e200` every level read as empty).
+pub const K_RANGE: [f64; 2] = [1e-100, 1e100];
+
 /// The σ-stable set of PI gains: every `(Kp, Ki)` inside gives closed-loop roots with
 /// `Re s < −σ`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -175,6 +180,15 @@ pub fn stability_region_with(
     sigma: f64,
     opts: &RegionOptions,
 ) -> Result<Option<StabilityRegion>, TuningError> {
+    let k = plant.k().abs();
+    if !(K_RANGE[0]..=K_RANGE[1]).contains(&k) {
+        return Err(TuningError::BadParameter {
+            name: "k",
+            value: plant.k(),
+            accepted: "1e-100 <= |k| <= 1e100 for a stability region (its area scales as \
+                       1/k^2 and leaves the range of f64 beyond)",
+        });
+    }
     if !(sigma.is_finite() && sigma >= 0.0) {
         return Err(TuningError::BadParameter {
             name: "sigma",
@@ -285,6 +299,31 @@ pub fn largest_feasible_sigma(plant: &Fopdt, rel_tol: f64) -> Result<Option<f64>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn region_refuses_a_gain_outside_its_range_and_serves_its_ends() {
+        for k in [1e200, -1e200, 1e-200, 1e101] {
+            let p = Fopdt::new(k, 0.084, 0.056).unwrap();
+            match stability_region(&p, 0.0) {
+                Err(e @ TuningError::BadParameter { name: "k", .. }) => {
+                    let m = e.to_string();
+                    assert!(m.contains("1e-100 <= |k| <= 1e100"), "{m}");
+                    assert!(m.len() < 200, "{m}");
+                }
+                other => panic!("k = {k}: {other:?}"),
+            }
+        }
+        // The ends of the range give regions, scaled as 1/k.
+        for k in [1e100, -1e100, 1e-100] {
+            let p = Fopdt::new(k, 0.084, 0.056).unwrap();
+            let r = stability_region(&p, 0.0).unwrap().unwrap();
+            assert!(r.area > 0.0, "k = {k}");
+            assert!(
+                (r.polygon[0][0] + 1.0 / k).abs() < 1e-12 / k.abs(),
+                "k = {k}"
+            );
+        }
+    }
     use crate::rules::pi_sigma;
 
     #[test]

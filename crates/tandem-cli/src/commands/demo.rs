@@ -153,6 +153,7 @@ fn verdict(r: &PlantResult) -> String {
 }
 
 pub fn run(a: &Args) -> Result<()> {
+    let _staging = crate::interrupt::Staging::begin();
     let out_dir = tandem_run::OutputDir::begin(&a.out)?;
     let out = out_dir.path();
     let results = ["seed-right", "seed-left"]
@@ -314,7 +315,17 @@ pub fn run(a: &Args) -> Result<()> {
     let (source, valid) = super::simulate::load(None, &[])?;
     let fdir = out.join("formation");
     std::fs::create_dir(&fdir).with_context(|| format!("cannot create {}", fdir.display()))?;
-    let formation = tandem_run::write_run(&valid, &source, &fdir, true, |_| {})?;
+    crate::interrupt::check(&a.out)?;
+    let formation = tandem_run::write_run_until(
+        &valid,
+        &source,
+        &fdir,
+        true,
+        |_| {},
+        crate::interrupt::flag(),
+    );
+    crate::interrupt::check(&a.out)?;
+    let formation = formation?;
     let pair = formation.report.clone();
     if pair.summary.pair().is_none() {
         anyhow::bail!("the built-in scenario is not a two-robot pair");
@@ -353,6 +364,7 @@ pub fn run(a: &Args) -> Result<()> {
         print!("{}", super::tune::design_table(&r.analyses));
         println!("{}\n", verdict(r));
     }
+    crate::interrupt::check(&a.out)?;
     out_dir.commit()?;
     print!("{}", super::simulate::summary_text(&pair));
     println!();

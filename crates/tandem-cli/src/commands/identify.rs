@@ -32,15 +32,15 @@ pub struct Args {
     /// Bag: sample times from the MCAP log time, or from header.stamp (log time for types without a header) [default: log].
     #[arg(long, value_enum)]
     time_source: Option<TimeSourceArg>,
-    /// Name of the time column.
-    #[arg(long, default_value = "time")]
-    time_col: String,
-    /// Name of the input column.
-    #[arg(long, default_value = "input")]
-    input_col: String,
-    /// Name of the output column.
-    #[arg(long, default_value = "output")]
-    output_col: String,
+    /// CSV: name of the time column [default: time].
+    #[arg(long)]
+    time_col: Option<String>,
+    /// CSV: name of the input column [default: input].
+    #[arg(long)]
+    input_col: Option<String>,
+    /// CSV: name of the output column [default: output].
+    #[arg(long)]
+    output_col: Option<String>,
     /// Unit of the time column (labels tables, JSON and SVG axes; the fit is unit-agnostic).
     #[arg(long, default_value = "s")]
     time_unit: String,
@@ -112,6 +112,15 @@ fn load(a: &Args, cols: &Columns) -> Result<(Dataset, Option<BagReport>)> {
         }
         return Ok((Dataset::from_csv(&a.file, cols)?, None));
     }
+    for (flag, given) in [
+        ("--time-col", &a.time_col),
+        ("--input-col", &a.input_col),
+        ("--output-col", &a.output_col),
+    ] {
+        if given.is_some() {
+            bail!("{flag} names a CSV column and {name} is a ROS 2 bag: select its series with --input /topic:field and --output /topic:field");
+        }
+    }
     let (Some(input), Some(output)) = (&a.input, &a.output) else {
         bail!("{name} is a ROS 2 bag: give --input /topic:field and --output /topic:field, e.g. --input /motor_cmd:data --output /joint_states:velocity[1]");
     };
@@ -167,10 +176,11 @@ fn flagged(e: IdentError) -> anyhow::Error {
 }
 
 pub fn run(a: &Args) -> Result<()> {
+    let col = |c: &Option<String>, default: &str| c.clone().unwrap_or_else(|| default.into());
     let cols = Columns {
-        time: a.time_col.clone(),
-        input: a.input_col.clone(),
-        output: a.output_col.clone(),
+        time: col(&a.time_col, "time"),
+        input: col(&a.input_col, "input"),
+        output: col(&a.output_col, "output"),
     };
     let units = Units {
         time: unit("--time-unit", &a.time_unit)?,

@@ -79,7 +79,10 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
 pub fn responses_csv(analyses: &[Analysis], period: Option<f64>) -> Result<String> {
     if let Some(p) = period {
         if !(p.is_finite() && p > 0.0) {
-            anyhow::bail!("--csv-period must be a finite number of seconds > 0, got {p}");
+            anyhow::bail!(
+                "--csv-period must be a finite number of seconds > 0, got {}",
+                tandem_json::Num(p)
+            );
         }
     }
     let mut buf = Vec::new();

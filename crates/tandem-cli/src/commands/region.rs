@@ -53,7 +53,10 @@ pub fn levels(spec: Option<&str>, plant: &Fopdt) -> Result<Vec<f64>> {
                     .parse()
                     .with_context(|| format!("--sigma: '{x}' is not a number"))?;
                 if !(v.is_finite() && v >= 0.0) {
-                    bail!("--sigma: decay levels must be finite and >= 0 (1/s), got {v}");
+                    bail!(
+                        "--sigma: decay levels must be finite and >= 0 (1/s), got {}",
+                        tandem_json::Num(v)
+                    );
                 }
                 Ok(v)
             })

@@ -342,15 +342,24 @@ fn monte_carlo(a: &Args, n: usize) -> Result<MonteCarloReport> {
 pub fn run(a: &Args) -> Result<()> {
     let (source, valid) = load(a.scenario.as_deref(), &a.sets)?;
     let mc = a.monte_carlo.map(|n| monte_carlo(a, n)).transpose()?;
+    let _staging = crate::interrupt::Staging::begin();
     let out = OutputDir::begin(&a.out)?;
     let (bar, update) = progress(valid.duration());
-    let written = tandem_run::write_run(&valid, &source, out.path(), true, |t| {
-        update(bar.as_ref(), t);
-    })
-    .with_context(|| format!("simulation of {source}"))?;
+    let written = tandem_run::write_run_until(
+        &valid,
+        &source,
+        out.path(),
+        true,
+        |t| {
+            update(bar.as_ref(), t);
+        },
+        crate::interrupt::flag(),
+    );
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    crate::interrupt::check(&a.out)?;
+    let written = written.with_context(|| format!("simulation of {source}"))?;
     let mut written = written;
     if let Some(mc) = &mc {
         let svg = tandem_run::monte_carlo::histogram_svg(mc)?;
@@ -364,6 +373,7 @@ pub fn run(a: &Args) -> Result<()> {
         written.files.push("monte_carlo.json".into());
         written.files.push("monte_carlo.svg".into());
     }
+    crate::interrupt::check(&a.out)?;
     out.commit()?;
     if a.json {
         print!("{}", super::json_text(&written.report)?);

@@ -48,7 +48,10 @@ pub fn run(a: &Args) -> Result<()> {
     let methods = a.rules.methods_for(&a.methods, opts.settling_band, pbox)?;
     if let Some(p) = a.csv_period {
         if !(p.is_finite() && p > 0.0) {
-            anyhow::bail!("--csv-period must be a finite number of seconds > 0, got {p}");
+            anyhow::bail!(
+                "--csv-period must be a finite number of seconds > 0, got {}",
+                tandem_json::Num(p)
+            );
         }
     }
     let ctx = PlantContext::new(&plant);

@@ -4,7 +4,8 @@
 //! `σ ↦ R_σ` (the σ-stable D-partition region) shrinks as σ grows, to the PI-sigma point at σ*.
 //! The feasible decay levels `{σ : min_{R_σ} Ms ≤ Ms_max}` therefore form an interval `[0, σ_M]`,
 //! found by bisection on σ (to 0.1 % of σ*); `min_{R_σ} Ms` is taken over a 14 × 14 grid of the region's
-//! bounding box (points inside only) refined by a compass search. The gains reported are the
+//! bounding box (points inside only) refined by a compass search, with Ms from
+//! [`max_sensitivity`](crate::margins::max_sensitivity). The gains reported are the
 //! minimum-Ms point of `R_{σ_M}`; their decay rate is measured by the root finder.
 
 use serde::{Deserialize, Serialize};
@@ -12,7 +13,7 @@ use tandem_pi::PiGains;
 use tandem_plant::Fopdt;
 
 use crate::closed_loop::closed_loop_spectrum;
-use crate::margins::margins;
+use crate::margins::{margins, max_sensitivity};
 use crate::region::{stability_region, StabilityRegion};
 use crate::rules::pi_sigma;
 use crate::TuningError;
@@ -38,7 +39,8 @@ fn min_ms(plant: &Fopdt, r: &StabilityRegion) -> Result<Option<(f64, [f64; 2])>,
         if !r.contains(kp, ki) {
             return Ok(f64::INFINITY);
         }
-        Ok(margins(plant, &PiGains::new(kp, ki)?)?.ms)
+        let (m, _) = max_sensitivity(plant, &PiGains::new(kp, ki)?)?;
+        Ok(if m.is_nan() { f64::INFINITY } else { m })
     };
     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
     for q in &r.polygon {
