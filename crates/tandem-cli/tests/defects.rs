@@ -396,3 +396,21 @@ fn scenario_errors_print_huge_values_in_exponent_form() {
         assert!(!e.contains("0000000000"), "{set}: {e}");
     }
 }
+
+#[test]
+fn monte_carlo_draws_no_progress_bar_when_stderr_is_not_a_terminal() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = tandem()
+        .args(["simulate", "--out", out.to_str().unwrap()])
+        .args(["--monte-carlo", "3", "--uncertainty", "k=10%"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(o.status.success(), "{err}");
+    assert!(
+        !err.contains("monte carlo") && !err.contains("runs"),
+        "{err}"
+    );
+    assert!(out.join("monte_carlo.json").exists());
+}

@@ -445,6 +445,20 @@ mod tests {
     }
 
     #[test]
+    fn progress_is_reported_once_per_run_up_to_the_total() {
+        // The library reports progress through the callback (the CLI draws the bar).
+        let seen = std::sync::Mutex::new(Vec::new());
+        let r = monte_carlo(&short(), 6, 3, boxed(0.1, 0.2, 0.2), |done| {
+            seen.lock().unwrap().push(done);
+        })
+        .unwrap();
+        let mut seen = seen.into_inner().unwrap();
+        seen.sort_unstable();
+        assert_eq!(seen, (1..=6).collect::<Vec<_>>());
+        assert_eq!(r.runs, 6);
+    }
+
+    #[test]
     fn the_drawn_plants_stay_in_the_box() {
         let u = boxed(0.1, 0.2, 0.3);
         let p = Fopdt::seed_right();
