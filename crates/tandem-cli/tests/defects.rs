@@ -414,3 +414,12 @@ fn monte_carlo_draws_no_progress_bar_when_stderr_is_not_a_terminal() {
     );
     assert!(out.join("monte_carlo.json").exists());
 }
+
+#[test]
+fn a_method_error_names_its_method_once() {
+    let e = refused(&[
+        "tune", "--k", "1", "--h", "0.1", "--T", "-0.5", "--method", "lambda",
+    ]);
+    assert_eq!(e.matches("method 'lambda'").count(), 1, "{e}");
+    assert!(e.contains("T = -0.5"), "{e}");
+}

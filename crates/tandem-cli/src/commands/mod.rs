@@ -111,6 +111,8 @@ pub fn explain(e: tandem_tuning::TuningError) -> anyhow::Error {
                 "method '{method}': no stable PI meets the constraint {}: {detail}",
                 flag(constraint)
             ),
+            // A cause that names its method already is not prefixed a second time.
+            other if other.to_string().starts_with(&format!("method '{method}'")) => other.into(),
             other => anyhow::anyhow!("method '{method}': {other}"),
         },
         E::Infeasible { constraint, detail } => anyhow::anyhow!(
