@@ -201,15 +201,15 @@ fn regression_issue7_interrupted_run_leaves_the_previous_run_whole() {
         .unwrap();
     assert!(status.success());
     let code = child.wait().unwrap();
-    use std::os::unix::process::ExitStatusExt;
-    assert_eq!(
-        code.signal(),
-        Some(2),
-        "not ended by the interrupt: {code:?}"
-    );
+    // Ctrl-C cancels the run (issue 17): exit 2, its staging directory removed at once.
+    assert_eq!(code.code(), Some(2), "not ended by the interrupt: {code:?}");
+    assert_eq!(entries(dir.path()), ["run"]);
     assert_eq!(std::fs::read(out.join("timeseries.csv")).unwrap(), before);
     assert_eq!(summary(&out)["duration_s"], 5.0);
-    // The next run clears the interrupted run's staging directory.
+    // The next run clears a staging directory left by a run that was killed outright.
+    let stale = dir.path().join(".run.staging-4000000");
+    std::fs::create_dir(&stale).unwrap();
+    std::fs::write(stale.join("timeseries.csv"), "partial").unwrap();
     tandem()
         .args(["simulate", "--out", out.to_str().unwrap()])
         .args(["--set", "simulation.duration=5"])
