@@ -30,7 +30,7 @@ use tandem_tuning::TuningError;
 
 // The CLI's flag validation, byte for byte: the same checks and the same one-line messages,
 // without depending on the binary crate.
-#[allow(dead_code)]
+#[allow(dead_code, unused_imports)]
 #[path = "../../tandem-cli/src/plant_args.rs"]
 mod plant_args;
 #[allow(dead_code)]
@@ -301,8 +301,9 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
         let (name, plant) = p.resolve()?;
         let mut opts = sim.options_for(&plant, false)?;
         opts.round_digits = rules.round_digits;
-        let pbox = rules.plant_box(&plant, p.from.as_deref())?;
-        let methods = rules.methods_for(&method, opts.settling_band, pbox)?;
+        rules.check()?;
+        let pbox = plant_args::plant_box(&rules, &plant, p.from.as_deref())?;
+        let methods = plant_args::methods(&rules, &method, opts.settling_band, pbox)?;
         let ctx = PlantContext::new(&plant);
         let m = tandem_tuning::pipeline::analyse_methods_until(
             &ctx,
@@ -349,8 +350,9 @@ fn step<'py>(
         let (name, plant) = p.resolve()?;
         let mut opts = sim.options_for(&plant, true)?;
         opts.round_digits = rules.round_digits;
-        let pbox = rules.plant_box(&plant, p.from.as_deref())?;
-        let methods = rules.methods_for(&method, opts.settling_band, pbox)?;
+        rules.check()?;
+        let pbox = plant_args::plant_box(&rules, &plant, p.from.as_deref())?;
+        let methods = plant_args::methods(&rules, &method, opts.settling_band, pbox)?;
         let ctx = PlantContext::new(&plant);
         let m = tandem_tuning::pipeline::analyse_methods_until(
             &ctx,
@@ -385,47 +387,27 @@ fn step<'py>(
 /// rule flags.
 #[pyfunction]
 fn region<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyAny>> {
-    use tandem_tuning::pipeline::{default_region_levels, RegionReport, REGION_POINTS};
+    use tandem_tuning::pipeline::RegionReport;
     let mut kw = Kw::new(options)?;
     let p = kw.plant_args()?;
-    let sigma = kw.f64_list("sigma")?;
+    let region = tandem_request::RegionRequest {
+        sigma: kw.f64_list("sigma")?,
+        points: kw.usize("points")?.unwrap_or(240),
+    };
     let methods_text = kw.string("methods")?.unwrap_or_else(|| "all".into());
-    let points = kw.usize("points")?.unwrap_or(240);
     let rules = kw.rule_args()?;
     kw.finish()?;
     let report = interruptible(py, |stop| {
         let (name, plant) = p.resolve()?;
-        if !REGION_POINTS.contains(&points) {
-            anyhow::bail!(
-                "--points must be in 8..={} (memory bound), got {points}",
-                REGION_POINTS.end()
-            );
-        }
-        // The CLI's `levels` (commands/region.rs).
-        let levels = match &sigma {
-            Some(l) => {
-                for &v in l {
-                    if !(v.is_finite() && v >= 0.0) {
-                        anyhow::bail!(
-                            "--sigma: decay levels must be finite and >= 0 (1/s), got {v}"
-                        );
-                    }
-                }
-                l.clone()
-            }
-            None => default_region_levels(&plant),
-        };
+        let levels = region.levels(&plant)?;
+        let points = region.points;
         let methods = if methods_text == "none" {
             Vec::new()
         } else {
-            rules.methods_for(&methods_text, 0.02, None)?
+            plant_args::methods(&rules, &methods_text, 0.02, None)?
         };
-        let single = methods_text
-            .split(',')
-            .filter(|x| !x.trim().is_empty())
-            .count()
-            == 1
-            && methods_text.trim() != "all";
+        let single =
+            tandem_request::split_list(&methods_text).len() == 1 && methods_text.trim() != "all";
         RegionReport::new_until(&name, &plant, &levels, points, &methods, single, stop)
             .map_err(explain)
     })?;
@@ -445,29 +427,20 @@ fn identify<'py>(
     source: &str,
     options: &Bound<'py, PyDict>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    use tandem_ident::identify::Units;
-    use tandem_ident::pso::PsoOptions;
-    use tandem_ident::{Bounds, Dataset, IdentOptions};
+    use tandem_ident::Dataset;
     let (t, u, y) = (bytes_f64("t", t)?, bytes_f64("u", u)?, bytes_f64("y", y)?);
     let mut kw = Kw::new(options)?;
-    let swarm = kw.usize("swarm")?.unwrap_or(32);
-    let iterations = kw.usize("iterations")?.unwrap_or(120);
-    let seed = kw.u64("seed")?.unwrap_or(1);
-    let bounds = kw.string("bounds")?;
-    let refine = kw.bool("refine")?.unwrap_or(true);
-    let unit = |kw: &mut Kw, key: &'static str, flag: &str, default: &str| -> PyResult<String> {
-        let v = kw.string(key)?.unwrap_or_else(|| default.into());
-        if v.is_empty() || v.chars().count() > 32 || v.chars().any(char::is_control) {
-            return Err(InvalidInput::new_err(format!(
-                "{flag}: a unit label must be 1 to 32 printable characters"
-            )));
-        }
-        Ok(v)
-    };
-    let units = Units {
-        time: unit(&mut kw, "time_unit", "--time-unit", "s")?,
-        input: unit(&mut kw, "input_unit", "--input-unit", "V")?,
-        output: unit(&mut kw, "output_unit", "--output-unit", "rad/s")?,
+    let d = tandem_request::IdentifyRequest::default();
+    let request = tandem_request::IdentifyRequest {
+        swarm: kw.usize("swarm")?.unwrap_or(d.swarm),
+        iterations: kw.usize("iterations")?.unwrap_or(d.iterations),
+        seed: kw.u64("seed")?.unwrap_or(d.seed),
+        bounds: kw.string("bounds")?,
+        no_refine: !kw.bool("refine")?.unwrap_or(true),
+        time_unit: kw.string("time_unit")?.unwrap_or(d.time_unit),
+        input_unit: kw.string("input_unit")?.unwrap_or(d.input_unit),
+        output_unit: kw.string("output_unit")?.unwrap_or(d.output_unit),
+        ..tandem_request::IdentifyRequest::default()
     };
     let tune_list = kw.string("tune")?;
     let rules = kw.rule_args()?;
@@ -475,33 +448,14 @@ fn identify<'py>(
     kw.finish()?;
     let source = source.to_string();
     let v = interruptible(py, move |_stop| {
-        // The CLI's `flagged` (commands/identify.rs).
+        // The CLI's `flagged` (commands/identify.rs): the library's field names.
         let flagged = |e: IdentError| -> anyhow::Error {
-            let flag = match &e {
-                IdentError::SwarmSize { .. } => "--swarm",
-                IdentError::Iterations { .. } => "--iterations",
-                IdentError::SwarmWork { .. } => "--swarm/--iterations",
-                IdentError::Bounds(_) => "--bounds",
-                _ => return anyhow::anyhow!(e),
-            };
-            anyhow::anyhow!(e).context(flag)
+            match tandem_request::ident_field(&e) {
+                Some(f) => anyhow::anyhow!(e).context(f.to_string()),
+                None => anyhow::anyhow!(e),
+            }
         };
-        let bounds = match &bounds {
-            Some(s) => Bounds::parse(s).map_err(|e| flagged(e.into()))?,
-            None => Bounds::default(),
-        };
-        let opts = IdentOptions {
-            pso: PsoOptions {
-                swarm,
-                iterations,
-                seed,
-                ..PsoOptions::default()
-            },
-            bounds,
-            refine,
-            units,
-        };
-        tandem_ident::identify::check_swarm(&opts.pso, 10).map_err(flagged)?;
+        let (_, opts) = request.resolve()?;
         let data = Dataset::new(t, u, y, &source)?;
         let id = tandem_ident::identify(&data, &opts, |_, _| {})
             .map_err(flagged)
@@ -511,8 +465,8 @@ fn identify<'py>(
             let ctx = PlantContext::new(&id.plant);
             let m = tandem_tuning::pipeline::analyse_methods(
                 &ctx,
-                &rules.methods(list)?,
-                &sim.options()?,
+                &plant_args::methods(&rules, list, sim.settling_band, None)?,
+                &sim.options_for(&id.plant, false)?,
                 None,
             )
             .map_err(explain)?;

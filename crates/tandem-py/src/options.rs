@@ -5,7 +5,7 @@ use pyo3::conversion::FromPyObjectOwned;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::plant_args::{PlantArgs, RuleArgs, SimArgs};
+use crate::plant_args::{AnalysisRequest, DesignRequest, PlantArgs, PlantRequest};
 use crate::InvalidInput;
 
 /// The options of one call, consumed key by key.
@@ -94,17 +94,19 @@ impl<'py> Kw<'py> {
     /// `plant` (a built-in name), `k`, `h`, `T`, or `from` (an identification JSON file).
     pub fn plant_args(&mut self) -> PyResult<PlantArgs> {
         Ok(PlantArgs {
-            plant: self.string("plant")?,
+            plant: PlantRequest {
+                name: self.string("plant")?,
+                k: self.f64("k")?,
+                h: self.f64("h")?,
+                t: self.f64("T")?,
+            },
             from: self.string("from")?.map(std::path::PathBuf::from),
-            k: self.f64("k")?,
-            h: self.f64("h")?,
-            t: self.f64("T")?,
         })
     }
 
-    /// The rule flags, with the CLI's defaults.
-    pub fn rule_args(&mut self) -> PyResult<RuleArgs> {
-        Ok(RuleArgs {
+    /// The rule flags, with the CLI's defaults (the library's design request).
+    pub fn rule_args(&mut self) -> PyResult<DesignRequest> {
+        Ok(DesignRequest {
             lambda: self.f64("lambda")?,
             tau_c: self.f64("tau_c")?,
             kp: self.f64("kp")?,
@@ -117,9 +119,9 @@ impl<'py> Kw<'py> {
         })
     }
 
-    /// The simulation flags, with the CLI's defaults.
-    pub fn sim_args(&mut self) -> PyResult<SimArgs> {
-        Ok(SimArgs {
+    /// The simulation flags, with the CLI's defaults (the library's analysis request).
+    pub fn sim_args(&mut self) -> PyResult<AnalysisRequest> {
+        Ok(AnalysisRequest {
             duration: self.f64("duration")?,
             dt: self.f64("dt")?,
             settling_band: self.f64("settling_band")?.unwrap_or(0.02),

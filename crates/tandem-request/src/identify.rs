@@ -55,18 +55,21 @@ fn seed() -> u64 {
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 #[serde(deny_unknown_fields)]
 pub struct IdentifyRequest {
-    /// Name of the time column.
-    #[cfg_attr(feature = "clap", arg(long, default_value = "time"))]
-    #[serde(default = "time")]
-    pub time_col: String,
-    /// Name of the input column.
-    #[cfg_attr(feature = "clap", arg(long, default_value = "input"))]
-    #[serde(default = "input")]
-    pub input_col: String,
-    /// Name of the output column.
-    #[cfg_attr(feature = "clap", arg(long, default_value = "output"))]
-    #[serde(default = "output")]
-    pub output_col: String,
+    /// CSV: name of the time column [default: time] (refused for a bag, whose series
+    /// are named by topic and field).
+    #[cfg_attr(feature = "clap", arg(long))]
+    #[serde(default)]
+    pub time_col: Option<String>,
+    /// CSV: name of the input column [default: input] (refused for a bag, whose series
+    /// are named by topic and field).
+    #[cfg_attr(feature = "clap", arg(long))]
+    #[serde(default)]
+    pub input_col: Option<String>,
+    /// CSV: name of the output column [default: output] (refused for a bag, whose series
+    /// are named by topic and field).
+    #[cfg_attr(feature = "clap", arg(long))]
+    #[serde(default)]
+    pub output_col: Option<String>,
     /// Unit of the time column (labels tables, JSON and SVG axes; the fit is unit-agnostic).
     #[cfg_attr(feature = "clap", arg(long, default_value = "s"))]
     #[serde(default = "seconds")]
@@ -106,9 +109,9 @@ pub struct IdentifyRequest {
 impl Default for IdentifyRequest {
     fn default() -> Self {
         Self {
-            time_col: time(),
-            input_col: input(),
-            output_col: output(),
+            time_col: None,
+            input_col: None,
+            output_col: None,
             time_unit: seconds(),
             input_unit: volts(),
             output_unit: rad_s(),
@@ -167,10 +170,11 @@ impl IdentifyRequest {
     /// The columns and estimator options, validated (the swarm's work is checked against a
     /// 10-sample record here; [`tandem_ident::identify`] checks it on the real one).
     pub fn resolve(&self) -> Result<(Columns, IdentOptions), RequestError> {
+        let col = |c: &Option<String>, default: fn() -> String| c.clone().unwrap_or_else(default);
         let cols = Columns {
-            time: self.time_col.clone(),
-            input: self.input_col.clone(),
-            output: self.output_col.clone(),
+            time: col(&self.time_col, time),
+            input: col(&self.input_col, input),
+            output: col(&self.output_col, output),
         };
         let units = Units {
             time: unit(TIME_UNIT, &self.time_unit)?,

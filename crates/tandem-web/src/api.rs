@@ -608,8 +608,8 @@ mod tests {
     fn query_is_decoded_and_checked() {
         let q =
             IdentifyQuery::parse(Some("time_col=t+s&output_col=w%2Fr&series=1&swarm=16")).unwrap();
-        assert_eq!(q.options.time_col, "t s");
-        assert_eq!(q.options.output_col, "w/r");
+        assert_eq!(q.options.time_col, Some("t s".into()));
+        assert_eq!(q.options.output_col, Some("w/r".into()));
         assert_eq!(q.options.swarm, 16);
         assert!(q.series);
         assert!(!IdentifyQuery::parse(None).unwrap().series);

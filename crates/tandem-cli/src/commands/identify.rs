@@ -92,6 +92,15 @@ fn load(a: &Args, cols: &Columns) -> Result<(Dataset, Option<BagReport>)> {
         }
         return Ok((Dataset::from_csv(&a.file, cols)?, None));
     }
+    for (flag, given) in [
+        ("--time-col", &a.ident.time_col),
+        ("--input-col", &a.ident.input_col),
+        ("--output-col", &a.ident.output_col),
+    ] {
+        if given.is_some() {
+            bail!("{flag} names a CSV column and {name} is a ROS 2 bag: select its series with --input /topic:field and --output /topic:field");
+        }
+    }
     let (Some(input), Some(output)) = (&a.input, &a.output) else {
         bail!("{name} is a ROS 2 bag: give --input /topic:field and --output /topic:field, e.g. --input /motor_cmd:data --output /joint_states:velocity[1]");
     };

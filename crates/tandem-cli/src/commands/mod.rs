@@ -79,7 +79,10 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
 pub fn responses_csv(analyses: &[Analysis], period: Option<f64>) -> Result<String> {
     if let Some(p) = period {
         if !(p.is_finite() && p > 0.0) {
-            anyhow::bail!("--csv-period must be a finite number of seconds > 0, got {p}");
+            anyhow::bail!(
+                "--csv-period must be a finite number of seconds > 0, got {}",
+                tandem_json::Num(p)
+            );
         }
     }
     let mut buf = Vec::new();
@@ -108,6 +111,8 @@ pub fn explain(e: tandem_tuning::TuningError) -> anyhow::Error {
                 "method '{method}': no stable PI meets the constraint {}: {detail}",
                 flag(constraint)
             ),
+            // A cause that names its method already is not prefixed a second time.
+            other if other.to_string().starts_with(&format!("method '{method}'")) => other.into(),
             other => anyhow::anyhow!("method '{method}': {other}"),
         },
         E::Infeasible { constraint, detail } => anyhow::anyhow!(
