@@ -528,3 +528,43 @@ fn readme_tour_outputs_are_what_the_commands_print() {
         "the README tour has drifted from the commands (TANDEM_TOUR_BLESS=1 rewrites the README's outputs):\n{failures}"
     );
 }
+
+#[test]
+fn only_numbers_said_to_be_wall_clock_times_are_masked() {
+    assert_eq!(
+        normalise("200000 steps in 0.031 s (rows written in 0.065 s more)  "),
+        "200000 steps in <time> s (rows written in <time> s more)"
+    );
+    assert_eq!(
+        normalise("time 0.140 s; uncertainty: h: profile likelihood"),
+        "time <time> s; uncertainty: h: profile likelihood"
+    );
+    assert_eq!(
+        normalise(r#"  "compute_time_s": 1.5e-2,"#),
+        r#"  "compute_time_s": <time>,"#
+    );
+    // Not times: metrics, settling times, counts.
+    for line in [
+        "sigma    0.2384  4.214  0.0566       13.681           0.00    0.2670      0.5260",
+        "fastest: smallest 2.0 % settling time with overshoot <= 0 %",
+        "min body distance 0.5000 m at t = 138.06 s (collision below 0.260 m): no collision",
+        "formation run (built-in default): 200 s at step 0.001 s, control period 0.001 s",
+    ] {
+        assert_eq!(normalise(line), line);
+    }
+}
+
+#[test]
+fn commands_and_their_outputs_are_parsed_per_section() {
+    let md = "## A\n\n```text\n$ tandem a > x\nout 1\n\n$ tandem b x\nout 2\n```\n\n### B\n\n#### B1\n\n```sh\ntandem c\n```\n```text\n$ tandem d\n...\n```\n";
+    let s = parse(md);
+    assert_eq!(s.len(), 2);
+    assert_eq!(s[0].heading, "## A");
+    let c = &s[0].cmds;
+    assert_eq!((c[0].line, c[0].text.as_str()), (3, "tandem a > x"));
+    assert_eq!(c[0].output, vec![(4, "out 1".into()), (5, String::new())]);
+    assert_eq!(c[1].output, vec![(7, "out 2".into())]);
+    assert_eq!(s[1].heading, "### B");
+    assert_eq!(s[1].cmds.len(), 1);
+    assert_eq!(s[1].cmds[0].output, vec![(19, "...".into())]);
+}
