@@ -62,17 +62,12 @@ impl RequestError {
     }
 }
 
-/// A number as error messages print it: plain for magnitudes in [1e-4, 1e6), else in
-/// exponent form, so that 1e300 never prints 301 digits; the shortest text that reads back
-/// to the same `f64` either way.
+/// A number as error messages print it: [`tandem_json::Num`], plain for magnitudes in
+/// [1e-4, 1e7), else in exponent form, so that 1e300 never prints 301 digits; the shortest
+/// text that reads back to the same `f64` either way.
 #[must_use]
 pub fn num(v: f64) -> String {
-    let a = v.abs();
-    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&a) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
+    tandem_json::Num(v).to_string()
 }
 
 #[cfg(test)]

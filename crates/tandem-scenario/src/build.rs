@@ -216,7 +216,10 @@ fn finite_positive(
     } else {
         Err(inv(
             key,
-            format!("= {v} is out of range: accepted a finite number > 0"),
+            format!(
+                "{} is out of range: accepted a finite number > 0",
+                tandem_json::Num(v)
+            ),
         ))
     }
 }
@@ -506,7 +509,7 @@ impl Scenario {
                     return Err(inv(
                         &format!("evaluation.{k}"),
                         format!(
-                            "= {v} is out of range: accepted {} (a fraction of the control \
+                            "{v} is out of range: accepted {} (a fraction of the control \
                              periods)",
                             if zero_ok { "[0, 1]" } else { "(0, 1]" }
                         ),
@@ -560,7 +563,10 @@ impl Scenario {
                 if !(sf.deadlock_gain.is_finite() && (0.0..=1.0).contains(&sf.deadlock_gain)) {
                     return Err(inv(
                         "safety.deadlock_gain",
-                        format!("= {} is out of range: accepted [0, 1]", sf.deadlock_gain),
+                        format!(
+                            "{} is out of range: accepted [0, 1]",
+                            tandem_json::Num(sf.deadlock_gain)
+                        ),
                     ));
                 }
                 sf.enabled.then_some(filter)
