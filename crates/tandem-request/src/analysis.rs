@@ -25,11 +25,11 @@ fn band() -> f64 {
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 #[serde(deny_unknown_fields)]
 pub struct AnalysisRequest {
-    /// Simulated time [s], > 0 and at most 10000 (h + |T|) (default 20 (h + |T|)).
+    /// Simulated time (s), > 0 and at most 10000 (h + |T|) (default 20 (h + |T|)).
     #[cfg_attr(feature = "clap", arg(long, allow_negative_numbers = true))]
     #[serde(default)]
     pub duration: Option<f64>,
-    /// Period of the recorded responses (CSV, SVG) [s], > 0 and below --duration, at most
+    /// Period of the recorded responses (CSV, SVG) (s), > 0 and below --duration, at most
     /// 1e6 samples per response (default (h + |T|)/2000). Metrics do not depend on it: they
     /// are converged on the continuous solution.
     #[cfg_attr(feature = "clap", arg(long, allow_negative_numbers = true))]
@@ -42,7 +42,7 @@ pub struct AnalysisRequest {
     )]
     #[serde(default = "band")]
     pub settling_band: f64,
-    /// Analyse the digital PI a robot runs, at this control period [s] (zero-order hold),
+    /// Analyse the digital PI a robot runs, at this control period (s) (zero-order hold),
     /// instead of the continuous PI; > 0, below --duration and at least min(h, |T|)/1e4.
     #[cfg_attr(feature = "clap", arg(long, allow_negative_numbers = true))]
     #[serde(default)]

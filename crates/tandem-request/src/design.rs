@@ -38,11 +38,11 @@ fn one() -> f64 {
 #[cfg_attr(feature = "clap", derive(clap::Args))]
 #[serde(deny_unknown_fields)]
 pub struct DesignRequest {
-    /// Lambda tuning's closed-loop time constant λ [s], > 0 (default 3T).
+    /// Lambda tuning's closed-loop time constant λ (s), > 0 (default 3T).
     #[cfg_attr(feature = "clap", arg(long, allow_negative_numbers = true))]
     #[serde(default)]
     pub lambda: Option<f64>,
-    /// SIMC's closed-loop time constant τc [s], > 0 (default h).
+    /// SIMC's closed-loop time constant τc (s), > 0 (default h).
     #[cfg_attr(feature = "clap", arg(long = "tau-c", allow_negative_numbers = true))]
     #[serde(default)]
     pub tau_c: Option<f64>,
@@ -60,7 +60,7 @@ pub struct DesignRequest {
     )]
     #[serde(default)]
     pub ki: Option<f64>,
-    /// Method fastest: largest overshoot allowed [%], >= 0.
+    /// Method fastest: largest overshoot allowed (%), >= 0.
     #[cfg_attr(
         feature = "clap",
         arg(long, default_value_t = 0.0, allow_negative_numbers = true)
@@ -72,7 +72,7 @@ pub struct DesignRequest {
     #[cfg_attr(feature = "clap", arg(long, allow_negative_numbers = true))]
     #[serde(default)]
     pub max_ms: Option<f64>,
-    /// Method fastest: the constraints must hold with Kp and Ki each perturbed by this [%],
+    /// Method fastest: the constraints must hold with Kp and Ki each perturbed by this (%),
     /// in [0, 50).
     #[cfg_attr(
         feature = "clap",

@@ -168,7 +168,7 @@ impl IdentifyRequest {
     ];
 
     /// The columns and estimator options, validated (the swarm's work is checked against a
-    /// 10-sample record here; [`tandem_ident::identify`] checks it on the real one).
+    /// 10-sample record here; [`tandem_ident::identify()`] checks it on the real one).
     pub fn resolve(&self) -> Result<(Columns, IdentOptions), RequestError> {
         let col = |c: &Option<String>, default: fn() -> String| c.clone().unwrap_or_else(default);
         let cols = Columns {

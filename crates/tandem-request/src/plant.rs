@@ -31,13 +31,13 @@ pub struct PlantRequest {
         arg(long, allow_negative_numbers = true, requires_all = ["h", "t"])
     )]
     pub k: Option<f64>,
-    /// Dead time h [s], >= 0.
+    /// Dead time h (s), >= 0.
     #[cfg_attr(
         feature = "clap",
         arg(long, allow_negative_numbers = true, requires_all = ["k", "t"])
     )]
     pub h: Option<f64>,
-    /// Time constant T [s], non-zero (T < 0: unstable plant).
+    /// Time constant T (s), non-zero (T < 0: unstable plant).
     #[serde(rename = "T")]
     #[cfg_attr(
         feature = "clap",
