@@ -119,3 +119,42 @@ pub fn methods(
 ) -> Result<Vec<Method>> {
     Ok(rules.methods(&split_list(list), band, plant_box)?)
 }
+
+/// A design request resolved for analysis: the plant and its name, the options, the box and
+/// the methods of the comma-separated `list`.
+pub struct Resolved {
+    /// Display name of the plant.
+    pub name: String,
+    /// The plant.
+    pub plant: Fopdt,
+    /// Analysis options, the horizon filled in and the rounding asked for.
+    pub opts: tandem_tuning::AnalysisOptions,
+    /// The uncertainty box, if any.
+    pub pbox: Option<PlantBox>,
+    /// The methods, `fastest` set up for the band and the box.
+    pub methods: Vec<Method>,
+}
+
+/// Resolve what `tune` and `step` (CLI and Python) ask for, in one order: plant, analysis
+/// options, design checks, uncertainty box, methods; `record` keeps the responses.
+pub fn resolve_design(
+    plant: &PlantArgs,
+    rules: &DesignRequest,
+    sim: &AnalysisRequest,
+    list: &str,
+    record: bool,
+) -> Result<Resolved> {
+    let (name, p) = plant.resolve()?;
+    let mut opts = sim.options_for(&p, record)?;
+    opts.round_digits = rules.round_digits;
+    rules.check()?;
+    let pbox = plant_box(rules, &p, plant.from.as_deref())?;
+    let methods = methods(rules, list, opts.settling_band, pbox)?;
+    Ok(Resolved {
+        name,
+        plant: p,
+        opts,
+        pbox,
+        methods,
+    })
+}

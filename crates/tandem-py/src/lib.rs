@@ -298,12 +298,13 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
     let sim = kw.sim_args()?;
     kw.finish()?;
     let report = interruptible(py, |stop| {
-        let (name, plant) = p.resolve()?;
-        let mut opts = sim.options_for(&plant, false)?;
-        opts.round_digits = rules.round_digits;
-        rules.check()?;
-        let pbox = plant_args::plant_box(&rules, &plant, p.from.as_deref())?;
-        let methods = plant_args::methods(&rules, &method, opts.settling_band, pbox)?;
+        let plant_args::Resolved {
+            name,
+            plant,
+            opts,
+            pbox,
+            methods,
+        } = plant_args::resolve_design(&p, &rules, &sim, &method, false)?;
         let ctx = PlantContext::new(&plant);
         let m = tandem_tuning::pipeline::analyse_methods_until(
             &ctx,
@@ -347,12 +348,13 @@ fn step<'py>(
     kw.finish()?;
     let (report, m, native_s) = interruptible(py, |stop| {
         let start = std::time::Instant::now();
-        let (name, plant) = p.resolve()?;
-        let mut opts = sim.options_for(&plant, true)?;
-        opts.round_digits = rules.round_digits;
-        rules.check()?;
-        let pbox = plant_args::plant_box(&rules, &plant, p.from.as_deref())?;
-        let methods = plant_args::methods(&rules, &method, opts.settling_band, pbox)?;
+        let plant_args::Resolved {
+            name,
+            plant,
+            opts,
+            pbox,
+            methods,
+        } = plant_args::resolve_design(&p, &rules, &sim, &method, true)?;
         let ctx = PlantContext::new(&plant);
         let m = tandem_tuning::pipeline::analyse_methods_until(
             &ctx,

@@ -40,13 +40,14 @@ pub struct Args {
 }
 
 pub fn run(a: &Args) -> Result<()> {
-    let (name, plant) = a.plant.resolve()?;
     let record = a.svg.is_some() || a.disturbance_svg.is_some() || a.csv.is_some();
-    let mut opts = a.sim.options_for(&plant, record)?;
-    opts.round_digits = a.rules.round_digits;
-    a.rules.check()?;
-    let pbox = plant_args::plant_box(&a.rules, &plant, a.plant.from.as_deref())?;
-    let methods = plant_args::methods(&a.rules, &a.methods, opts.settling_band, pbox)?;
+    let plant_args::Resolved {
+        name,
+        plant,
+        opts,
+        pbox,
+        methods,
+    } = plant_args::resolve_design(&a.plant, &a.rules, &a.sim, &a.methods, record)?;
     if let Some(p) = a.csv_period {
         if !(p.is_finite() && p > 0.0) {
             anyhow::bail!(

@@ -61,12 +61,13 @@ struct ExportArgs {
 }
 
 pub fn run(a: &Args) -> Result<()> {
-    let (name, plant) = a.plant.resolve()?;
-    let mut opts = a.sim.options_for(&plant, false)?;
-    opts.round_digits = a.rules.round_digits;
-    a.rules.check()?;
-    let pbox = plant_args::plant_box(&a.rules, &plant, a.plant.from.as_deref())?;
-    let methods = plant_args::methods(&a.rules, &a.method, opts.settling_band, pbox)?;
+    let plant_args::Resolved {
+        name,
+        plant,
+        opts,
+        pbox,
+        methods,
+    } = plant_args::resolve_design(&a.plant, &a.rules, &a.sim, &a.method, false)?;
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
