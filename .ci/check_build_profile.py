@@ -8,6 +8,7 @@ named; one left out compiles at opt-level 1 or 2 and costs seconds of every clea
 (syn took 20 s at level 2 instead of 4 s at level 0). Reads `cargo metadata` (offline, from
 Cargo.lock) for every workspace member and its dev- and build-dependencies.
 """
+import functools
 import json
 import subprocess
 import sys
@@ -20,6 +21,7 @@ root = Path(__file__).resolve().parent.parent
 MANIFESTS = [root / "Cargo.toml", root / "crates" / "tandem-py" / "Cargo.toml"]
 
 
+@functools.cache
 def metadata(manifest):
     return json.loads(subprocess.check_output(
         ["cargo", "metadata", "--format-version", "1", "--locked",
