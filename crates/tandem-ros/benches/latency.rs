@@ -7,9 +7,11 @@
 //!    reports it: transport there, at most one 1 ms step, transport back.
 //! 2. **Formation loop jitter:** two `sim-robot`s and a `formation` node at a 10 ms control
 //!    period for 15 s; the lateness of each loop wake-up after its deadline, from the node's
-//!    `live.json` (target: p99 below 1 ms).
+//!    `live.json` (target: p99 below 1 ms). Twice: with `--rt-priority 0` (normal
+//!    scheduling) and with the default `SCHED_FIFO` 50, which needs the privilege (root or
+//!    `CAP_SYS_NICE`); `live.json` says which the loop got.
 //!
-//! Bounded: 200 round trips of at most 1 s each, and a 15 s formation run.
+//! Bounded: 200 round trips of at most 1 s each, and two 15 s formation runs.
 
 use std::net::TcpListener;
 use std::process::{Child, Command, Stdio};
@@ -126,7 +128,7 @@ fn round_trip() {
     );
 }
 
-fn jitter() {
+fn jitter(rt_priority: &str) {
     let ep = format!("tcp/127.0.0.1:{}", port());
     let dir = std::env::temp_dir().join(format!("tandem-ros-bench-{}", std::process::id()));
     let out = dir.join("live");
@@ -137,6 +139,8 @@ fn jitter() {
             "simulation.control_period=0.01",
             "--duration",
             "15",
+            "--rt-priority",
+            rt_priority,
             "--listen",
             &ep,
             "--out",
@@ -179,8 +183,9 @@ fn jitter() {
     let j = &live["jitter"];
     let ms = |k: &str| j[k].as_f64().unwrap_or(f64::NAN) * 1e3;
     println!(
-        "formation loop jitter at a 10 ms period ({} wake-ups): p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms (target p99 < 1 ms: {})",
+        "formation loop jitter at a 10 ms period ({} wake-ups, {}): p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms (target p99 < 1 ms: {})",
         j["samples"],
+        live["scheduling"].as_str().unwrap_or("?"),
         ms("p50_s"),
         ms("p99_s"),
         ms("max_s"),
@@ -191,5 +196,7 @@ fn jitter() {
 
 fn main() {
     round_trip();
-    jitter();
+    // Normal scheduling first, then the default SCHED_FIFO 50 (where the system grants it).
+    jitter("0");
+    jitter("50");
 }

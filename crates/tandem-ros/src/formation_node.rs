@@ -307,6 +307,9 @@ pub struct FormationOptions {
     pub odom_timeout: f64,
     /// Wait at most this long \[s\] for the first odometry of every robot.
     pub start_timeout: f64,
+    /// `SCHED_FIFO` priority (1 to 99) of the control loop's thread, 0 for normal
+    /// scheduling (see [`RealtimeScheduling`]).
+    pub rt_priority: u8,
     /// Output directory (replaced atomically at the end).
     pub out: PathBuf,
 }
@@ -332,6 +335,8 @@ pub enum FormationEvent {
     },
     /// Every robot's odometry arrived: the run's clock starts.
     Started,
+    /// How the control loop's thread is scheduled (what [`RealtimeScheduling`] got).
+    Scheduling(String),
     /// A robot's odometry is older than the timeout (or never came): zero commands to all.
     Stale {
         /// Run time \[s\].
@@ -412,6 +417,9 @@ pub struct LiveReport {
     pub odometry_received: Vec<u64>,
     /// Loop timing.
     pub jitter: Jitter,
+    /// How the loop's thread was scheduled: `SCHED_FIFO <priority>`, or `normal` (with why,
+    /// when real-time scheduling was asked for and refused).
+    pub scheduling: String,
     /// The run ended on a stop request (SIGINT, SIGTERM), not at the end of its duration.
     pub interrupted: bool,
     /// Stale control periods / all control periods.
@@ -519,6 +527,12 @@ pub fn check_options(opts: &FormationOptions) -> Result<(), RosError> {
         return Err(RosError::Arg {
             flag: "--start-timeout",
             why: format!("{}: accepted (0, 3600] s", opts.start_timeout),
+        });
+    }
+    if opts.rt_priority > 99 {
+        return Err(RosError::Arg {
+            flag: "--rt-priority",
+            why: format!("{}: accepted 0 (normal scheduling) to 99", opts.rt_priority),
         });
     }
     Ok(())
@@ -740,6 +754,88 @@ impl Fleet {
             }
         }
         Ok(())
+    }
+}
+
+/// Real-time scheduling of the calling thread for the control loop: `SCHED_FIFO` at a
+/// priority, as ros2_control's controller_manager asks for its update thread (priority 50),
+/// so that a wake-up is not queued behind the ordinary threads of the node, the robots or
+/// the rest of the machine (POSIX `pthread_setschedparam`, Linux). Without the privilege
+/// (`CAP_SYS_NICE`, or an `rtprio` limit in `/etc/security/limits.conf`) the system refuses
+/// and the thread stays at normal priority; [`Self::describe`] says which. The thread's
+/// previous policy is restored on drop.
+#[derive(Debug)]
+pub struct RealtimeScheduling {
+    described: String,
+    #[cfg(target_os = "linux")]
+    previous: Option<(libc::c_int, libc::sched_param)>,
+}
+
+impl RealtimeScheduling {
+    /// Ask for `SCHED_FIFO` at `priority` (1 to 99; 0 asks for nothing).
+    #[must_use]
+    pub fn acquire(priority: u8) -> Self {
+        if priority == 0 {
+            return Self {
+                described: "normal".into(),
+                #[cfg(target_os = "linux")]
+                previous: None,
+            };
+        }
+        #[cfg(target_os = "linux")]
+        {
+            // SAFETY: pthread_self has no preconditions.
+            let me = unsafe { libc::pthread_self() };
+            let mut policy: libc::c_int = 0;
+            let mut old = libc::sched_param { sched_priority: 0 };
+            // SAFETY: `me` is this thread's handle; both out-pointers are valid locals.
+            let got = unsafe { libc::pthread_getschedparam(me, &mut policy, &mut old) };
+            let want = libc::sched_param {
+                sched_priority: libc::c_int::from(priority),
+            };
+            // SAFETY: `me` is this thread's handle; `want` is a valid sched_param.
+            let rc = unsafe { libc::pthread_setschedparam(me, libc::SCHED_FIFO, &want) };
+            if rc == 0 {
+                Self {
+                    described: format!("SCHED_FIFO {priority}"),
+                    previous: (got == 0).then_some((policy, old)),
+                }
+            } else {
+                Self {
+                    described: format!(
+                        "normal (SCHED_FIFO {priority} refused: {}; grant CAP_SYS_NICE or an \
+                         rtprio limit for real-time scheduling)",
+                        std::io::Error::from_raw_os_error(rc)
+                    ),
+                    previous: None,
+                }
+            }
+        }
+        #[cfg(not(target_os = "linux"))]
+        {
+            Self {
+                described: format!("normal (SCHED_FIFO {priority} is only asked for on Linux)"),
+            }
+        }
+    }
+
+    /// `SCHED_FIFO <priority>`, or `normal` with why.
+    #[must_use]
+    pub fn describe(&self) -> &str {
+        &self.described
+    }
+}
+
+impl Drop for RealtimeScheduling {
+    fn drop(&mut self) {
+        #[cfg(target_os = "linux")]
+        if let Some((policy, param)) = self.previous.take() {
+            // SAFETY: pthread_self has no preconditions; `param` was read from this thread
+            // by acquire().
+            unsafe {
+                libc::pthread_setschedparam(libc::pthread_self(), policy, &param);
+            }
+        }
     }
 }
 
@@ -1092,6 +1188,9 @@ pub fn run_formation(
     let mut n: u64 = 0;
     let (mut poses, mut twists) = (Vec::new(), Vec::new());
     let mut cmds: Vec<(f64, f64)> = Vec::new();
+    // Held to the end of the loop: the thread's scheduling is restored when it drops.
+    let realtime = RealtimeScheduling::acquire(opts.rt_priority);
+    events(&FormationEvent::Scheduling(realtime.describe().to_string()));
     let t0 = Instant::now();
     let mut interrupted = false;
     let run_time;
@@ -1213,6 +1312,7 @@ pub fn run_formation(
         commands_published: published,
         odometry_received: counts,
         jitter: Jitter::from_lateness(&mut lateness),
+        scheduling: realtime.describe().to_string(),
         interrupted,
         stale_fraction,
         stale_periods_by_robot: stale_by_robot,
@@ -1468,6 +1568,44 @@ mod tests {
         assert!((x - 0.0049).abs() < 1e-6, "{x}");
     }
 
+    #[cfg(target_os = "linux")]
+    fn policy_of_this_thread() -> libc::c_int {
+        let mut policy: libc::c_int = -1;
+        let mut p = libc::sched_param { sched_priority: 0 };
+        // SAFETY: this thread's handle and two valid out-pointers.
+        let rc = unsafe { libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut p) };
+        assert_eq!(rc, 0);
+        policy
+    }
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn realtime_scheduling_is_granted_and_restored_or_refused_with_why() {
+        // On a thread of its own: the test harness's threads keep their scheduling.
+        std::thread::spawn(|| {
+            assert_eq!(RealtimeScheduling::acquire(0).describe(), "normal");
+            assert_eq!(policy_of_this_thread(), libc::SCHED_OTHER);
+            let before = policy_of_this_thread();
+            {
+                let rt = RealtimeScheduling::acquire(50);
+                if rt.describe() == "SCHED_FIFO 50" {
+                    assert_eq!(policy_of_this_thread(), libc::SCHED_FIFO);
+                } else {
+                    // An unprivileged machine: refused, said so, and nothing changed.
+                    assert!(
+                        rt.describe().starts_with("normal (SCHED_FIFO 50 refused: "),
+                        "{}",
+                        rt.describe()
+                    );
+                    assert_eq!(policy_of_this_thread(), before);
+                }
+            }
+            assert_eq!(policy_of_this_thread(), before);
+        })
+        .join()
+        .unwrap();
+    }
+
     #[test]
     fn jitter_quantiles_and_option_ranges() {
         let mut v: Vec<f64> = (0..=100).map(f64::from).collect();
@@ -1482,6 +1620,7 @@ mod tests {
             duration: None,
             odom_timeout: 0.3,
             start_timeout: 30.0,
+            rt_priority: 50,
             out: "x".into(),
         };
         assert!(check_options(&ok).is_ok());
@@ -1496,6 +1635,10 @@ mod tests {
             },
             FormationOptions {
                 start_timeout: -1.0,
+                ..ok.clone()
+            },
+            FormationOptions {
+                rt_priority: 100,
                 ..ok.clone()
             },
         ] {

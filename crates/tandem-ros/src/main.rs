@@ -167,6 +167,12 @@ enum Command {
             allow_negative_numbers = true
         )]
         start_timeout: f64,
+        /// Real-time priority of the control loop's thread: SCHED_FIFO at 1 to 99 (as
+        /// ros2_control's controller_manager asks, 50 by default), 0 for normal scheduling.
+        /// Refused by the system without the privilege (CAP_SYS_NICE or an rtprio limit):
+        /// the loop then runs at normal priority and says so.
+        #[arg(long = "rt-priority", default_value_t = 50)]
+        rt_priority: u8,
         /// Output directory.
         #[arg(long, default_value = "tandem-out/live")]
         out: PathBuf,
@@ -409,6 +415,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
             duration,
             odom_timeout,
             start_timeout,
+            rt_priority,
             out,
             ros,
             cmd_type,
@@ -418,6 +425,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
                 duration,
                 odom_timeout,
                 start_timeout,
+                rt_priority,
                 out,
             };
             tandem_ros::formation_node::check_options(&opts)?;
@@ -443,6 +451,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
                     clean_line(why)
                 ),
                 FormationEvent::Started => eprintln!("formation: odometry of every robot received, running"),
+                FormationEvent::Scheduling(how) => eprintln!("formation: control loop scheduling: {how}"),
                 FormationEvent::Stale { t, robot, age } => eprintln!(
                     "formation: t = {t:.2} s: odometry of {robot} is {age:.2} s old (timeout {odom_timeout} s): zero commands to all robots"
                 ),
