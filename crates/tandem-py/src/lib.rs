@@ -3,27 +3,25 @@
 //!
 //! A thin layer over the library calls the CLI makes: every function validates its options
 //! exactly as the matching subcommand does (the CLI's own `plant_args.rs`, compiled in here),
-//! calls the same pipeline, and returns the same report, converted from its
-//! `serde_json::Value` into Python objects, so that `to_dict()` in Python equals what
-//! `tandem ... --json` prints. Arrays cross as bytes of native-endian `f64` (NumPy reads them
-//! with `frombuffer`, without a copy).
+//! calls the same pipeline, and returns the same report as Python dicts and lists, so that
+//! `to_dict()` in Python equals what `tandem ... --json` prints.
+//! Arrays cross as bytes of native-endian `f64` (NumPy reads them with `frombuffer`, without
+//! a copy).
 //!
-//! Long calls run on a worker thread with the GIL released; the calling thread checks for
-//! signals every 50 ms and, on Ctrl-C, raises the signal's exception after asking the work to
-//! stop (tune, step, region and simulate stop within milliseconds; identify and Monte Carlo
-//! studies stop when they end). Units: SI and radians.
+//! Calls run on the calling thread with the GIL released. A Ctrl-C meanwhile sets the work's
+//! stop flag through a SIGINT handler of this module's that chains to Python's (see
+//! `sigint`), and the signal's exception is raised when the work returns: tune, step,
+//! region, simulate and Monte Carlo studies stop within milliseconds; identify when it ends.
+//! Units: SI and radians.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::RecvTimeoutError;
-use std::time::Duration;
 
 use anyhow::Context;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyKeyboardInterrupt, PyRuntimeError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyList, PyString};
-use serde_json::Value;
+use pyo3::types::{PyBytes, PyDict};
 use tandem_ident::IdentError;
 use tandem_tuning::analysis::PlantContext;
 use tandem_tuning::TuningError;
@@ -39,6 +37,7 @@ mod table;
 
 mod options;
 mod shards;
+mod to_python;
 
 use options::Kw;
 
@@ -159,48 +158,144 @@ struct Explained {
     inner: TuningError,
 }
 
-/// Run `work` on a worker thread with the GIL released, checking for signals every 50 ms;
-/// on a signal's exception, set the stop flag, wait for the work and raise that exception.
+/// Ctrl-C during a call: a SIGINT handler of this module's, installed for the duration of
+/// the calls in flight, sets [`STOP`] (which the library's loops read) and then runs the
+/// handler it replaced (Python's, which records the signal for `KeyboardInterrupt`). The work
+/// runs on the calling thread with the GIL released: no thread hand-off, whose wake-up cost
+/// tens of microseconds, more than a short call itself.
+mod sigint {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Mutex;
+
+    /// Set by a SIGINT during a call; read by the work as its stop flag.
+    pub static STOP: AtomicBool = AtomicBool::new(false);
+
+    /// Calls in flight, and the handler to put back when the last one ends.
+    #[cfg(unix)]
+    static ACTIVE: Mutex<(usize, Option<Previous>)> = Mutex::new((0, None));
+
+    /// The SIGINT action in place before ours.
+    #[cfg(unix)]
+    #[derive(Clone, Copy)]
+    struct Previous(libc::sigaction);
+
+    // SAFETY of Send: a sigaction holds a function address, flags and a signal mask.
+    #[cfg(unix)]
+    unsafe impl Send for Previous {}
+
+    /// The action ours chains to, for the signal handler (which cannot lock a mutex).
+    #[cfg(unix)]
+    static CHAINED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    #[cfg(unix)]
+    static CHAINED_SIGINFO: AtomicBool = AtomicBool::new(false);
+
+    #[cfg(unix)]
+    extern "C" fn on_sigint(sig: libc::c_int, info: *mut libc::siginfo_t, ctx: *mut libc::c_void) {
+        STOP.store(true, Ordering::SeqCst);
+        let f = CHAINED.load(Ordering::SeqCst);
+        if f == 0 {
+            return;
+        }
+        // SAFETY: `f` is the address of the handler that was installed before ours (a real
+        // function: install() only chains to one), of the kind its flags say.
+        unsafe {
+            if CHAINED_SIGINFO.load(Ordering::SeqCst) {
+                let h: extern "C" fn(libc::c_int, *mut libc::siginfo_t, *mut libc::c_void) =
+                    std::mem::transmute(f);
+                h(sig, info, ctx);
+            } else {
+                let h: extern "C" fn(libc::c_int) = std::mem::transmute(f);
+                h(sig);
+            }
+        }
+    }
+
+    /// Our handler is in place while this lives (for the first of concurrent calls it is
+    /// installed, for the last it is removed). Only when the handler in place is a function
+    /// (Python's, normally): with SIG_DFL or SIG_IGN, Ctrl-C keeps its usual effect.
+    pub struct Guard {
+        #[cfg(unix)]
+        installed: bool,
+    }
+
+    impl Guard {
+        /// Install the handler (if this is the first call in flight).
+        pub fn new() -> Self {
+            #[cfg(unix)]
+            {
+                let Ok(mut active) = ACTIVE.lock() else {
+                    return Self { installed: false };
+                };
+                if active.0 == 0 {
+                    // SAFETY: a zeroed sigaction is a valid out-parameter; a null new
+                    // action only reads the current one.
+                    let mut old: libc::sigaction = unsafe { std::mem::zeroed() };
+                    if unsafe { libc::sigaction(libc::SIGINT, std::ptr::null(), &mut old) } != 0
+                        || old.sa_sigaction == libc::SIG_DFL
+                        || old.sa_sigaction == libc::SIG_IGN
+                    {
+                        return Self { installed: false };
+                    }
+                    CHAINED.store(old.sa_sigaction, Ordering::SeqCst);
+                    CHAINED_SIGINFO.store(old.sa_flags & libc::SA_SIGINFO != 0, Ordering::SeqCst);
+                    STOP.store(false, Ordering::SeqCst);
+                    // SAFETY: a zeroed sigaction with our handler, SA_SIGINFO and the old
+                    // mask is a valid action.
+                    let mut new: libc::sigaction = unsafe { std::mem::zeroed() };
+                    new.sa_sigaction = on_sigint as *const () as usize;
+                    new.sa_flags = libc::SA_SIGINFO | (old.sa_flags & libc::SA_RESTART);
+                    new.sa_mask = old.sa_mask;
+                    if unsafe { libc::sigaction(libc::SIGINT, &new, std::ptr::null_mut()) } != 0 {
+                        return Self { installed: false };
+                    }
+                    active.1 = Some(Previous(old));
+                }
+                active.0 += 1;
+                Self { installed: true }
+            }
+            #[cfg(not(unix))]
+            {
+                Self {}
+            }
+        }
+    }
+
+    impl Drop for Guard {
+        fn drop(&mut self) {
+            #[cfg(unix)]
+            if self.installed {
+                let Ok(mut active) = ACTIVE.lock() else {
+                    return;
+                };
+                active.0 -= 1;
+                if active.0 == 0 {
+                    if let Some(Previous(old)) = active.1.take() {
+                        // SAFETY: `old` is the action read by Guard::new.
+                        unsafe {
+                            libc::sigaction(libc::SIGINT, &old, std::ptr::null_mut());
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Run `work` on this thread with the GIL released; a Ctrl-C meanwhile sets its stop flag
+/// (see [`sigint`]), and the signal's exception (KeyboardInterrupt) is raised when it ends.
 fn interruptible<T, F>(py: Python<'_>, work: F) -> PyResult<T>
 where
     T: Send,
     F: FnOnce(&AtomicBool) -> anyhow::Result<T> + Send,
 {
-    let stop = AtomicBool::new(false);
-    let mut interrupted: Option<PyErr> = None;
-    let out = std::thread::scope(|s| {
-        let (tx, rx) = std::sync::mpsc::channel::<()>();
-        let stop_ref = &stop;
-        let handle = s.spawn(move || {
-            let r = work(stop_ref);
-            let _ = tx.send(());
-            r
-        });
-        let mut rx = rx;
-        loop {
-            // The receiver moves in and out: it is Send, not Sync.
-            let (back, done) = py.detach(move || {
-                let done = match rx.recv_timeout(Duration::from_millis(50)) {
-                    Ok(()) | Err(RecvTimeoutError::Disconnected) => true,
-                    Err(RecvTimeoutError::Timeout) => false,
-                };
-                (rx, done)
-            });
-            rx = back;
-            if done {
-                break;
-            }
-            if interrupted.is_none() {
-                if let Err(e) = py.check_signals() {
-                    stop.store(true, Ordering::Relaxed);
-                    interrupted = Some(e);
-                }
-            }
-        }
-        py.detach(|| handle.join())
-    });
-    if let Some(e) = interrupted {
-        return Err(e);
+    let guard = sigint::Guard::new();
+    let out = py
+        .detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&sigint::STOP))));
+    let interrupted = sigint::STOP.load(Ordering::SeqCst);
+    drop(guard);
+    if interrupted {
+        // Python's handler ran too: raise what it says (KeyboardInterrupt by default).
+        py.check_signals()?;
     }
     match out {
         Ok(r) => r.map_err(py_err),
@@ -210,44 +305,11 @@ where
     }
 }
 
-/// A JSON value as Python objects: objects as dicts, arrays as lists, numbers as int or
-/// float, null as None (what `json.loads` of the CLI's text gives).
-fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
-    Ok(match v {
-        Value::Null => py.None().into_bound(py),
-        Value::Bool(b) => PyBool::new(py, *b).to_owned().into_any(),
-        Value::Number(n) => {
-            if let Some(i) = n.as_i64() {
-                i.into_pyobject(py)?.into_any()
-            } else if let Some(u) = n.as_u64() {
-                u.into_pyobject(py)?.into_any()
-            } else {
-                PyFloat::new(py, n.as_f64().unwrap_or(f64::NAN)).into_any()
-            }
-        }
-        Value::String(s) => PyString::new(py, s).into_any(),
-        Value::Array(a) => {
-            let items = a
-                .iter()
-                .map(|x| to_py(py, x))
-                .collect::<PyResult<Vec<_>>>()?;
-            PyList::new(py, items)?.into_any()
-        }
-        Value::Object(m) => {
-            let d = PyDict::new(py);
-            for (k, x) in m {
-                d.set_item(k, to_py(py, x)?)?;
-            }
-            d.into_any()
-        }
-    })
-}
-
-/// A report as Python objects, through the same `serde_json::Value` the CLI prints.
+/// A report as Python objects, built by its `Serialize` straight into dicts, lists, str,
+/// int, float and None, as `json.loads` of the CLI's text gives them (see [`to_python`]).
 fn report_to_py<'py, T: serde::Serialize>(py: Python<'py>, r: &T) -> PyResult<Bound<'py, PyAny>> {
-    let v = serde_json::to_value(r)
-        .map_err(|e| PyRuntimeError::new_err(format!("cannot encode the report: {e}")))?;
-    to_py(py, &v)
+    to_python::to_python(py, r)
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot convert the report: {e}")))
 }
 
 /// `f64` samples as bytes (native endian) for `numpy.frombuffer`.
@@ -297,7 +359,7 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
     let rules = kw.rule_args()?;
     let sim = kw.sim_args()?;
     kw.finish()?;
-    let report = interruptible(py, |stop| {
+    let report = interruptible(py, move |stop| {
         let plant_args::Resolved {
             name,
             plant,
@@ -346,7 +408,7 @@ fn step<'py>(
     let rules = kw.rule_args()?;
     let sim = kw.sim_args()?;
     kw.finish()?;
-    let (report, m, native_s) = interruptible(py, |stop| {
+    let (report, m, native_s) = interruptible(py, move |stop| {
         let start = std::time::Instant::now();
         let plant_args::Resolved {
             name,
@@ -399,7 +461,7 @@ fn region<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<
     let methods_text = kw.string("methods")?.unwrap_or_else(|| "all".into());
     let rules = kw.rule_args()?;
     kw.finish()?;
-    let report = interruptible(py, |stop| {
+    let report = interruptible(py, move |stop| {
         let (name, plant) = p.resolve()?;
         let levels = region.levels(&plant)?;
         let points = region.points;
@@ -478,7 +540,7 @@ fn identify<'py>(
         }
         Ok(v)
     })?;
-    to_py(py, &v)
+    report_to_py(py, &v)
 }
 
 /// Scenario TOML from `kind` (`toml`: the text; `path`: a file; `json`: a JSON object, e.g.

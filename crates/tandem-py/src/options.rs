@@ -10,15 +10,29 @@ use crate::InvalidInput;
 
 /// The options of one call, consumed key by key.
 pub struct Kw<'py> {
-    dict: Bound<'py, PyDict>,
+    /// The options given, read once from the dict (a call has a handful: a linear search
+    /// beats building Python strings for each of the twenty keys asked for).
+    given: Vec<(String, Bound<'py, PyAny>)>,
     read: Vec<&'static str>,
 }
 
 impl<'py> Kw<'py> {
-    /// A copy of `options` to consume.
+    /// The options of `options` to consume (keys must be strings).
     pub fn new(options: &Bound<'py, PyDict>) -> PyResult<Self> {
+        let mut given = Vec::with_capacity(options.len());
+        for (k, v) in options.iter() {
+            let key: String = k.extract().map_err(|_| {
+                InvalidInput::new_err(format!(
+                    "option names must be strings, got {}",
+                    k.repr()
+                        .map(|r| r.to_string())
+                        .unwrap_or_else(|_| "?".into())
+                ))
+            })?;
+            given.push((key, v));
+        }
         Ok(Self {
-            dict: options.copy()?,
+            given,
             read: Vec::new(),
         })
     }
@@ -26,10 +40,11 @@ impl<'py> Kw<'py> {
     /// The value of `key` unless it is absent or None.
     fn take(&mut self, key: &'static str) -> PyResult<Option<Bound<'py, PyAny>>> {
         self.read.push(key);
-        let v = self.dict.get_item(key)?;
-        if v.is_some() {
-            self.dict.del_item(key)?;
-        }
+        let v = self
+            .given
+            .iter()
+            .position(|(k, _)| k == key)
+            .map(|i| self.given.remove(i).1);
         Ok(v.filter(|v| !v.is_none()))
     }
 
@@ -131,13 +146,13 @@ impl<'py> Kw<'py> {
 
     /// Refuse any key left unread.
     pub fn finish(self) -> PyResult<()> {
-        if let Some((k, _)) = self.dict.iter().next() {
+        // The first unknown key, in the caller's order.
+        if let Some((k, _)) = self.given.first() {
             let mut names = self.read.clone();
             names.sort_unstable();
             names.dedup();
             return Err(InvalidInput::new_err(format!(
-                "unknown option '{}': accepted {}",
-                k.str()?,
+                "unknown option '{k}': accepted {}",
                 names.join(", ")
             )));
         }

@@ -92,10 +92,18 @@ fn monte_carlo<'py>(
     options: &Bound<'py, PyDict>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let o = study_options(options)?;
-    let r = interruptible(py, |_| {
-        let s = study(kind, payload, &sets, runs, seed, &o)?;
-        tandem_run::monte_carlo::monte_carlo(&s.scenario, s.runs, s.seed, s.spread, |_| {})
-            .context("--monte-carlo")
+    let (kind, payload) = (kind.to_string(), payload.to_string());
+    let r = interruptible(py, move |stop| {
+        let s = study(&kind, &payload, &sets, runs, seed, &o)?;
+        tandem_run::monte_carlo::monte_carlo_until(
+            &s.scenario,
+            s.runs,
+            s.seed,
+            s.spread,
+            |_| {},
+            stop,
+        )
+        .context("--monte-carlo")
     })?;
     report_to_py(py, &r)
 }
@@ -116,15 +124,17 @@ fn monte_carlo_shard<'py>(
     end: usize,
 ) -> PyResult<Bound<'py, PyAny>> {
     let o = study_options(options)?;
-    let shard = interruptible(py, |_| {
-        let s = study(kind, payload, &sets, runs, seed, &o)?;
-        tandem_run::monte_carlo::monte_carlo_shard(
+    let (kind, payload) = (kind.to_string(), payload.to_string());
+    let shard = interruptible(py, move |stop| {
+        let s = study(&kind, &payload, &sets, runs, seed, &o)?;
+        tandem_run::monte_carlo::monte_carlo_shard_until(
             &s.scenario,
             start..end,
             s.runs,
             s.seed,
             &s.spread,
             |_| {},
+            stop,
         )
         .context("--monte-carlo")
     })?;
@@ -148,10 +158,15 @@ fn monte_carlo_assemble<'py>(
     compute_time_s: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let o = study_options(options)?;
-    let r = interruptible(py, |_| {
-        let s = study(kind, payload, &sets, runs, seed, &o)?;
+    let (kind, payload, shards_json) = (
+        kind.to_string(),
+        payload.to_string(),
+        shards_json.to_string(),
+    );
+    let r = interruptible(py, move |_| {
+        let s = study(&kind, &payload, &sets, runs, seed, &o)?;
         let shards: Vec<McShard> =
-            serde_json::from_str(shards_json).context("monte carlo shards")?;
+            serde_json::from_str(&shards_json).context("monte carlo shards")?;
         tandem_run::monte_carlo::assemble(
             &s.nominal,
             s.runs,

@@ -8,7 +8,7 @@
 //! Runs go in parallel (rayon); run `i` draws from its own generator seeded by
 //! `(seed, i)`, so the result for a seed is the same whatever the number of threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -205,13 +205,34 @@ pub fn monte_carlo(
     spread: impl Into<Uncertainty>,
     progress: impl Fn(usize) + Sync,
 ) -> Result<MonteCarloReport, RunError> {
+    monte_carlo_until(
+        scenario,
+        runs,
+        seed,
+        spread,
+        progress,
+        &AtomicBool::new(false),
+    )
+}
+
+/// [`monte_carlo`] that stops with [`tandem_robot::RobotError::Cancelled`] soon after `stop`
+/// is set: no run starts after it, and the runs under way stop within milliseconds (Ctrl-C
+/// in Python, a server's time budget).
+pub fn monte_carlo_until(
+    scenario: &Scenario,
+    runs: usize,
+    seed: u64,
+    spread: impl Into<Uncertainty>,
+    progress: impl Fn(usize) + Sync,
+    stop: &AtomicBool,
+) -> Result<MonteCarloReport, RunError> {
     let spread: Uncertainty = spread.into();
     check_runs(runs)?;
     // Validated (and so tuned) once: every run keeps the nominal design and only swaps the
     // plants it simulates.
     let nominal = scenario.validate()?;
     let start = Instant::now();
-    let shard = shard_of(&nominal, 0..runs, seed, &spread, progress)?;
+    let shard = shard_of(&nominal, 0..runs, seed, &spread, progress, stop)?;
     assemble(
         &nominal,
         runs,
@@ -242,6 +263,27 @@ pub fn monte_carlo_shard(
     spread: &Uncertainty,
     progress: impl Fn(usize) + Sync,
 ) -> Result<McShard, RunError> {
+    monte_carlo_shard_until(
+        scenario,
+        range,
+        runs,
+        seed,
+        spread,
+        progress,
+        &AtomicBool::new(false),
+    )
+}
+
+/// [`monte_carlo_shard`] that stops soon after `stop` is set (as [`monte_carlo_until`]).
+pub fn monte_carlo_shard_until(
+    scenario: &Scenario,
+    range: std::ops::Range<usize>,
+    runs: usize,
+    seed: u64,
+    spread: &Uncertainty,
+    progress: impl Fn(usize) + Sync,
+    stop: &AtomicBool,
+) -> Result<McShard, RunError> {
     check_runs(runs)?;
     if range.start > range.end || range.end > runs {
         return Err(RunError::MonteCarlo(format!(
@@ -249,7 +291,7 @@ pub fn monte_carlo_shard(
             range.start, range.end
         )));
     }
-    shard_of(&scenario.validate()?, range, seed, spread, progress)
+    shard_of(&scenario.validate()?, range, seed, spread, progress, stop)
 }
 
 /// The runs `range` of the validated nominal scenario.
@@ -259,12 +301,16 @@ fn shard_of(
     seed: u64,
     spread: &Uncertainty,
     progress: impl Fn(usize) + Sync,
+    stop: &AtomicBool,
 ) -> Result<McShard, RunError> {
     let redrawn = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let per_run = range
         .into_par_iter()
         .map(|i| {
+            if stop.load(Ordering::Relaxed) {
+                return Err(tandem_robot::RobotError::Cancelled { time: 0.0 }.into());
+            }
             let mut rng = run_rng(seed, i);
             let mut perturb = |w: &mut WheelSetup| -> Result<(), RunError> {
                 let (q, rejected) = spread
@@ -285,7 +331,7 @@ fn shard_of(
             if let Some(e) = failed {
                 return Err(e);
             }
-            let s = tandem_robot::simulate(&valid, &mut Discard, |_| {})?;
+            let s = tandem_robot::simulate_until(&valid, &mut Discard, |_| {}, stop)?;
             let run = metrics(i, &s);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             Ok(run)
