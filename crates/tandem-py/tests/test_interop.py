@@ -79,6 +79,38 @@ def test_ctrl_c_interrupts_a_long_call():
     assert float(out.split()[1]) < 20.0
 
 
+def test_ctrl_c_interrupts_a_monte_carlo_study_and_python_keeps_its_handler():
+    # 4000 runs take about 2.5 minutes; the interrupt stops the runs under way within milliseconds.
+    # Afterwards Python's own SIGINT handler is back: a second Ctrl-C raises at once.
+    code = (
+        "import signal, time, tandem\n"
+        "h = signal.getsignal(signal.SIGINT)\n"
+        "print('ready', flush=True)\n"
+        "t = time.perf_counter()\n"
+        "try:\n"
+        "    tandem.monte_carlo(None, 4000, uncertainty='k=10%,h=20%,T=20%')\n"
+        "    print('finished')\n"
+        "except KeyboardInterrupt:\n"
+        "    dt = time.perf_counter() - t\n"
+        "    assert signal.getsignal(signal.SIGINT) is h\n"
+        "    try:\n"
+        "        signal.raise_signal(signal.SIGINT)\n"
+        "        print('no second interrupt')\n"
+        "    except KeyboardInterrupt:\n"
+        "        print('interrupted', dt)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(1.5)
+    t0 = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    out, _ = p.communicate(timeout=60)
+    assert out.startswith("interrupted"), out
+    # From the signal to the exception: a run under way stops within milliseconds; allow
+    # for a loaded 2-core machine.
+    assert time.perf_counter() - t0 < 5.0, out
+
+
 def test_the_gil_is_released_during_a_call():
     import threading
 
