@@ -255,6 +255,12 @@ pub enum IdentError {
         /// Why, and what to use instead.
         why: &'static str,
     },
+    /// The identification was stopped from outside (its caller's stop flag) during `stage`.
+    #[error("the identification was cancelled during its {stage}")]
+    Cancelled {
+        /// The stage under way when it stopped.
+        stage: &'static str,
+    },
     /// Plant error.
     #[error(transparent)]
     Plant(#[from] tandem_plant::PlantError),

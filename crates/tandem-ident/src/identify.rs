@@ -32,6 +32,7 @@
 //! Memory: the record (24 bytes per sample) plus about 64 bytes per sample of working buffers
 //! (input deviation and five response buffers for the Jacobian), plus the search record.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -587,8 +588,30 @@ pub fn identify(
     opts: &IdentOptions,
     progress: impl FnMut(usize, usize),
 ) -> Result<Identification, IdentError> {
+    identify_until(data, opts, progress, &AtomicBool::new(false))
+}
+
+/// [`identify`] that stops with [`IdentError::Cancelled`] when `stop` is set: it is read
+/// between the stages (record preparation, profile scan, global search, fine phase, final
+/// fit), each of which takes a fraction of a second on records of up to 10^6 samples
+/// (Ctrl-C in Python, a server's time budget).
+pub fn identify_until(
+    data: &Dataset,
+    opts: &IdentOptions,
+    progress: impl FnMut(usize, usize),
+    stop: &AtomicBool,
+) -> Result<Identification, IdentError> {
+    let check = |stage: &'static str| {
+        if stop.load(Ordering::Relaxed) {
+            Err(IdentError::Cancelled { stage })
+        } else {
+            Ok(())
+        }
+    };
     let start = Instant::now();
+    check("record preparation")?;
     let problem = record::prepare(data, opts)?;
+    check("profile scan")?;
     let (full, search_rec, bounds) = (&problem.full, problem.search_record(), &problem.bounds);
     let refiner = Refiner::new(opts.refine, bounds);
     let scan = scan::profile_scan(&ScanInput {
@@ -596,6 +619,7 @@ pub fn identify(
         bounds,
         parallel: problem.parallel,
     });
+    check("global search")?;
     let global = search::global_search(
         &SearchInput {
             rec: search_rec,
@@ -607,6 +631,7 @@ pub fn identify(
         },
         progress,
     );
+    check("fine phase")?;
     let global_time_s = start.elapsed().as_secs_f64();
     let fine = fine::fine_phase(&FineInput {
         full,
@@ -620,6 +645,7 @@ pub fn identify(
     } else {
         0.0
     };
+    check("final fit")?;
     let fit = residuals::final_fit(&FinalFitInput {
         data,
         full,
@@ -715,6 +741,43 @@ mod tests {
         );
         let e = identify(&d, &IdentOptions::default(), |_, _| {}).unwrap_err();
         assert!(matches!(e, IdentError::NoFit { .. }), "{e}");
+    }
+
+    #[test]
+    fn identify_until_stops_between_stages_when_asked() {
+        // A step of 1 V at t = 0.2 s into k = 2, h = 0.05 s, T = 0.1 s, in closed form.
+        let y = |i: usize| {
+            let t = i as f64 * 0.01 - 0.25;
+            if t > 0.0 {
+                2.0 * (1.0 - (-t / 0.1).exp())
+            } else {
+                0.0
+            }
+        };
+        let d = data(|i| f64::from(u8::from(i >= 20)), y);
+        let o = IdentOptions::default();
+        let e = identify_until(&d, &o, |_, _| {}, &AtomicBool::new(true)).unwrap_err();
+        assert_eq!(
+            e,
+            IdentError::Cancelled {
+                stage: "record preparation"
+            }
+        );
+        // Set during the swarm: the global search ends, and nothing after it runs.
+        let stop = AtomicBool::new(false);
+        let e =
+            identify_until(&d, &o, |_, _| stop.store(true, Ordering::Relaxed), &stop).unwrap_err();
+        assert_eq!(
+            e,
+            IdentError::Cancelled {
+                stage: "fine phase"
+            }
+        );
+        // Never set: the same plant as identify.
+        let a = identify_until(&d, &o, |_, _| {}, &AtomicBool::new(false)).unwrap();
+        let b = identify(&d, &o, |_, _| {}).unwrap();
+        assert_eq!(a.plant, b.plant);
+        assert!((a.plant.k() - 2.0).abs() < 1e-6 && (a.plant.h() - 0.05).abs() < 1e-6);
     }
 
     #[test]

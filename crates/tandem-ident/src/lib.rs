@@ -34,6 +34,6 @@ mod uncertainty;
 pub use data::{Columns, Dataset};
 pub use error::IdentError;
 pub use identify::{
-    identify, Bounds, Covariance, IdentOptions, Identification, IdentificationSchema,
-    IntervalMethod, Parameter, WarningCode,
+    identify, identify_until, Bounds, Covariance, IdentOptions, Identification,
+    IdentificationSchema, IntervalMethod, Parameter, WarningCode,
 };

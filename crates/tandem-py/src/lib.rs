@@ -11,7 +11,8 @@
 //! Calls run on the calling thread with the GIL released. A Ctrl-C meanwhile sets the work's
 //! stop flag through a SIGINT handler of this module's that chains to Python's (see
 //! `sigint`), and the signal's exception is raised when the work returns: tune, step,
-//! region, simulate and Monte Carlo studies stop within milliseconds; identify when it ends.
+//! region, simulate and Monte Carlo studies stop within milliseconds; identify at the end of
+//! its current stage (a fraction of a second).
 //! Units: SI and radians.
 
 use std::path::PathBuf;
@@ -100,6 +101,9 @@ fn is_cancelled(e: &anyhow::Error) -> bool {
         ) || matches!(
             c.downcast_ref::<tandem_robot::RobotError>(),
             Some(tandem_robot::RobotError::Cancelled { .. })
+        ) || matches!(
+            c.downcast_ref::<IdentError>(),
+            Some(IdentError::Cancelled { .. })
         )
     })
 }
@@ -511,7 +515,7 @@ fn identify<'py>(
     let sim = kw.sim_args()?;
     kw.finish()?;
     let source = source.to_string();
-    let v = interruptible(py, move |_stop| {
+    let v = interruptible(py, move |stop| {
         // The CLI's `flagged` (commands/identify.rs): the library's field names.
         let flagged = |e: IdentError| -> anyhow::Error {
             match tandem_request::ident_field(&e) {
@@ -521,7 +525,7 @@ fn identify<'py>(
         };
         let (_, opts) = request.resolve()?;
         let data = Dataset::new(t, u, y, &source)?;
-        let id = tandem_ident::identify(&data, &opts, |_, _| {})
+        let id = tandem_ident::identify_until(&data, &opts, |_, _| {}, stop)
             .map_err(flagged)
             .with_context(|| format!("identification of {source} failed"))?;
         let mut v = serde_json::to_value(&id)?;
