@@ -1243,7 +1243,15 @@ pub fn run_formation(
                 }
                 let commands = live
                     .update(t, &poses, &twists, &mut Tee(&mut csv, &mut plot))
-                    .map_err(tandem_run::RunError::from)?;
+                    .map_err(|e| match e {
+                        // The file the user will look for, not the staging directory's.
+                        tandem_robot::RobotError::Sink(why) => {
+                            io("cannot write", &opts.out.join("timeseries.csv"))(
+                                std::io::Error::other(why),
+                            )
+                        }
+                        e => tandem_run::RunError::from(e).into(),
+                    })?;
                 cmds.clear();
                 let finite = commands.iter().all(|c| c.v.is_finite() && c.w.is_finite());
                 cmds.extend(
