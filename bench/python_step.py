@@ -9,7 +9,9 @@ load step of the PI-sigma loop on seed-right, with metrics converged to 0.01 pp 
 python-control gets the same loop with e^{-hs} replaced by an order-ORDER Padé approximation
 and computes only the reference step, on the same time grid. Overhead = wall time of
 tandem.step minus the seconds spent inside the Rust library call (StepResult.native_time_s):
-option parsing, the worker thread, converting the report and the arrays.
+option parsing, the SIGINT guard, converting the report and the arrays. Build the wheel in
+release (`pip install ./crates/tandem-py`, or `maturin build --release`) and run it on an idle
+machine: on a loaded one the figures measure the scheduler.
 """
 
 import argparse
