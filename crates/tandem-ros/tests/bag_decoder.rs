@@ -124,3 +124,40 @@ fn generic_decoder_reads_tandem_ros_odometry_bytes() {
     // And the typed decoder agrees that these bytes are an Odometry.
     assert_eq!(Odometry::from_cdr(&b).unwrap(), o);
 }
+
+#[test]
+fn generic_decoder_reads_tandem_ros_float64_multi_array_bytes() {
+    // The .msg text as rosbag2 stores it for std_msgs/msg/Float64MultiArray (written here,
+    // not taken from tandem-ros): the relative names resolve in std_msgs.
+    let def = [
+        "MultiArrayLayout layout\nfloat64[] data\n",
+        "MSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset\n",
+        "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n",
+    ]
+    .join(SEP);
+    let m = Float64MultiArray {
+        layout: MultiArrayLayout {
+            dim: vec![MultiArrayDimension {
+                label: "joints".into(),
+                size: 2,
+                stride: 2,
+            }],
+            data_offset: 0,
+        },
+        data: vec![3.25, -11.5],
+    };
+    let b = m.to_cdr();
+    let s = Schema::parse("std_msgs/msg/Float64MultiArray", &def).unwrap();
+    assert_eq!(get(&s, "data[0]", &b), 3.25);
+    assert_eq!(get(&s, "data[1]", &b), -11.5);
+    assert_eq!(get(&s, "layout.data_offset", &b), 0.0);
+    // And the definition tandem-ros writes into its bags parses the same bytes alike.
+    let own = Schema::parse(
+        "std_msgs/msg/Float64MultiArray",
+        &<Float64MultiArray as RosMessage>::msg_definition(),
+    )
+    .unwrap();
+    assert_eq!(get(&own, "data[1]", &b), -11.5);
+    let flat = Float64MultiArray::flat(vec![0.5]).to_cdr();
+    assert_eq!(get(&s, "data[0]", &flat), 0.5);
+}

@@ -2,7 +2,8 @@
 //! (`geometry_msgs/msg/Twist`, `geometry_msgs/msg/TwistStamped`,
 //! `ackermann_msgs/msg/AckermannDriveStamped`), measurements (`nav_msgs/msg/Odometry`,
 //! `geometry_msgs/msg/PoseStamped`), what RViz shows (`tf2_msgs/msg/TFMessage`,
-//! `sensor_msgs/msg/JointState`), and the messages they are built of. Field order and types follow the `.msg` definitions of ROS 2
+//! `sensor_msgs/msg/JointState`), ros2_control's forward command controller's commands
+//! (`std_msgs/msg/Float64MultiArray`), and the messages they are built of. Field order and types follow the `.msg` definitions of ROS 2
 //! Jazzy (unchanged in Kilted and Rolling).
 
 use super::cdr::{CdrError, CdrReader, CdrWriter};
@@ -63,6 +64,10 @@ mod def {
     pub const TRANSFORM: &str =
         "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n";
     pub const TRANSFORM_STAMPED: &str = "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform\n";
+    pub const MULTI_ARRAY_LAYOUT: &str =
+        "MSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset\n";
+    pub const MULTI_ARRAY_DIMENSION: &str =
+        "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n";
     pub const ACKERMANN: &str = "MSG: ackermann_msgs/AckermannDrive\nfloat32 steering_angle\nfloat32 steering_angle_velocity\nfloat32 speed\nfloat32 acceleration\nfloat32 jerk\n";
 
     /// The main text, then each dependency after a separator.
@@ -685,5 +690,87 @@ impl RosMessage for JointState {
     }
     fn type_description() -> TypeDescription {
         typehash::joint_state_description()
+    }
+}
+
+/// `std_msgs/msg/MultiArrayDimension`: one dimension of a multi-array's layout.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct MultiArrayDimension {
+    /// Label of the dimension (ros2_control leaves it empty).
+    pub label: String,
+    /// Number of elements along it.
+    pub size: u32,
+    /// Stride of the dimension (elements).
+    pub stride: u32,
+}
+
+/// `std_msgs/msg/MultiArrayLayout`: the dimensions and the offset of the first element.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct MultiArrayLayout {
+    /// Dimensions, outermost first (ros2_control's controllers send none).
+    pub dim: Vec<MultiArrayDimension>,
+    /// Elements of padding before the data.
+    pub data_offset: u32,
+}
+
+/// `std_msgs/msg/Float64MultiArray`: what ros2_control's `forward_command_controller`
+/// (and `JointGroupEffortController`-style controllers) take on `~/commands`, one element
+/// per joint in the controller's joint order (here: motor voltages \[V\]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Float64MultiArray {
+    /// Layout (empty for a flat command vector).
+    pub layout: MultiArrayLayout,
+    /// The elements (finite when decoded).
+    pub data: Vec<f64>,
+}
+
+impl Float64MultiArray {
+    /// A flat vector: no dimensions, offset 0.
+    #[must_use]
+    pub fn flat(data: Vec<f64>) -> Self {
+        Self {
+            layout: MultiArrayLayout::default(),
+            data,
+        }
+    }
+}
+
+impl RosMessage for Float64MultiArray {
+    const TYPE_NAME: &'static str = "std_msgs/msg/Float64MultiArray";
+    const DDS_TYPE_NAME: &'static str = "std_msgs::msg::dds_::Float64MultiArray_";
+    fn write(&self, w: &mut CdrWriter) {
+        w.seq_len(self.layout.dim.len());
+        for d in &self.layout.dim {
+            w.string(&d.label);
+            w.u32(d.size);
+            w.u32(d.stride);
+        }
+        w.u32(self.layout.data_offset);
+        write_f64s(&self.data, w);
+    }
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let n = r.seq_len("layout.dim")?;
+        let mut dim = Vec::with_capacity(n.min(8));
+        for _ in 0..n {
+            dim.push(MultiArrayDimension {
+                label: r.string("layout.dim.label")?,
+                size: r.u32("layout.dim.size")?,
+                stride: r.u32("layout.dim.stride")?,
+            });
+        }
+        let data_offset = r.u32("layout.data_offset")?;
+        Ok(Self {
+            layout: MultiArrayLayout { dim, data_offset },
+            data: read_f64s(r, "data")?,
+        })
+    }
+    fn msg_definition() -> String {
+        def::join(
+            "std_msgs/MultiArrayLayout layout\nfloat64[] data\n",
+            &[def::MULTI_ARRAY_LAYOUT, def::MULTI_ARRAY_DIMENSION],
+        )
+    }
+    fn type_description() -> TypeDescription {
+        typehash::float64_multi_array_description()
     }
 }

@@ -47,6 +47,12 @@ fn type_hashes_of_the_other_messages_match_ros2() {
             JointState::type_hash(),
             "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e",
         ),
+        (
+            // Also the value in rmw_zenoh users' generated tables (e.g. the
+            // `std_msgs/msg/Float64MultiArray` entry of a published Jazzy hash list).
+            Float64MultiArray::type_hash(),
+            "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f",
+        ),
     ] {
         assert_eq!(got, want);
     }
@@ -481,4 +487,55 @@ fn gid_is_xxh3_128_of_the_liveliness_key_low_half_first() {
         assert_eq!(g[8..], (((hash >> 64) as u64).to_le_bytes()));
     }
     assert_eq!(pub_token.len(), 186);
+}
+
+#[test]
+fn float64_multi_array_golden_bytes_and_round_trip() {
+    // A flat command vector, as `ros2 topic pub .../commands std_msgs/msg/Float64MultiArray
+    // "{data: [1.5, -2.0]}"` sends it: no dimensions, offset 0, two doubles aligned to 8.
+    let flat = Float64MultiArray::flat(vec![1.5, -2.0]);
+    let mut want = vec![0, 1, 0, 0];
+    want.extend_from_slice(&[0, 0, 0, 0]); // layout.dim: 0 elements
+    want.extend_from_slice(&[0, 0, 0, 0]); // layout.data_offset
+    want.extend_from_slice(&[2, 0, 0, 0]); // data: 2 elements (body offset 8)
+    want.extend_from_slice(&[0, 0, 0, 0]); // padding to body offset 16
+    want.extend_from_slice(&1.5f64.to_le_bytes());
+    want.extend_from_slice(&(-2.0f64).to_le_bytes());
+    assert_eq!(flat.to_cdr(), want);
+    assert_eq!(Float64MultiArray::from_cdr(&want).unwrap(), flat);
+
+    // With one labelled dimension: the string's NUL, then padding before the u32s.
+    let m = Float64MultiArray {
+        layout: MultiArrayLayout {
+            dim: vec![MultiArrayDimension {
+                label: "x".into(),
+                size: 2,
+                stride: 2,
+            }],
+            data_offset: 0,
+        },
+        data: vec![1.5, -2.0],
+    };
+    let mut want = vec![0, 1, 0, 0];
+    want.extend_from_slice(&[1, 0, 0, 0]); // dim: 1 element
+    want.extend_from_slice(&[2, 0, 0, 0, b'x', 0, 0, 0]); // label "x" + NUL + 2 pad
+    want.extend_from_slice(&[2, 0, 0, 0, 2, 0, 0, 0]); // size, stride
+    want.extend_from_slice(&[0, 0, 0, 0]); // data_offset (body offset 20)
+    want.extend_from_slice(&[2, 0, 0, 0]); // data count (body offset 24)
+    want.extend_from_slice(&[0, 0, 0, 0]); // padding to 32
+    want.extend_from_slice(&1.5f64.to_le_bytes());
+    want.extend_from_slice(&(-2.0f64).to_le_bytes());
+    assert_eq!(m.to_cdr(), want);
+    assert_eq!(Float64MultiArray::from_cdr(&want).unwrap(), m);
+
+    // A NaN element is refused (a command must be finite), naming the field.
+    let mut bad = Float64MultiArray::flat(vec![f64::NAN]).to_cdr();
+    let e = Float64MultiArray::from_cdr(&bad).unwrap_err();
+    assert!(
+        matches!(e, CdrError::NotFinite { field: "data", .. }),
+        "{e}"
+    );
+    // Truncated inside the data.
+    bad.truncate(bad.len() - 1);
+    assert!(Float64MultiArray::from_cdr(&bad).is_err());
 }

@@ -427,3 +427,36 @@ pub fn joint_state_description() -> TypeDescription {
         referenced: vec![time_type(), header_type()],
     }
 }
+
+/// `std_msgs/msg/Float64MultiArray`: `MultiArrayLayout layout`, `float64[] data`;
+/// `MultiArrayLayout`: `MultiArrayDimension[] dim`, `uint32 data_offset`;
+/// `MultiArrayDimension`: `string label`, `uint32 size`, `uint32 stride`.
+#[must_use]
+pub fn float64_multi_array_description() -> TypeDescription {
+    TypeDescription {
+        main: IndividualType {
+            type_name: "std_msgs/msg/Float64MultiArray",
+            fields: vec![
+                nested("layout", "std_msgs/msg/MultiArrayLayout"),
+                seq("data", type_id::DOUBLE, ""),
+            ],
+        },
+        referenced: vec![
+            IndividualType {
+                type_name: "std_msgs/msg/MultiArrayDimension",
+                fields: vec![
+                    prim("label", type_id::STRING),
+                    prim("size", type_id::UINT32),
+                    prim("stride", type_id::UINT32),
+                ],
+            },
+            IndividualType {
+                type_name: "std_msgs/msg/MultiArrayLayout",
+                fields: vec![
+                    seq("dim", type_id::NESTED, "std_msgs/msg/MultiArrayDimension"),
+                    prim("data_offset", type_id::UINT32),
+                ],
+            },
+        ],
+    }
+}
