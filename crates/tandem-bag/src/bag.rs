@@ -119,6 +119,9 @@ impl std::fmt::Display for SeriesSpec {
 pub struct BagSeries {
     /// Sample times \[s\] from the first kept output sample, strictly increasing.
     pub time: Vec<f64>,
+    /// Time of that first kept output sample \[ns since the Unix epoch\], on the clock of
+    /// the time source (log time or header stamp): `time[i]` is `(t_i − first_ns) / 1e9`.
+    pub first_ns: i64,
     /// Input, held (zero-order) from its latest sample at or before each time.
     pub input: Vec<f64>,
     /// Output.
@@ -667,6 +670,7 @@ fn finish(st: State<'_>, input: &SeriesSpec, output: &SeriesSpec) -> Result<BagS
         )));
     }
     Ok(BagSeries {
+        first_ns: a.first_ns,
         time: a.time,
         input: a.input,
         output: a.output,
@@ -685,6 +689,7 @@ pub(crate) struct Held {
     pub(crate) time: Vec<f64>,
     pub(crate) input: Vec<f64>,
     pub(crate) output: Vec<f64>,
+    pub(crate) first_ns: i64,
     pub(crate) dropped_before: usize,
     pub(crate) dropped_same_time: usize,
 }
@@ -711,6 +716,7 @@ pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
         }
         last = Some(t);
         let origin = *t0.get_or_insert(t);
+        h.first_ns = origin;
         // Differences of i64 nanoseconds: exact; one correctly rounded division to seconds.
         h.time.push((t as i128 - origin as i128) as f64 / 1e9);
         h.input.push(u[j - 1].1);

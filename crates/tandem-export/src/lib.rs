@@ -162,6 +162,29 @@ pub fn export(target: Target, wheels: &[WheelLoop]) -> Result<String, ExportErro
     })
 }
 
+/// A joint name as an export identifier (the [`WheelLoop::name`] every target accepts):
+/// ASCII letters, digits and `_` kept, any other character `_`, at most 64 characters, a
+/// leading digit or an empty name prefixed with `_`.
+#[must_use]
+pub fn identifier(joint: &str) -> String {
+    let mut s: String = joint
+        .chars()
+        .take(64)
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() || s.starts_with(|c: char| c.is_ascii_digit()) {
+        s.insert(0, '_');
+        s.truncate(64);
+    }
+    s
+}
+
 /// The relative difference of a target's loop period from the design's, when above 10 %:
 /// the design's margins and settling time hold for the period it assumed.
 #[must_use]

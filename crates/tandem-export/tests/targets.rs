@@ -206,3 +206,15 @@ fn the_rust_constants_name_every_wheel() {
         );
     }
 }
+
+#[test]
+fn joint_names_become_identifiers_every_target_accepts() {
+    assert_eq!(
+        tandem_export::identifier("r1_left_wheel_joint"),
+        "r1_left_wheel_joint"
+    );
+    assert_eq!(tandem_export::identifier("wheel-1/left"), "wheel_1_left");
+    assert_eq!(tandem_export::identifier("1st"), "_1st");
+    assert_eq!(tandem_export::identifier(""), "_");
+    assert_eq!(tandem_export::identifier(&"x".repeat(100)).len(), 64);
+}

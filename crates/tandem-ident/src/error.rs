@@ -8,6 +8,18 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum IdentError {
+    /// A series of an experiment's bag could not be read (the reader's one-line reason).
+    #[error("{why}")]
+    Series {
+        /// Why.
+        why: String,
+    },
+    /// An experiment record (`experiment.json`) that does not hold together.
+    #[error("experiment record: {why}")]
+    Experiment {
+        /// What is wrong.
+        why: String,
+    },
     /// The file could not be read.
     #[error("cannot read {path}: {reason}")]
     Io {

@@ -8,6 +8,10 @@
 //! * [`identify`](mod@identify) — the estimator (variable projection, profile scan, PSO,
 //!   refinement, coarse to fine) and its report (fit %, RMSE, residuals, standard errors,
 //!   how the optimum was established, warnings);
+//! * [`excitation`] — the signals an identification experiment plays (step, PRBS,
+//!   multistep, chirp) on one wheel at a time or all;
+//! * [`experiment`] — the record of an identification experiment (`experiment.json`)
+//!   and each wheel's record cut from its bag;
 //! * [`synth`] — synthetic data for tutorials and the demo.
 //!
 //! Units: SI by default — time \[s\], input \[V\], output \[rad/s\]; the estimator is
@@ -18,6 +22,8 @@
 pub mod data;
 mod diagnostics;
 mod error;
+pub mod excitation;
+pub mod experiment;
 mod fine;
 pub mod identify;
 mod lm;
