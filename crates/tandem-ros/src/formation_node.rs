@@ -38,6 +38,7 @@ use tandem_robot::RobotSetup;
 use tandem_scenario::{CmdType, PoseSource};
 
 use crate::interface::{cmd_type_name, RobotInterface};
+use crate::recording::{RecordTopic, Recording};
 use crate::robot_node::{compose, now_stamp};
 use crate::session::{
     DropWarning, RosNode, RosPublisher, RosSubscription, SessionOptions, TopicHealth,
@@ -186,112 +187,33 @@ impl<'a> LiveFormation<'a> {
     }
 }
 
-/// The rosbag2 recording of a live run: every topic the node used (each robot's commands
-/// as sent, its odometry and poses as accepted), written by a thread of its own from a
-/// bounded queue (a full queue drops and counts, it never blocks the control loop).
-/// One recorded message: the recording's topic index, its log time \[ns\], its CDR bytes.
-type Recorded = (usize, u64, Vec<u8>);
-
-struct Recording {
-    tx: Mutex<Option<std::sync::mpsc::SyncSender<Recorded>>>,
-    lost: std::sync::atomic::AtomicU64,
-    thread: Mutex<Option<RecordThread>>,
-}
-
-type RecordThread = std::thread::JoinHandle<Result<tandem_bag::BagSummary, tandem_bag::BagError>>;
-
-/// Messages the recording queue holds before it drops (a few seconds of a large fleet).
-const RECORD_QUEUE: usize = 8192;
-
 /// Index of a robot's topic in the recording: its commands, odometry and poses.
 fn rec_topic(robot: usize, which: usize) -> usize {
     3 * robot + which
 }
 
-fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
-
-impl Recording {
-    fn start(dir: &Path, distro: &str, ifaces: &[RobotInterface]) -> Result<Arc<Self>, RosError> {
-        let bag_err = |e: tandem_bag::BagError| RosError::Record(e.to_string());
-        let mut w = tandem_bag::BagWriter::create(dir, distro, tandem_bag::MAX_RECORD_BYTES)
-            .map_err(bag_err)?;
-        let mut ids: Vec<Option<tandem_bag::TopicId>> = vec![None; 3 * ifaces.len()];
-        fn add<M: RosMessage>(
-            w: &mut tandem_bag::BagWriter,
-            topic: &str,
-        ) -> Result<tandem_bag::TopicId, tandem_bag::BagError> {
-            w.add_topic(topic, M::TYPE_NAME, &M::msg_definition(), &M::type_hash())
-        }
-        for (i, f) in ifaces.iter().enumerate() {
-            ids[rec_topic(i, 0)] = Some(
-                match f.cmd_type {
-                    CmdType::Twist => add::<Twist>(&mut w, &f.cmd_topic),
-                    CmdType::TwistStamped => add::<TwistStamped>(&mut w, &f.cmd_topic),
-                    CmdType::AckermannDriveStamped => {
-                        add::<AckermannDriveStamped>(&mut w, &f.cmd_topic)
-                    }
-                }
-                .map_err(bag_err)?,
-            );
-            ids[rec_topic(i, 1)] = Some(add::<Odometry>(&mut w, &f.odom_topic).map_err(bag_err)?);
-            if f.pose_source == PoseSource::Pose {
-                ids[rec_topic(i, 2)] =
-                    Some(add::<PoseStamped>(&mut w, &f.pose_topic).map_err(bag_err)?);
+/// The rosbag2 recording of a live run: every topic the node used (each robot's commands
+/// as sent, its odometry and poses as accepted), indexed by [`rec_topic`].
+fn start_recording(
+    dir: &Path,
+    distro: &str,
+    ifaces: &[RobotInterface],
+) -> Result<Arc<Recording>, RosError> {
+    let mut topics: Vec<Option<RecordTopic>> = vec![None; 3 * ifaces.len()];
+    for (i, f) in ifaces.iter().enumerate() {
+        topics[rec_topic(i, 0)] = Some(match f.cmd_type {
+            CmdType::Twist => RecordTopic::of::<Twist>(&f.cmd_topic),
+            CmdType::TwistStamped => RecordTopic::of::<TwistStamped>(&f.cmd_topic),
+            CmdType::AckermannDriveStamped => {
+                RecordTopic::of::<AckermannDriveStamped>(&f.cmd_topic)
             }
-        }
-        let (tx, rx) = std::sync::mpsc::sync_channel::<Recorded>(RECORD_QUEUE);
-        let thread = std::thread::spawn(move || {
-            while let Ok((topic, t, bytes)) = rx.recv() {
-                if let Some(Some(id)) = ids.get(topic) {
-                    w.write(*id, t, &bytes)?;
-                }
-            }
-            w.finish()
         });
-        Ok(Arc::new(Self {
-            tx: Mutex::new(Some(tx)),
-            lost: std::sync::atomic::AtomicU64::new(0),
-            thread: Mutex::new(Some(thread)),
-        }))
-    }
-
-    fn record(&self, topic: usize, bytes: Vec<u8>) {
-        let tx = self
-            .tx
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if let Some(tx) = tx.as_ref() {
-            if tx.try_send((topic, now_ns(), bytes)).is_err() {
-                self.lost.fetch_add(1, Ordering::Relaxed);
-            }
+        topics[rec_topic(i, 1)] = Some(RecordTopic::of::<Odometry>(&f.odom_topic));
+        if f.pose_source == PoseSource::Pose {
+            topics[rec_topic(i, 2)] = Some(RecordTopic::of::<PoseStamped>(&f.pose_topic));
         }
     }
-}
-
-/// Close a recording: the queue drained, the MCAP file and `metadata.yaml` written (later
-/// samples are not recorded).
-fn finish_recording(rec: &Recording) -> Result<(tandem_bag::BagSummary, u64), RosError> {
-    drop(
-        rec.tx
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .take(),
-    );
-    let thread = rec
-        .thread
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-        .take()
-        .ok_or_else(|| RosError::Record("no recording thread".into()))?;
-    let summary = thread
-        .join()
-        .map_err(|_| RosError::Record("the recording thread failed".into()))?
-        .map_err(|e| RosError::Record(e.to_string()))?;
-    Ok((summary, rec.lost.load(Ordering::Relaxed)))
+    Recording::start(dir, distro, topics)
 }
 
 /// Most stale control periods a run may have, as a share of all, for the verdict to pass.
@@ -1024,7 +946,7 @@ pub fn run_formation(
         .iter()
         .map(|_| Arc::new(Mutex::new(Latest::default())))
         .collect();
-    let rec = Recording::start(&out.path().join("rosbag"), session.distro.name(), ifaces)?;
+    let rec = start_recording(&out.path().join("rosbag"), session.distro.name(), ifaces)?;
     let mut subs = Vec::new();
     let mut health = Vec::new();
     let mut cmd = Vec::new();
@@ -1181,7 +1103,7 @@ pub fn run_formation(
     fleet.publish_zero(Some(&rec))?;
     zero_all(&fleet.guard.0);
     drop(subs);
-    let (bag, record_lost) = finish_recording(&rec)?;
+    let (bag, record_lost) = rec.finish()?;
 
     let mut report = live.report(source, run_time);
     let stale_fraction = if periods == 0 {

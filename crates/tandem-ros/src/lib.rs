@@ -6,18 +6,31 @@
 //!   and the liveliness tokens of rmw_zenoh;
 //! * [`session`] — the zenoh session (a client of the local router by default, or a peer;
 //!   multicast scouting off unless asked) and a ROS 2 node on it;
+//! * [`joint_states`] — a robot's joint states: chosen wheels' speeds and their freshness;
 //! * [`interface`] — each robot's ROS 2 interface: topics, command type, pose source;
 //! * [`sim`] — a simulated robot of any kind: the library's actuator models, named;
+//! * [`recording`] — rosbag2 recordings of what a node sent and received;
 //! * [`robot_node`] — that robot as the `sim-robot` node, in real time;
+//! * [`ros2_control`] — its wheels as ros2_control exposes them (voltage commands on a
+//!   forward command controller, joint states), the `sim-robot --ros2-control` mode;
+//! * [`autotune`] — experiment, identification, design, export and a verification step on
+//!   the robot in one run;
+//! * [`experiment`] — an identification experiment: an excitation played on a robot's
+//!   wheel motors, commands and joint states recorded;
 //! * [`formation_node`] — the library's formation controller as a node on measured
 //!   odometry, for any scenario, writing the same outputs as `tandem simulate`.
 //!
 //! Units: SI and radians.
 #![warn(missing_docs)]
 
+pub mod autotune;
+pub mod experiment;
 pub mod formation_node;
 pub mod interface;
+pub mod joint_states;
+pub mod recording;
 pub mod robot_node;
+pub mod ros2_control;
 pub mod session;
 pub mod sim;
 pub mod wire;
@@ -70,6 +83,17 @@ pub enum RosError {
     /// Zenoh failed.
     #[error("zenoh: {0}")]
     Zenoh(String),
+    /// No joint state came from a robot in time (an experiment's start).
+    #[error("no joint states on {topic} (sensor_msgs/msg/JointState) within {waited:.1} s: is the robot's joint_state_broadcaster running, in this namespace and domain?")]
+    NoJointStates {
+        /// The topic listened on.
+        topic: String,
+        /// How long it waited \[s\].
+        waited: f64,
+    },
+    /// An experiment stopped early (its bag and `experiment.json` are written).
+    #[error("experiment aborted: {0}")]
+    Aborted(String),
     /// No odometry came from a robot in time.
     #[error("{0}")]
     NoOdometry(Box<MissingOdometry>),

@@ -7,9 +7,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
+use tandem_ident::excitation::{Excitation, Plan, Waveform, Wheels};
+use tandem_ros::autotune::{run_autotune, AutotuneEvent, AutotuneOptions};
+use tandem_ros::experiment::{
+    excitation_arg, run_experiment, ExperimentEvent, ExperimentOptions, Measure,
+};
 use tandem_ros::formation_node::{run_formation, FormationEvent, FormationOptions};
 use tandem_ros::interface::{set_key, RobotInterface};
 use tandem_ros::robot_node::{run_sim_robot, OdomOrigin, RobotEvent, RobotNodeOptions};
+use tandem_ros::ros2_control::{
+    default_joint_names, run_ros2_control_robot, Measurement, Ros2ControlEvent, Ros2ControlOptions,
+    WheelRig,
+};
 use tandem_ros::session::{DropWarning, RouterCheck, SessionOptions};
 use tandem_ros::sim::SimRobot;
 use tandem_ros::wire::rmw::Distro;
@@ -80,6 +89,76 @@ impl SessionArgs {
     }
 }
 
+/// What `experiment` and `autotune` play on the robot, and the safety caps.
+#[derive(Args, Clone)]
+struct ExperimentArgs {
+    /// Robot name (as in the scenario).
+    #[arg(long)]
+    robot: String,
+    /// Scenario file (default: the built-in scenario).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Override a scenario value, KEY=VALUE (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Namespace of the robot's topics (default /NAME).
+    #[arg(long)]
+    namespace: Option<String>,
+    /// Wheel joint names in command order, comma-separated (default
+    /// NAME_left_wheel_joint,NAME_right_wheel_joint).
+    #[arg(long = "joints", value_name = "A,B")]
+    joints: Option<String>,
+    /// Excitation: step, prbs, multistep or chirp.
+    #[arg(long, default_value = "prbs")]
+    signal: String,
+    /// Holding level (V) around which the signal plays.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    level: f64,
+    /// Amplitude (V) of the signal around the level.
+    #[arg(long, allow_negative_numbers = true)]
+    amplitude: f64,
+    /// Time the signal plays on each wheel (s).
+    #[arg(long, default_value_t = 5.0, allow_negative_numbers = true)]
+    duration: f64,
+    /// Time at the level before and after the signal (s).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    settle: f64,
+    /// Expected time constant of the wheels (s), for the PRBS bit period and the chirp's
+    /// band (default: the largest T of the robot's wheel plants in the scenario).
+    #[arg(long = "time-constant", allow_negative_numbers = true)]
+    time_constant: Option<f64>,
+    /// PRBS bit period (s) (default: the expected time constant).
+    #[arg(long = "bit-period", allow_negative_numbers = true)]
+    bit_period: Option<f64>,
+    /// Play on every wheel at once instead of one wheel at a time.
+    #[arg(long = "all-wheels")]
+    all_wheels: bool,
+    /// Cap on every command (V); refused above the scenario's voltage_limit (default: it).
+    #[arg(long = "max-command", allow_negative_numbers = true)]
+    max_command: Option<f64>,
+    /// Abort when a joint turns faster than this (rad/s) (default: 1.5 x the fastest wheel's
+    /// |k| x voltage_limit).
+    #[arg(long = "max-joint-speed", allow_negative_numbers = true)]
+    max_joint_speed: Option<f64>,
+    /// Command rate (Hz).
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
+    rate: f64,
+    /// Wait at most this long (s) for the first joint state.
+    #[arg(
+        long = "start-timeout",
+        default_value_t = 10.0,
+        allow_negative_numbers = true
+    )]
+    start_timeout: f64,
+    /// Abort when no joint state came for this long (s).
+    #[arg(
+        long = "stale-timeout",
+        default_value_t = 0.2,
+        allow_negative_numbers = true
+    )]
+    stale_timeout: f64,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// A simulated robot of any kind in real time: subscribes its command topic
@@ -139,6 +218,79 @@ enum Command {
         /// Topic of --publish-pose (default pose, in the namespace).
         #[arg(long = "pose-topic")]
         pose_topic: Option<String>,
+        /// ros2_control mode (differential robots): motor voltages (V) in, one per wheel
+        /// joint, on NAMESPACE/forward_command_controller/commands
+        /// (std_msgs/Float64MultiArray); NAMESPACE/joint_states out; the wheels open loop.
+        #[arg(long = "ros2-control")]
+        ros2_control: bool,
+        /// Joint-state rate (Hz) of --ros2-control.
+        #[arg(
+            long = "joint-states-rate",
+            default_value_t = 100.0,
+            allow_negative_numbers = true
+        )]
+        joint_states_rate: f64,
+        /// Standard deviation (rad/s) of white noise on the reported joint velocities
+        /// (--ros2-control; seeded by the scenario's seed).
+        #[arg(
+            long = "velocity-noise",
+            default_value_t = 0.0,
+            allow_negative_numbers = true
+        )]
+        velocity_noise: f64,
+        /// Encoder counts per wheel revolution (--ros2-control): positions quantised, velocities
+        /// their finite differences (default: exact).
+        #[arg(long = "encoder-cpr")]
+        encoder_cpr: Option<u32>,
+        /// Wheel joint names LEFT,RIGHT in command order (--ros2-control; default
+        /// NAME_left_wheel_joint,NAME_right_wheel_joint).
+        #[arg(long = "joints", value_name = "LEFT,RIGHT")]
+        joints: Option<String>,
+        #[command(flatten)]
+        session: SessionArgs,
+    },
+    /// An identification experiment on one robot's wheels (ros2_control forward command
+    /// controller, voltages): plays an excitation, records commands and joint_states into
+    /// OUT/rosbag and writes OUT/experiment.json.
+    Experiment {
+        #[command(flatten)]
+        x: ExperimentArgs,
+        /// Output directory (rosbag/ and experiment.json).
+        #[arg(long, default_value = "tandem-out/experiment")]
+        out: PathBuf,
+        #[command(flatten)]
+        session: SessionArgs,
+    },
+    /// Experiment, identification, robust fastest design per wheel, export (pid_controller
+    /// YAML, C header) and a closed-loop verification step on the robot (the PI run by this
+    /// node over the forward command controller); writes autotune.json and report.html.
+    Autotune {
+        #[command(flatten)]
+        x: ExperimentArgs,
+        /// Verification: the wheel-speed reference step (rad/s); 0: no verification.
+        #[arg(
+            long = "verify-step",
+            default_value_t = 5.0,
+            allow_negative_numbers = true
+        )]
+        verify_step: f64,
+        /// Verification: how long the step is held (s).
+        #[arg(
+            long = "verify-duration",
+            default_value_t = 2.0,
+            allow_negative_numbers = true
+        )]
+        verify_duration: f64,
+        /// Largest overshoot the fastest design allows (%), as `tandem tune --max-overshoot`.
+        #[arg(
+            long = "max-overshoot",
+            default_value_t = 0.0,
+            allow_negative_numbers = true
+        )]
+        max_overshoot: f64,
+        /// Output directory.
+        #[arg(long, default_value = "tandem-out/autotune")]
+        out: PathBuf,
         #[command(flatten)]
         session: SessionArgs,
     },
@@ -309,6 +461,171 @@ fn stop_flag() -> Arc<AtomicBool> {
     stop
 }
 
+/// `sim-robot --ros2-control`: the robot's wheels open loop on voltage commands.
+fn sim_robot_ros2_control(
+    name: &str,
+    scenario: Option<&PathBuf>,
+    set: &[String],
+    namespace: Option<&str>,
+    mut opts: Ros2ControlOptions,
+    session: &SessionArgs,
+) -> Result<(), RosError> {
+    opts.validate()?;
+    let session = session.options()?;
+    let (scn, valid, _) = load(scenario, set)?;
+    let cfg = valid.config();
+    let setup = cfg
+        .robots
+        .iter()
+        .find(|r| r.name() == name)
+        .ok_or_else(|| RosError::UnknownRobot {
+            name: name.to_string(),
+            known: cfg.robots.iter().map(|r| r.name().to_string()).collect(),
+        })?;
+    opts.measurement.seed = cfg.seed;
+    let rig = WheelRig::new(setup, cfg.step)?;
+    let mut table = scn
+        .robots
+        .iter()
+        .find(|r| r.name == name)
+        .and_then(|r| r.ros.clone())
+        .unwrap_or_default();
+    if let Some(ns) = namespace {
+        set_key(&mut table, "--namespace", "namespace", ns)?;
+    }
+    let iface = RobotInterface::resolve(name, setup.kind(), &table, session.distro)?;
+    eprintln!(
+        "sim-robot {name} (ros2_control): joints {}, voltage limit {} V, joint_states at {} Hz, domain {}, {}, {}",
+        opts.joints.join(", "),
+        rig.voltage_limit(),
+        opts.joint_states_rate,
+        session.domain,
+        session.distro.name(),
+        session.describe()?
+    );
+    let stop = stop_flag();
+    let r = run_ros2_control_robot(
+        &session,
+        name,
+        &iface.namespace,
+        rig,
+        &opts,
+        &stop,
+        |e| match e {
+            Ros2ControlEvent::Interface {
+                publishes,
+                subscribes,
+            } => eprintln!(
+                "sim-robot {name}: publishes {}; subscribes {}",
+                publishes.join(", "),
+                subscribes.join(", ")
+            ),
+            Ros2ControlEvent::WaitingForRouter { attempts, why } => eprintln!(
+                "sim-robot {name}: waiting for a zenoh router ({attempts} attempt(s)): {}",
+                clean_line(why)
+            ),
+            Ros2ControlEvent::Dropped(w) => say_dropped(&format!("sim-robot {name}"), w),
+        },
+    )?;
+    println!(
+        "sim-robot {name}: {} commands ({} dropped, {} clamped to the voltage limit), {} joint states, {} late steps; final wheel speeds {:?} rad/s",
+        r.commands, r.dropped, r.clamped, r.joint_states, r.late_steps, r.final_speeds
+    );
+    Ok(())
+}
+
+/// The experiment `x` asks for, on the robot of its scenario, written to `out`.
+fn experiment_options(
+    x: &ExperimentArgs,
+    out: PathBuf,
+    distro: Distro,
+) -> Result<ExperimentOptions, RosError> {
+    let (scn, valid, _) = load(x.scenario.as_ref(), &x.set)?;
+    let cfg = valid.config();
+    let setup = cfg
+        .robots
+        .iter()
+        .find(|r| r.name() == x.robot)
+        .ok_or_else(|| RosError::UnknownRobot {
+            name: x.robot.clone(),
+            known: cfg.robots.iter().map(|r| r.name().to_string()).collect(),
+        })?;
+    let wheels = setup.actuators();
+    let voltage_limit = setup.voltage_limit();
+    let time_constant = x.time_constant.unwrap_or_else(|| {
+        wheels
+            .iter()
+            .map(|w| w.design.t().abs())
+            .fold(0.0, f64::max)
+    });
+    let waveform = Waveform::with_defaults(&x.signal, time_constant, x.duration, x.bit_period)
+        .map_err(excitation_arg)?;
+    let joints = x.joints.as_ref().map_or_else(
+        || default_joint_names(&x.robot),
+        |j| j.split(',').map(|s| s.trim().to_string()).collect(),
+    );
+    let mut table = scn
+        .robots
+        .iter()
+        .find(|r| r.name == x.robot)
+        .and_then(|r| r.ros.clone())
+        .unwrap_or_default();
+    if let Some(ns) = &x.namespace {
+        set_key(&mut table, "--namespace", "namespace", ns)?;
+    }
+    let iface = RobotInterface::resolve(&x.robot, setup.kind(), &table, distro)?;
+    let fastest = wheels
+        .iter()
+        .map(|w| w.design.k().abs() * voltage_limit)
+        .fold(0.0, f64::max);
+    let opts = ExperimentOptions {
+        robot: x.robot.clone(),
+        namespace: iface.namespace.clone(),
+        plan: Plan {
+            excitation: Excitation {
+                waveform,
+                level: x.level,
+                amplitude: x.amplitude,
+                duration: x.duration,
+                settle: x.settle,
+            },
+            joints: joints.len(),
+            wheels: if x.all_wheels {
+                Wheels::All
+            } else {
+                Wheels::OneAtATime
+            },
+        },
+        joints,
+        max_command: x.max_command.unwrap_or(voltage_limit),
+        voltage_limit,
+        max_joint_speed: x.max_joint_speed.unwrap_or(1.5 * fastest),
+        rate: x.rate,
+        start_timeout: x.start_timeout,
+        stale_timeout: x.stale_timeout,
+        out,
+    };
+    opts.validate()?;
+    Ok(opts)
+}
+
+fn say_experiment(e: &ExperimentEvent) {
+    match e {
+        ExperimentEvent::WaitingForRouter { attempts, why } => eprintln!(
+            "experiment: waiting for a zenoh router ({attempts} attempt(s)): {}",
+            clean_line(why)
+        ),
+        ExperimentEvent::Started { measurement, total } => eprintln!(
+            "experiment: joint states received (speeds from {}), playing {total:.1} s",
+            match measurement {
+                Measure::Velocity => "velocity",
+                Measure::PositionDifference => "the finite difference of position",
+            }
+        ),
+        ExperimentEvent::Aborted(why) => eprintln!("experiment: ABORTED: {}", clean_line(why)),
+    }
+}
+
 fn run(cli: Cli) -> Result<(), RosError> {
     match cli.command {
         Command::SimRobot {
@@ -327,8 +644,36 @@ fn run(cli: Cli) -> Result<(), RosError> {
             world_frame,
             publish_pose,
             pose_topic,
+            ros2_control,
+            joint_states_rate,
+            velocity_noise,
+            encoder_cpr,
+            joints,
             session,
         } => {
+            if ros2_control {
+                return sim_robot_ros2_control(
+                    &name,
+                    scenario.as_ref(),
+                    &set,
+                    namespace.as_deref(),
+                    Ros2ControlOptions {
+                        joint_states_rate,
+                        cmd_timeout,
+                        duration,
+                        joints: joints.map_or_else(
+                            || default_joint_names(&name),
+                            |j| j.split(',').map(|s| s.trim().to_string()).collect(),
+                        ),
+                        measurement: Measurement {
+                            velocity_noise,
+                            encoder_cpr,
+                            seed: 0,
+                        },
+                    },
+                    &session,
+                );
+            }
             let opts = RobotNodeOptions {
                 odom_rate,
                 cmd_timeout,
@@ -400,6 +745,115 @@ fn run(cli: Cli) -> Result<(), RosError> {
                 r.state.pose.x,
                 r.state.pose.y,
                 r.state.pose.phi
+            );
+            Ok(())
+        }
+        Command::Experiment { x, out, session } => {
+            let session = session.options()?;
+            let opts = experiment_options(&x, out, session.distro)?;
+            let robot = opts.robot.clone();
+            eprintln!(
+                "experiment {robot}: {} on {} ({}), level {} V, amplitude {} V, {:.1} s, commands capped at {} V, abort above {:.2} rad/s; {}, {}",
+                opts.plan.excitation.waveform.name(),
+                opts.joints.join(", "),
+                if opts.plan.wheels == Wheels::All { "all wheels at once" } else { "one wheel at a time" },
+                opts.plan.excitation.level,
+                opts.plan.excitation.amplitude,
+                opts.plan.total(),
+                opts.max_command,
+                opts.max_joint_speed,
+                session.distro.name(),
+                session.describe()?
+            );
+            let stop = stop_flag();
+            let r = run_experiment(&session, &opts, &stop, say_experiment)?;
+            let rc = &r.record;
+            println!(
+                "experiment {robot}: {} commands sent, {} joint states received ({} dropped), {} messages in the bag{}; wrote {}",
+                rc.commands_sent,
+                rc.joint_states_received,
+                rc.joint_states_dropped,
+                r.bag_messages,
+                rc.aborted
+                    .as_ref()
+                    .map_or(String::new(), |a| format!("; aborted: {a}")),
+                r.dir.display()
+            );
+            if let Some(a) = &rc.aborted {
+                return Err(RosError::Aborted(a.clone()));
+            }
+            Ok(())
+        }
+        Command::Autotune {
+            x,
+            verify_step,
+            verify_duration,
+            max_overshoot,
+            out,
+            session,
+        } => {
+            let session = session.options()?;
+            let opts = AutotuneOptions {
+                experiment: experiment_options(&x, out.join("experiment"), session.distro)?,
+                out,
+                ident: tandem_ident::IdentOptions::default(),
+                max_overshoot,
+                verify_step,
+                verify_duration,
+            };
+            eprintln!(
+                "autotune {}: {} on {}, then a {verify_step} rad/s verification step; {}, {}",
+                opts.experiment.robot,
+                opts.experiment.plan.excitation.waveform.name(),
+                opts.experiment.joints.join(", "),
+                session.distro.name(),
+                session.describe()?
+            );
+            let stop = stop_flag();
+            let run = run_autotune(&session, &opts, &stop, |e| match e {
+                AutotuneEvent::Experiment(e) => say_experiment(e),
+                AutotuneEvent::Stage(s) => eprintln!("autotune: {s}"),
+            })?;
+            let r = &run.report;
+            println!(
+                "{:<24} {:>9} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}",
+                "joint",
+                "k",
+                "h [s]",
+                "T [s]",
+                "Kp",
+                "Ki",
+                "OS pred %",
+                "OS meas %",
+                "ts pred s",
+                "ts meas s"
+            );
+            let ts = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+            for w in &r.wheels {
+                println!(
+                    "{:<24} {:>9.4} {:>8.4} {:>8.4} {:>9.4} {:>9.3} {:>10} {:>10} {:>10} {:>10}",
+                    w.joint,
+                    w.plant.k(),
+                    w.plant.h(),
+                    w.plant.t(),
+                    w.kp,
+                    w.ki,
+                    w.predicted
+                        .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
+                    w.measured
+                        .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
+                    w.predicted.map_or("-".into(), |p| ts(p.settling_time_s)),
+                    w.measured.map_or("-".into(), |p| ts(p.settling_time_s)),
+                );
+            }
+            if let Some(a) = &r.verification_aborted {
+                println!("verification aborted: {a}");
+            }
+            println!(
+                "wrote {} files to {}: {}",
+                r.files.len(),
+                run.dir.display(),
+                r.files.join(", ")
             );
             Ok(())
         }

@@ -1,0 +1,341 @@
+//! The identification experiment across processes on loopback, in peer mode: a
+//! `sim-robot --ros2-control` process and a `tandem-ros experiment` process. The bag it
+//! writes is read back by tandem-bag's reader, each wheel identified by tandem-ident; and
+//! every refusal of the experiment is one line and a non-zero exit.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{ep, free_port, run, Proc};
+use tandem_bag::{Limits, SeriesSpec, TimeSource};
+use tandem_ident::experiment::{ExperimentRecord, ExperimentSchema, Measure};
+use tandem_ident::{identify, Dataset, IdentOptions};
+
+fn sim_robot(port: u16, extra: &[&str]) -> Proc {
+    let e = ep(port);
+    let mut args = vec![
+        "sim-robot",
+        "--name",
+        "r1",
+        "--ros2-control",
+        "--peer",
+        "--listen",
+        &e,
+        "--duration",
+        "60",
+    ];
+    args.extend_from_slice(extra);
+    Proc::spawn("sim-robot", &args)
+}
+
+fn read_record(dir: &std::path::Path) -> ExperimentRecord {
+    let text = std::fs::read_to_string(dir.join("experiment.json")).unwrap();
+    tandem_json::from_report::<ExperimentRecord, ExperimentSchema>(&text).unwrap()
+}
+
+#[test]
+fn experiment_records_a_bag_that_identifies_both_wheels() {
+    let port = free_port();
+    let mut robot = sim_robot(port, &["--velocity-noise", "0.02"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let e = ep(port);
+    let (code, stdout, stderr) = run(
+        &[
+            "experiment",
+            "--robot",
+            "r1",
+            "--signal",
+            "prbs",
+            "--level",
+            "1",
+            "--amplitude",
+            "4",
+            "--duration",
+            "4",
+            "--settle",
+            "0.5",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    robot.kill();
+    assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
+    let rec = read_record(&out);
+    assert_eq!(rec.aborted, None);
+    assert_eq!(
+        rec.joints,
+        vec!["r1_left_wheel_joint", "r1_right_wheel_joint"]
+    );
+    assert_eq!(rec.measurement, Measure::Velocity);
+    assert_eq!(
+        rec.commands_topic,
+        "/r1/forward_command_controller/commands"
+    );
+    // 9 s of plan at 100 Hz (two wheels of 0.5 + 4 + 0.5 s), then hold and zeros.
+    assert!(rec.commands_sent > 850, "{rec:?}");
+    assert!(rec.joint_states_received > 800, "{rec:?}");
+    let bag = out.join("rosbag");
+    assert!(bag.join("metadata.yaml").is_file());
+    let truth = [(1.1257, 0.0954, 0.0333), (1.0646, 0.084, 0.056)];
+    for (j, &(k, h, tc)) in truth.iter().enumerate() {
+        let input = SeriesSpec::parse(&format!("{}:data[{j}]", rec.commands_topic)).unwrap();
+        let output = SeriesSpec::parse(&format!(
+            "{}:velocity[{}]",
+            rec.joint_states_topic, rec.joint_state_index[j]
+        ))
+        .unwrap();
+        let s = tandem_bag::read_series(&bag, &input, &output, TimeSource::Log, &Limits::default())
+            .unwrap();
+        // Every command within the cap; the last one recorded is zero.
+        assert!(s.input.iter().all(|u| u.abs() <= 5.0 + 1e-12));
+        let (t, u, y) = rec
+            .wheel_record(j, s.first_ns, &s.time, &s.input, &s.output)
+            .unwrap();
+        let data = Dataset::new(t, u, y, "live").unwrap();
+        let id = identify(&data, &IdentOptions::default(), |_, _| {}).unwrap();
+        eprintln!("wheel {j}: {:?}, ci95 {:?}", id.plant, id.ci95);
+        // The live path adds the transport's and the scheduler's delays (a few ms on a
+        // loaded machine) to the plant's: h within 15 ms, k within 5 %, T within 25 %.
+        assert!(
+            (id.plant.k() / k - 1.0).abs() < 0.05,
+            "wheel {j}: {:?}",
+            id.plant
+        );
+        assert!(
+            (id.plant.h() - h).abs() < 0.015,
+            "wheel {j}: {:?}",
+            id.plant
+        );
+        assert!(
+            (id.plant.t() / tc - 1.0).abs() < 0.25,
+            "wheel {j}: {:?}",
+            id.plant
+        );
+    }
+}
+
+#[test]
+fn a_robot_that_stops_publishing_aborts_with_a_valid_bag() {
+    let port = free_port();
+    // The robot lives 4 s: the experiment's joint states stop mid-plan (14 s).
+    let e = ep(port);
+    let robot = Proc::spawn(
+        "sim-robot",
+        &[
+            "sim-robot",
+            "--name",
+            "r1",
+            "--ros2-control",
+            "--peer",
+            "--listen",
+            &e,
+            "--duration",
+            "4",
+        ],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let (code, stdout, stderr) = run(
+        &[
+            "experiment",
+            "--robot",
+            "r1",
+            "--signal",
+            "step",
+            "--amplitude",
+            "2",
+            "--duration",
+            "5",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    drop(robot);
+    assert_eq!(code, Some(2), "stdout: {stdout}\nstderr: {stderr}");
+    let last = stderr.lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("error: experiment aborted: joint_states stopped"),
+        "{stderr}"
+    );
+    let rec = read_record(&out);
+    let why = rec.aborted.expect("marked as aborted");
+    assert!(why.contains("joint_states stopped"), "{why}");
+    // The bag is complete and readable: commands and joint states up to the abort.
+    let input = SeriesSpec::parse(&format!("{}:data[0]", rec.commands_topic)).unwrap();
+    let output = SeriesSpec::parse(&format!("{}:velocity[0]", rec.joint_states_topic)).unwrap();
+    let s = tandem_bag::read_series(
+        &out.join("rosbag"),
+        &input,
+        &output,
+        TimeSource::Log,
+        &Limits::default(),
+    )
+    .unwrap();
+    assert!(s.time.len() > 50, "{}", s.time.len());
+}
+
+#[test]
+fn experiment_refusals_are_one_line_and_exit_2() {
+    let port = free_port();
+    let mut robot = sim_robot(port, &[]);
+    let e = ep(port);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let o = out.to_str().unwrap();
+    let base = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = [
+            "experiment",
+            "--robot",
+            "r1",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            o,
+            "--start-timeout",
+            "5",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let cases: [(&[&str], &str); 6] = [
+        // Above the scenario's voltage limit of 12 V.
+        (
+            &["--amplitude", "2", "--max-command", "13"],
+            "--max-command",
+        ),
+        // Level + amplitude beyond the cap.
+        (
+            &["--amplitude", "5", "--level", "2", "--max-command", "6"],
+            "--amplitude",
+        ),
+        (
+            &["--amplitude", "2", "--signal", "sine"],
+            "unknown signal 'sine'",
+        ),
+        (&["--amplitude", "0"], "--amplitude"),
+        (
+            &["--amplitude", "2", "--max-joint-speed", "-1"],
+            "--max-joint-speed",
+        ),
+        // A joint the robot does not publish: refused before anything is played.
+        (
+            &["--amplitude", "2", "--joints", "r1_left_wheel_joint,nope"],
+            "joint 'nope' is not in the robot's joint_states",
+        ),
+    ];
+    for (extra, want) in cases {
+        let args = base(extra);
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (code, _, stderr) = run(&refs, Duration::from_secs(30));
+        assert_eq!(code, Some(2), "{extra:?}: {stderr}");
+        let lines: Vec<&str> = stderr
+            .lines()
+            .filter(|l| l.starts_with("error: "))
+            .collect();
+        assert_eq!(lines.len(), 1, "{extra:?}: {stderr}");
+        assert!(lines[0].contains(want), "{extra:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(
+            !out.exists(),
+            "{extra:?}: a refused experiment wrote {}",
+            out.display()
+        );
+    }
+    robot.kill();
+}
+
+#[test]
+fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
+    let port = free_port();
+    let mut robot = sim_robot(port, &["--velocity-noise", "0.02"]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tune");
+    let e = ep(port);
+    let (code, stdout, stderr) = run(
+        &[
+            "autotune",
+            "--robot",
+            "r1",
+            "--signal",
+            "prbs",
+            "--amplitude",
+            "4",
+            "--duration",
+            "4",
+            "--settle",
+            "0.5",
+            "--verify-step",
+            "5",
+            "--verify-duration",
+            "2",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(240),
+    );
+    robot.kill();
+    assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
+    let text = std::fs::read_to_string(out.join("autotune.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["schema"], "tandem.autotune/1");
+    assert!(v["verification_aborted"].is_null(), "{v}");
+    let wheels = v["wheels"].as_array().unwrap();
+    assert_eq!(wheels.len(), 2);
+    for w in wheels {
+        let pred = &w["predicted"];
+        let meas = &w["measured"];
+        let (op, om) = (
+            pred["overshoot_pct"].as_f64().unwrap(),
+            meas["overshoot_pct"].as_f64().unwrap(),
+        );
+        let (tp, tm) = (
+            pred["settling_time_s"].as_f64().unwrap(),
+            meas["settling_time_s"]
+                .as_f64()
+                .expect("the measured step settles"),
+        );
+        eprintln!(
+            "{}: overshoot {op:.2} % predicted, {om:.2} % measured; settling {tp:.3} s, {tm:.3} s",
+            w["joint"]
+        );
+        // The live loop adds transport and sampling delay the prediction does not have:
+        // the figures agree loosely (overshoot within 15 points, settling within 3x).
+        assert!(om <= op + 15.0, "{w}");
+        assert!(tm <= 3.0 * tp + 0.1, "{w}");
+    }
+    let yaml = std::fs::read_to_string(out.join("pid_controller.yaml")).unwrap();
+    assert!(
+        yaml.contains("r1_left_wheel_joint") && yaml.contains("r1_right_wheel_joint"),
+        "{yaml}"
+    );
+    let h = std::fs::read_to_string(out.join("tandem_pi.h")).unwrap();
+    assert!(h.contains("TANDEM_PI_KP_R1_LEFT_WHEEL_JOINT"), "{h}");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("<svg") && html.contains("overshoot measured"),
+        "html"
+    );
+    assert!(out
+        .join("experiment")
+        .join("rosbag")
+        .join("metadata.yaml")
+        .is_file());
+    assert!(out.join("identification.json").is_file());
+}
