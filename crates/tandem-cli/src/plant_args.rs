@@ -65,6 +65,42 @@ pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
         })
 }
 
+/// The per-wheel identification of `--from` when the file is one
+/// (`tandem identify DIR --experiment --json` output, schema
+/// `tandem.experiment-identification/1`); `None` for any other file.
+pub fn read_experiment_identification(
+    path: &std::path::Path,
+) -> Result<Option<tandem_ident::experiment::ExperimentIdentification>> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut text = String::new();
+    f.take(MAX_FROM_BYTES + 1)
+        .read_to_string(&mut text)
+        .with_context(|| format!("cannot read {} as UTF-8 text", path.display()))?;
+    if text.len() as u64 > MAX_FROM_BYTES {
+        bail!(
+            "--from {}: larger than the bound of {MAX_FROM_BYTES} bytes",
+            path.display()
+        );
+    }
+    #[derive(serde::Deserialize)]
+    struct Tag {
+        schema: Option<String>,
+    }
+    let id =
+        <tandem_ident::experiment::ExperimentIdentificationSchema as tandem_json::SchemaId>::ID;
+    match serde_json::from_str::<Tag>(&text) {
+        Ok(Tag { schema: Some(s) }) if s == id => {}
+        _ => return Ok(None),
+    }
+    tandem_json::from_report::<
+        tandem_ident::experiment::ExperimentIdentification,
+        tandem_ident::experiment::ExperimentIdentificationSchema,
+    >(&text)
+    .map(Some)
+    .with_context(|| format!("--from {}: not a valid {id} report", path.display()))
+}
+
 /// The plant of a JSON file written by `tandem identify --json`, named by its path.
 pub fn plant_from_json(path: &std::path::Path) -> Result<(String, Fopdt)> {
     Ok((path.display().to_string(), read_identification(path)?.plant))
@@ -97,17 +133,6 @@ fn identification_for(
         );
     };
     read_identification(path).map(Some)
-}
-
-/// The uncertainty box of `rules` around `plant` (`--uncertainty`, with `--from FILE` for
-/// `ci95` and `cov`; a Gaussian gives its marginal 95 % box).
-pub fn plant_box(
-    rules: &DesignRequest,
-    plant: &Fopdt,
-    from: Option<&std::path::Path>,
-) -> Result<Option<PlantBox>> {
-    let ident = identification_for(rules, from)?;
-    Ok(rules.plant_box(plant, ident.as_ref())?)
 }
 
 /// The methods of the comma-separated `list`, through the library's one parser.
@@ -145,10 +170,44 @@ pub fn resolve_design(
     record: bool,
 ) -> Result<Resolved> {
     let (name, p) = plant.resolve()?;
+    let ident = identification_for(rules, plant.from.as_deref())?;
+    resolved(name, p, ident.as_ref(), rules, sim, list, record)
+}
+
+/// [`resolve_design`] for one wheel of an experiment: its own identification gives the
+/// plant and, for `--uncertainty from-ident`, the uncertainty.
+pub fn resolve_wheel_design(
+    name: &str,
+    ident: &Identification,
+    rules: &DesignRequest,
+    sim: &AnalysisRequest,
+    list: &str,
+) -> Result<Resolved> {
+    let ident_used = rules.needs_identification()?.then_some(ident);
+    resolved(
+        name.to_string(),
+        ident.plant,
+        ident_used,
+        rules,
+        sim,
+        list,
+        false,
+    )
+}
+
+fn resolved(
+    name: String,
+    p: Fopdt,
+    ident: Option<&Identification>,
+    rules: &DesignRequest,
+    sim: &AnalysisRequest,
+    list: &str,
+    record: bool,
+) -> Result<Resolved> {
     let mut opts = sim.options_for(&p, record)?;
     opts.round_digits = rules.round_digits;
     rules.check()?;
-    let pbox = plant_box(rules, &p, plant.from.as_deref())?;
+    let pbox = rules.plant_box(&p, ident)?;
     let methods = methods(rules, list, opts.settling_band, pbox)?;
     Ok(Resolved {
         name,

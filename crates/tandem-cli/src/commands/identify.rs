@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use tandem_bag::{Limits, SeriesSpec, TimeSource};
+use tandem_ident::experiment::{ExperimentRecord, WheelSeries, BAG_DIR, EXPERIMENT_JSON};
 use tandem_ident::{identify, Columns, Dataset, IdentError, Identification};
 use tandem_report::stacked_svg;
 use tandem_tuning::analysis::PlantContext;
@@ -18,8 +19,13 @@ use crate::table::render;
 /// Arguments of `tandem identify`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// CSV file with a header row, or a ROS 2 bag (MCAP, told by its magic bytes or a .mcap name).
+    /// CSV file with a header row, or a ROS 2 bag (MCAP, told by its magic bytes or a .mcap
+    /// name), or with --experiment the directory `tandem-ros experiment` wrote.
     file: PathBuf,
+    /// FILE is an experiment directory (experiment.json and rosbag/ of `tandem-ros
+    /// experiment`): identify every wheel from the topics and joints it records.
+    #[arg(long)]
+    experiment: bool,
     /// Bag: the input series, /topic:field, e.g. /motor_cmd:data.
     #[arg(long, value_name = "/TOPIC:FIELD")]
     input: Option<String>,
@@ -145,6 +151,9 @@ fn flagged(e: IdentError) -> anyhow::Error {
 pub fn run(a: &Args) -> Result<()> {
     // Options first (cheap), then the data.
     let (cols, opts) = a.ident.resolve()?;
+    if a.experiment {
+        return run_experiment(a, &opts);
+    }
     let (data, bag) = load(a, &cols)?;
     if let Some(b) = &bag {
         for w in &b.warnings {
@@ -335,4 +344,99 @@ fn print_identification(src: &str, id: &Identification) {
     for w in &id.warnings {
         println!("warning: {w}");
     }
+}
+
+/// The experiment's record, read through its type with a size cap.
+fn read_experiment(dir: &std::path::Path) -> Result<ExperimentRecord> {
+    use std::io::Read;
+    let path = dir.join(EXPERIMENT_JSON);
+    let f = std::fs::File::open(&path).with_context(|| {
+        format!(
+            "--experiment: cannot read {} (is {} a directory written by tandem-ros experiment?)",
+            path.display(),
+            dir.display()
+        )
+    })?;
+    let mut text = String::new();
+    f.take(1 << 20)
+        .read_to_string(&mut text)
+        .with_context(|| format!("cannot read {} as UTF-8 text", path.display()))?;
+    let r: ExperimentRecord = tandem_json::from_report::<
+        ExperimentRecord,
+        tandem_ident::experiment::ExperimentSchema,
+    >(&text)
+    .with_context(|| format!("{}: not an experiment record", path.display()))?;
+    r.validate()
+        .with_context(|| format!("{}", path.display()))?;
+    Ok(r)
+}
+
+/// `identify DIR --experiment`: every wheel of the experiment, each from its own window.
+fn run_experiment(a: &Args, opts: &tandem_ident::IdentOptions) -> Result<()> {
+    if a.input.is_some() || a.output.is_some() || a.time_source.is_some() {
+        bail!("--experiment reads the topics and joints from experiment.json: leave out --input, --output and --time-source");
+    }
+    for (flag, given) in [
+        ("--time-col", &a.ident.time_col),
+        ("--input-col", &a.ident.input_col),
+        ("--output-col", &a.ident.output_col),
+    ] {
+        if given.is_some() {
+            bail!("{flag} names a CSV column: --experiment reads a bag");
+        }
+    }
+    if a.tune.is_some() || a.svg.is_some() {
+        bail!("--tune and --svg take one wheel: with --experiment, tune the wheels with tandem tune --from IDENT.json");
+    }
+    let rec = read_experiment(&a.file)?;
+    if let Some(why) = &rec.aborted {
+        eprintln!("warning: the experiment was aborted ({why}): identifying what was recorded");
+    }
+    let bag = a.file.join(BAG_DIR);
+    let report = tandem_ident::experiment::identify_experiment(
+        &rec,
+        &a.file.display().to_string(),
+        opts,
+        |input, output| {
+            let series = |t: &str| {
+                SeriesSpec::parse(t).map_err(|e| IdentError::Series { why: e.to_string() })
+            };
+            // Log times for both: the commands carry no header, and one clock for both.
+            let s = tandem_bag::read_series(
+                &bag,
+                &series(input)?,
+                &series(output)?,
+                TimeSource::Log,
+                &Limits::default(),
+            )
+            .map_err(|e| IdentError::Series { why: e.to_string() })?;
+            Ok(WheelSeries {
+                first_ns: s.first_ns,
+                time: s.time,
+                input: s.input,
+                output: s.output,
+                warnings: s.warnings,
+            })
+        },
+    )
+    .map_err(flagged)
+    .with_context(|| format!("experiment {}", a.file.display()))?;
+    for w in &report.wheels {
+        for x in w.series_warnings.iter().chain(&w.identification.warnings) {
+            eprintln!("warning: {}: {x}", w.joint);
+        }
+    }
+    if a.json {
+        print!("{}", tandem_json::to_text(&report)?);
+        return Ok(());
+    }
+    for w in &report.wheels {
+        println!(
+            "== {} ({} -> {}, window [{:.3}, {:.3}] s)",
+            w.joint, w.input, w.output, w.window_s[0], w.window_s[1]
+        );
+        print_identification(&w.joint, &w.identification);
+        println!();
+    }
+    Ok(())
 }

@@ -61,6 +61,11 @@ struct ExportArgs {
 }
 
 pub fn run(a: &Args) -> Result<()> {
+    if let Some(from) = &a.plant.from {
+        if let Some(exp) = plant_args::read_experiment_identification(from)? {
+            return run_wheels(a, &exp);
+        }
+    }
     let plant_args::Resolved {
         name,
         plant,
@@ -331,6 +336,71 @@ fn print_notes(analyses: &[Analysis], skipped: &[Skipped], star: Option<f64>, dp
     );
 }
 
+/// `--from` an experiment's identification (`tandem identify DIR --experiment --json`):
+/// each wheel designed from its own identification (plant and, with `--uncertainty
+/// from-ident`, its intervals); with `--export`, one file holding every wheel (C symbols and
+/// YAML keys named after the joints).
+fn run_wheels(a: &Args, exp: &tandem_ident::experiment::ExperimentIdentification) -> Result<()> {
+    use anyhow::bail;
+    if exp.wheels.is_empty() {
+        bail!("--from: the experiment's identification has no wheels");
+    }
+    if let Some(t) = &a.export.export {
+        export_target(t)?;
+    }
+    let mut loops = Vec::with_capacity(exp.wheels.len());
+    let mut reports = Vec::with_capacity(exp.wheels.len());
+    for w in &exp.wheels {
+        let r = plant_args::resolve_wheel_design(
+            &w.joint,
+            &w.identification,
+            &a.rules,
+            &a.sim,
+            &a.method,
+        )?;
+        let ctx = PlantContext::new(&r.plant);
+        let m =
+            tandem_tuning::pipeline::analyse_methods(&ctx, &r.methods, &r.opts, r.pbox.as_ref())
+                .map_err(super::explain)?;
+        if a.export.export.is_some() {
+            loops.push(export_loop(
+                a,
+                &tandem_export::identifier(&w.joint),
+                &r.plant,
+                &m.analyses,
+                r.opts.control_period,
+            )?);
+        } else {
+            reports.push((
+                w.joint.clone(),
+                r.plant,
+                tandem_tuning::pipeline::TuneReport::new(&w.joint, &ctx, &m, &r.opts)?,
+                m.analyses,
+            ));
+        }
+    }
+    if let Some(target) = &a.export.export {
+        return write_export(a, target, &loops);
+    }
+    if a.json {
+        let list: Vec<&tandem_tuning::pipeline::TuneReport> =
+            reports.iter().map(|(_, _, r, _)| r).collect();
+        print!("{}", super::json_text(&list)?);
+        return Ok(());
+    }
+    for (joint, plant, _, analyses) in &reports {
+        println!(
+            "wheel {joint}: G(s) = {} e^(-{} s) / ({} s + 1)   [k (rad/s)/V, h s, T s]\n",
+            crate::table::sig(plant.k()),
+            crate::table::sig(plant.h()),
+            crate::table::sig(plant.t())
+        );
+        print!("{}", design_table(analyses));
+        println!();
+    }
+    Ok(())
+}
+
 /// `--export`: the one stable design written for its target.
 fn export(
     a: &Args,
@@ -339,14 +409,20 @@ fn export(
     analyses: &[Analysis],
     design_period: Option<f64>,
 ) -> Result<()> {
-    use anyhow::{bail, Context};
-    let names: Vec<&str> = tandem_export::Target::ALL.iter().map(|t| t.0).collect();
-    let Some(t) = tandem_export::Target::parse(target) else {
-        bail!(
-            "--export: unknown target '{target}': accepted {}",
-            names.join(", ")
-        );
-    };
+    export_target(target)?;
+    let wheel = export_loop(a, &a.export.joint, plant, analyses, design_period)?;
+    write_export(a, target, &[wheel])
+}
+
+/// The one stable design of `analyses` as the loop an export target runs.
+fn export_loop(
+    a: &Args,
+    name: &str,
+    plant: &tandem_plant::Fopdt,
+    analyses: &[Analysis],
+    design_period: Option<f64>,
+) -> Result<tandem_export::WheelLoop> {
+    use anyhow::bail;
     let [design] = analyses else {
         bail!(
             "--export needs exactly one design, got {}: name one method (e.g. --method fastest)",
@@ -389,16 +465,33 @@ fn export(
              at it) or --export-period TS"
         ),
     };
-    let wheel = tandem_export::WheelLoop {
-        name: e.joint.clone(),
+    Ok(tandem_export::WheelLoop {
+        name: name.to_string(),
         plant: *plant,
         method: design.report.method.to_string(),
         gains: tandem_pi::PiGains::new(design.report.kp, design.report.ki)?,
         sample_period: period,
         voltage_limit: e.voltage_limit,
-    };
-    let text = tandem_export::export(t, &[wheel]).context("--export")?;
-    match &e.export_out {
+    })
+}
+
+/// The target named `target`, or a one-line error listing the targets.
+fn export_target(target: &str) -> Result<tandem_export::Target> {
+    let names: Vec<&str> = tandem_export::Target::ALL.iter().map(|t| t.0).collect();
+    tandem_export::Target::parse(target).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--export: unknown target '{target}': accepted {}",
+            names.join(", ")
+        )
+    })
+}
+
+/// Write the loops for `target` (to `--export-out`, atomically, or stdout).
+fn write_export(a: &Args, target: &str, wheels: &[tandem_export::WheelLoop]) -> Result<()> {
+    use anyhow::Context;
+    let t = export_target(target)?;
+    let text = tandem_export::export(t, wheels).context("--export")?;
+    match &a.export.export_out {
         Some(path) => {
             super::write_file(path, &text)?;
             eprintln!("wrote {target} export: {}", path.display());
