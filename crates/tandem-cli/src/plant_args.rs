@@ -39,9 +39,9 @@ impl PlantArgs {
 /// Largest `--from` file read \[bytes\] (an identification JSON is a few kB).
 const MAX_FROM_BYTES: u64 = 16 << 20;
 
-/// The identification of `--from` (`tandem identify --json` output), read through its type
-/// with a size cap (FIFOs and devices cannot exhaust memory).
-pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
+/// The text of a `--from` file, read with a size cap (FIFOs and devices cannot exhaust
+/// memory).
+fn read_from_file(path: &std::path::Path) -> Result<String> {
     use std::io::Read;
     let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut text = String::new();
@@ -56,7 +56,18 @@ pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
             MAX_FROM_BYTES >> 20
         );
     }
-    tandem_json::from_report::<Identification, tandem_ident::IdentificationSchema>(&text)
+    Ok(text)
+}
+
+/// The identification of `--from` (`tandem identify --json` output), read through its type
+/// with a size cap (FIFOs and devices cannot exhaust memory).
+pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
+    identification_of(path, &read_from_file(path)?)
+}
+
+/// The identification in `text`, read from `path`.
+fn identification_of(path: &std::path::Path, text: &str) -> Result<Identification> {
+    tandem_json::from_report::<Identification, tandem_ident::IdentificationSchema>(text)
         .with_context(|| {
             format!(
                 "--from {}: not an identification (tandem identify --json output)",
@@ -65,40 +76,34 @@ pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
         })
 }
 
-/// The per-wheel identification of `--from` when the file is one
-/// (`tandem identify DIR --experiment --json` output, schema
-/// `tandem.experiment-identification/1`); `None` for any other file.
-pub fn read_experiment_identification(
-    path: &std::path::Path,
-) -> Result<Option<tandem_ident::experiment::ExperimentIdentification>> {
-    use std::io::Read;
-    let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut text = String::new();
-    f.take(MAX_FROM_BYTES + 1)
-        .read_to_string(&mut text)
-        .with_context(|| format!("cannot read {} as UTF-8 text", path.display()))?;
-    if text.len() as u64 > MAX_FROM_BYTES {
-        bail!(
-            "--from {}: larger than the bound of {MAX_FROM_BYTES} bytes",
-            path.display()
-        );
-    }
+/// What a `--from` file holds: one identification (`tandem identify --json`), or every
+/// wheel of an experiment (`tandem identify DIR --experiment --json`, schema
+/// `tandem.experiment-identification/1`).
+pub enum FromFile {
+    /// One wheel.
+    One(Box<Identification>),
+    /// Every wheel of an experiment.
+    Wheels(tandem_ident::experiment::ExperimentIdentification),
+}
+
+/// Read a `--from` file once (a FIFO can only be read once), told by its schema tag.
+pub fn read_from(path: &std::path::Path) -> Result<FromFile> {
+    let text = read_from_file(path)?;
     #[derive(serde::Deserialize)]
     struct Tag {
         schema: Option<String>,
     }
     let id =
         <tandem_ident::experiment::ExperimentIdentificationSchema as tandem_json::SchemaId>::ID;
-    match serde_json::from_str::<Tag>(&text) {
-        Ok(Tag { schema: Some(s) }) if s == id => {}
-        _ => return Ok(None),
+    if matches!(serde_json::from_str::<Tag>(&text), Ok(Tag { schema: Some(s) }) if s == id) {
+        return tandem_json::from_report::<
+            tandem_ident::experiment::ExperimentIdentification,
+            tandem_ident::experiment::ExperimentIdentificationSchema,
+        >(&text)
+        .map(FromFile::Wheels)
+        .with_context(|| format!("--from {}: not a valid {id} report", path.display()));
     }
-    tandem_json::from_report::<
-        tandem_ident::experiment::ExperimentIdentification,
-        tandem_ident::experiment::ExperimentIdentificationSchema,
-    >(&text)
-    .map(Some)
-    .with_context(|| format!("--from {}: not a valid {id} report", path.display()))
+    identification_of(path, &text).map(|i| FromFile::One(Box::new(i)))
 }
 
 /// The plant of a JSON file written by `tandem identify --json`, named by its path.
@@ -174,8 +179,9 @@ pub fn resolve_design(
     resolved(name, p, ident.as_ref(), rules, sim, list, record)
 }
 
-/// [`resolve_design`] for one wheel of an experiment: its own identification gives the
-/// plant and, for `--uncertainty from-ident`, the uncertainty.
+/// [`resolve_design`] for an identification already read (one wheel of an experiment, or
+/// a `--from` file): it gives the plant and, for `--uncertainty from-ident`, the
+/// uncertainty.
 pub fn resolve_wheel_design(
     name: &str,
     ident: &Identification,

@@ -334,3 +334,47 @@ fn experiment_refusals_are_one_line() {
     assert_eq!(e.lines().count(), 1, "{e}");
     assert!(e.contains("experiment.json"), "{e}");
 }
+
+#[test]
+fn a_from_fifo_is_read_once() {
+    // tune tells one wheel's identification from an experiment's by reading the file once:
+    // a FIFO (`--from <(tandem identify ...)`) holds its text only once.
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("exp");
+    write_experiment(&dir, 2, true);
+    let out = tandem(&["identify", dir.to_str().unwrap(), "--experiment", "--json"]).success();
+    let v: Value = serde_json::from_slice(&out.get_output().stdout).unwrap();
+    // One wheel's identification, as `tandem identify BAG --json` writes it.
+    let one = serde_json::to_string(&v["wheels"][0]["identification"]).unwrap();
+    let fifo = tmp.path().join("ident.fifo");
+    let ok = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!("skipped: mkfifo is not available");
+        return;
+    }
+    let f = fifo.clone();
+    let writer = std::thread::spawn(move || std::fs::write(f, one).unwrap());
+    Command::cargo_bin("tandem")
+        .unwrap()
+        .args([
+            "tune",
+            "--from",
+            fifo.to_str().unwrap(),
+            "--method",
+            "fastest",
+            "--uncertainty",
+            "from-ident",
+            "--control-period",
+            "0.01",
+            "--export",
+            "c-header",
+        ])
+        .timeout(std::time::Duration::from_secs(60))
+        .assert()
+        .success()
+        .stdout(predicates::str::contains("#define TANDEM_PI_KP ("));
+    writer.join().unwrap();
+}

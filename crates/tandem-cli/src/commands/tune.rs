@@ -61,18 +61,27 @@ struct ExportArgs {
 }
 
 pub fn run(a: &Args) -> Result<()> {
-    if let Some(from) = &a.plant.from {
-        if let Some(exp) = plant_args::read_experiment_identification(from)? {
-            return run_wheels(a, &exp);
-        }
-    }
+    // A --from file is read once: one identification, or every wheel of an experiment.
+    let resolved = match &a.plant.from {
+        Some(from) => match plant_args::read_from(from)? {
+            plant_args::FromFile::Wheels(exp) => return run_wheels(a, &exp),
+            plant_args::FromFile::One(id) => plant_args::resolve_wheel_design(
+                &from.display().to_string(),
+                &id,
+                &a.rules,
+                &a.sim,
+                &a.method,
+            )?,
+        },
+        None => plant_args::resolve_design(&a.plant, &a.rules, &a.sim, &a.method, false)?,
+    };
     let plant_args::Resolved {
         name,
         plant,
         opts,
         pbox,
         methods,
-    } = plant_args::resolve_design(&a.plant, &a.rules, &a.sim, &a.method, false)?;
+    } = resolved;
     let ctx = PlantContext::new(&plant);
     let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
         .map_err(super::explain)?;
