@@ -144,6 +144,9 @@ fn identified_intervals_cover_the_true_wheel_plants_over_seeds() {
     // would happen with probability 0.34 % per parameter (binomial): the floor is 34.
     assert_eq!(total, 40);
     for (name, c) in ["k", "h", "T"].iter().zip(covered) {
-        assert!(c >= 34, "{name}: {c} of {total} intervals contain the truth");
+        assert!(
+            c >= 34,
+            "{name}: {c} of {total} intervals contain the truth"
+        );
     }
 }

@@ -339,3 +339,179 @@ fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
         .is_file());
     assert!(out.join("identification.json").is_file());
 }
+
+#[test]
+fn ros2_control_sim_robot_drops_bad_commands_clamps_and_keeps_publishing() {
+    use std::sync::{Arc, Mutex};
+    use tandem_ros::wire::msg::{Float64MultiArray, JointState, RosMessage};
+    use tandem_ros::wire::rmw::topic_keyexpr;
+    use zenoh::Wait;
+
+    let port = free_port();
+    let robot = Proc::spawn(
+        "sim-robot",
+        &[
+            "sim-robot",
+            "--name",
+            "r1",
+            "--ros2-control",
+            "--listen",
+            &ep(port),
+            "--duration",
+            "8",
+            "--joint-states-rate",
+            "50",
+        ],
+    );
+    let s = common::raw_session(&ep(port));
+    let js_key = topic_keyexpr::<JointState>(0, "/r1/joint_states").unwrap();
+    let cmd_key =
+        topic_keyexpr::<Float64MultiArray>(0, "/r1/forward_command_controller/commands").unwrap();
+    let log: Arc<Mutex<Vec<(std::time::Instant, JointState)>>> = Arc::default();
+    let l = Arc::clone(&log);
+    let _sub = s
+        .declare_subscriber(js_key)
+        .callback(move |sample| {
+            if let Ok(m) = JointState::from_cdr(&sample.payload().to_bytes()) {
+                l.lock().unwrap().push((std::time::Instant::now(), m));
+            }
+        })
+        .wait()
+        .unwrap();
+    let p = common::blocking_publisher(&s, cmd_key);
+    let t0 = std::time::Instant::now();
+    while log.lock().unwrap().is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "no joint states");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Malformed: garbage, truncated, a NaN, the wrong length (1 and 3 voltages).
+    let valid = Float64MultiArray::flat(vec![1.0, 1.0]).to_cdr();
+    let bad: Vec<Vec<u8>> = vec![
+        vec![],
+        vec![0, 1, 0, 0],
+        valid[..valid.len() - 1].to_vec(),
+        Float64MultiArray::flat(vec![f64::NAN, 0.0]).to_cdr(),
+        Float64MultiArray::flat(vec![1.0]).to_cdr(),
+        Float64MultiArray::flat(vec![1.0, 2.0, 3.0]).to_cdr(),
+    ];
+    for b in &bad {
+        p.put(b.clone()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Nothing moved: every joint at rest.
+    std::thread::sleep(Duration::from_millis(300));
+    {
+        let l = log.lock().unwrap();
+        let last = &l.last().unwrap().1;
+        assert_eq!(
+            last.name,
+            vec!["r1_left_wheel_joint", "r1_right_wheel_joint"]
+        );
+        assert!(last.velocity.iter().all(|v| *v == 0.0), "{last:?}");
+    }
+    // 20 V on the left wheel, beyond the 12 V limit: clamped, the wheel turns towards
+    // k · 12 V (k = 1.1257) and no faster, held by repeated commands.
+    let t1 = std::time::Instant::now();
+    while t1.elapsed() < Duration::from_secs(2) {
+        p.put(Float64MultiArray::flat(vec![20.0, 0.0]).to_cdr())
+            .wait()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let v = log.lock().unwrap().last().unwrap().1.velocity.clone();
+    let top = 1.1257 * 12.0;
+    assert!((v[0] - top).abs() < 0.01 * top, "{v:?}");
+    assert_eq!(v[1], 0.0);
+    let (code, stdout, stderr) = robot.wait(Duration::from_secs(20));
+    assert_eq!(code, Some(0), "{stderr}");
+    // Six dropped; every 20 V command clamped.
+    assert!(stdout.contains("(6 dropped, "), "{stdout}");
+    assert!(!stdout.contains(" 0 clamped"), "{stdout}");
+    assert!(stderr.contains("dropped"), "{stderr}");
+}
+
+#[test]
+fn bad_flags_of_the_ros2_control_mode_and_of_autotune_are_one_line() {
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &[
+                "sim-robot",
+                "--name",
+                "r1",
+                "--ros2-control",
+                "--joint-states-rate",
+                "0",
+            ],
+            "--joint-states-rate",
+        ),
+        (
+            &[
+                "sim-robot",
+                "--name",
+                "r1",
+                "--ros2-control",
+                "--velocity-noise",
+                "-1",
+            ],
+            "--velocity-noise",
+        ),
+        (
+            &[
+                "sim-robot",
+                "--name",
+                "r1",
+                "--ros2-control",
+                "--encoder-cpr",
+                "1",
+            ],
+            "--encoder-cpr",
+        ),
+        (
+            &[
+                "sim-robot",
+                "--name",
+                "r1",
+                "--ros2-control",
+                "--joints",
+                "a",
+            ],
+            "--joints",
+        ),
+        (
+            &[
+                "autotune",
+                "--robot",
+                "r1",
+                "--amplitude",
+                "2",
+                "--verify-step",
+                "100",
+            ],
+            "--verify-step",
+        ),
+        (
+            &[
+                "autotune",
+                "--robot",
+                "r1",
+                "--amplitude",
+                "2",
+                "--max-overshoot",
+                "-1",
+            ],
+            "--max-overshoot",
+        ),
+    ];
+    for (args, want) in cases {
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend(["--peer", "--listen", "tcp/127.0.0.1:0"]);
+        let (code, _, stderr) = run(&a, Duration::from_secs(30));
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        let lines: Vec<&str> = stderr
+            .lines()
+            .filter(|l| l.starts_with("error: "))
+            .collect();
+        assert_eq!(lines.len(), 1, "{args:?}: {stderr}");
+        assert!(lines[0].contains(want), "{args:?}: {stderr}");
+    }
+}
