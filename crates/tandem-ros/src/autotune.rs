@@ -259,6 +259,13 @@ pub fn verify_on_robot(
     let publisher = node.publisher::<Float64MultiArray>(&cmd_topic)?;
     let listener = JointListener::subscribe(&mut node, &js_topic, x.joints.clone(), |_| {})?;
     listener.wait_first(x.start_timeout, stop)?;
+    // A speed from positions needs two joint states: wait for it (bounded).
+    let t0 = Instant::now();
+    while listener.latest(Instant::now()).1.is_none()
+        && t0.elapsed().as_secs_f64() < x.stale_timeout.max(0.5)
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
     let mut pis = gains
         .iter()
         .map(|g| {
@@ -300,6 +307,7 @@ pub fn verify_on_robot(
                 break;
             }
             let Some(y) = speeds else {
+                v.aborted = Some("the joint states gave no wheel speed".into());
                 break;
             };
             if let Some((j, s)) = y

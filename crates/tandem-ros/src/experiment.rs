@@ -380,15 +380,6 @@ pub fn run_experiment(
     })
 }
 
-/// Read an experiment's `experiment.json` from its output directory `dir`.
-pub fn read_record(dir: &std::path::Path) -> Result<ExperimentRecord, RosError> {
-    let path = dir.join(EXPERIMENT_JSON);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| RosError::Record(format!("cannot read {}: {e}", path.display())))?;
-    tandem_json::from_text::<ExperimentRecord>(&text)
-        .map_err(|e| RosError::Record(format!("{}: {e}", path.display())))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
