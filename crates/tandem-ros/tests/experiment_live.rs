@@ -515,3 +515,96 @@ fn bad_flags_of_the_ros2_control_mode_and_of_autotune_are_one_line() {
         assert!(lines[0].contains(want), "{args:?}: {stderr}");
     }
 }
+
+/// Run an experiment against a live sim-robot with `extra` flags; `interrupt_after`: send
+/// SIGINT after that long. Returns the exit code, stderr and the output directory's record
+/// with the last command held at the last joint state of each wheel.
+fn experiment_until_aborted(
+    extra: &[&str],
+    interrupt_after: Option<Duration>,
+) -> (Option<i32>, String, ExperimentRecord, [f64; 2]) {
+    let port = free_port();
+    let mut robot = sim_robot(port, &[]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let e = ep(port);
+    let mut args = vec![
+        "experiment",
+        "--robot",
+        "r1",
+        "--signal",
+        "step",
+        "--level",
+        "1",
+        "--duration",
+        "5",
+        "--peer",
+        "--connect",
+        &e,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let x = Proc::spawn("experiment", &args);
+    if let Some(after) = interrupt_after {
+        std::thread::sleep(after);
+        let pid = x.0.as_ref().unwrap().id().to_string();
+        let st = std::process::Command::new("kill")
+            .args(["-INT", &pid])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+    let (code, _, stderr) = x.wait(Duration::from_secs(60));
+    robot.kill();
+    let rec = read_record(&out);
+    let mut last = [f64::NAN; 2];
+    for (j, l) in last.iter_mut().enumerate() {
+        let input = SeriesSpec::parse(&format!("{}:data[{j}]", rec.commands_topic)).unwrap();
+        let output =
+            SeriesSpec::parse(&format!("{}:velocity[{j}]", rec.joint_states_topic)).unwrap();
+        let s = tandem_bag::read_series(
+            &out.join("rosbag"),
+            &input,
+            &output,
+            TimeSource::Log,
+            &Limits::default(),
+        )
+        .unwrap();
+        *l = *s.input.last().unwrap();
+    }
+    (code, stderr, rec, last)
+}
+
+#[test]
+fn a_wheel_beyond_the_speed_limit_aborts_and_every_wheel_ends_at_zero() {
+    // A 5 V step (level 1 + amplitude 4) drives the left wheel towards 5.6 rad/s: beyond
+    // the 3 rad/s threshold it aborts, during the first wheel's turn.
+    let (code, stderr, rec, last) =
+        experiment_until_aborted(&["--amplitude", "4", "--max-joint-speed", "3"], None);
+    assert_eq!(code, Some(2), "{stderr}");
+    let why = rec.aborted.expect("aborted");
+    assert!(
+        why.contains("r1_left_wheel_joint") && why.contains("--max-joint-speed 3"),
+        "{why}"
+    );
+    assert_eq!(last, [0.0, 0.0], "the last commands recorded are zero");
+    assert!(
+        stderr
+            .lines()
+            .last()
+            .unwrap()
+            .contains("experiment aborted"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn ctrl_c_aborts_sends_zero_and_leaves_a_valid_bag() {
+    let (code, stderr, rec, last) =
+        experiment_until_aborted(&["--amplitude", "2"], Some(Duration::from_secs(4)));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(rec.aborted.as_deref(), Some("interrupted (Ctrl-C)"));
+    assert_eq!(last, [0.0, 0.0], "the last commands recorded are zero");
+    assert!(rec.commands_sent > 50, "{rec:?}");
+}
