@@ -8,6 +8,7 @@ use std::sync::Arc;
 
 use clap::{Args, Parser, Subcommand};
 use tandem_ident::excitation::{Excitation, Plan, Waveform, Wheels};
+use tandem_robot::kinds::RobotSetup;
 use tandem_ros::autotune::{run_autotune, AutotuneEvent, AutotuneOptions};
 use tandem_ros::experiment::{
     excitation_arg, run_experiment, ExperimentEvent, ExperimentOptions, Measure,
@@ -461,6 +462,27 @@ fn stop_flag() -> Arc<AtomicBool> {
     stop
 }
 
+/// The robot `name` of a validated scenario, or the error listing the names it has.
+fn robot_setup<'a>(valid: &'a ValidScenario, name: &str) -> Result<&'a RobotSetup, RosError> {
+    let cfg = valid.config();
+    cfg.robots
+        .iter()
+        .find(|r| r.name() == name)
+        .ok_or_else(|| RosError::UnknownRobot {
+            name: name.to_string(),
+            known: cfg.robots.iter().map(|r| r.name().to_string()).collect(),
+        })
+}
+
+/// The robot's `[robots.ros]` table (empty when the scenario has none).
+fn ros_table(scn: &Scenario, name: &str) -> RobotRos {
+    scn.robots
+        .iter()
+        .find(|r| r.name == name)
+        .and_then(|r| r.ros.clone())
+        .unwrap_or_default()
+}
+
 /// `sim-robot --ros2-control`: the robot's wheels open loop on voltage commands.
 fn sim_robot_ros2_control(
     name: &str,
@@ -474,22 +496,10 @@ fn sim_robot_ros2_control(
     let session = session.options()?;
     let (scn, valid, _) = load(scenario, set)?;
     let cfg = valid.config();
-    let setup = cfg
-        .robots
-        .iter()
-        .find(|r| r.name() == name)
-        .ok_or_else(|| RosError::UnknownRobot {
-            name: name.to_string(),
-            known: cfg.robots.iter().map(|r| r.name().to_string()).collect(),
-        })?;
+    let setup = robot_setup(&valid, name)?;
     opts.measurement.seed = cfg.seed;
     let rig = WheelRig::new(setup, cfg.step)?;
-    let mut table = scn
-        .robots
-        .iter()
-        .find(|r| r.name == name)
-        .and_then(|r| r.ros.clone())
-        .unwrap_or_default();
+    let mut table = ros_table(&scn, name);
     if let Some(ns) = namespace {
         set_key(&mut table, "--namespace", "namespace", ns)?;
     }
@@ -541,15 +551,7 @@ fn experiment_options(
     distro: Distro,
 ) -> Result<ExperimentOptions, RosError> {
     let (scn, valid, _) = load(x.scenario.as_ref(), &x.set)?;
-    let cfg = valid.config();
-    let setup = cfg
-        .robots
-        .iter()
-        .find(|r| r.name() == x.robot)
-        .ok_or_else(|| RosError::UnknownRobot {
-            name: x.robot.clone(),
-            known: cfg.robots.iter().map(|r| r.name().to_string()).collect(),
-        })?;
+    let setup = robot_setup(&valid, &x.robot)?;
     let wheels = setup.actuators();
     let voltage_limit = setup.voltage_limit();
     let time_constant = x.time_constant.unwrap_or_else(|| {
@@ -564,12 +566,7 @@ fn experiment_options(
         || default_joint_names(&x.robot),
         |j| j.split(',').map(|s| s.trim().to_string()).collect(),
     );
-    let mut table = scn
-        .robots
-        .iter()
-        .find(|r| r.name == x.robot)
-        .and_then(|r| r.ros.clone())
-        .unwrap_or_default();
+    let mut table = ros_table(&scn, &x.robot);
     if let Some(ns) = &x.namespace {
         set_key(&mut table, "--namespace", "namespace", ns)?;
     }
@@ -686,12 +683,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
             let pose = pose.as_deref().map(parse_pose).transpose()?;
             let (scn, valid, _) = load(scenario.as_ref(), &set)?;
             let robot = SimRobot::from_scenario(&valid, &name, pose)?;
-            let mut table = scn
-                .robots
-                .iter()
-                .find(|r| r.name == name)
-                .and_then(|r| r.ros.clone())
-                .unwrap_or_default();
+            let mut table = ros_table(&scn, &name);
             for (flag, key, v) in [
                 ("--namespace", "namespace", &namespace),
                 ("--cmd-topic", "cmd_topic", &cmd_topic),
