@@ -232,6 +232,64 @@ pub fn stamp_of(t: SystemTime) -> Time {
     }
 }
 
+/// Real-time stepping of a simulation of fixed step: how many steps are due at a time,
+/// counting those run late (more than one step behind: the host could not keep up), and the
+/// sleep until the next. The `sim-robot` node and its ros2_control mode step through it.
+#[derive(Debug, Clone)]
+pub struct StepClock {
+    start: Instant,
+    step: f64,
+    k: u64,
+    target: u64,
+    late: u64,
+}
+
+impl StepClock {
+    /// A clock of step `step` \[s\] (> 0) from `start`, no step taken.
+    #[must_use]
+    pub fn new(start: Instant, step: f64) -> Self {
+        Self {
+            start,
+            step,
+            k: 0,
+            target: 0,
+            late: 0,
+        }
+    }
+
+    /// The index of the next step due at `now` (1, 2, ...: the step it brings the
+    /// simulation to), counting it taken; `None` when the simulation has caught up.
+    pub fn next_due(&mut self, now: Instant) -> Option<u64> {
+        if self.k >= self.target {
+            let target = (now.duration_since(self.start).as_secs_f64() / self.step) as u64;
+            if target <= self.k {
+                return None;
+            }
+            if target > self.k + 1 {
+                self.late += target - self.k - 1;
+            }
+            self.target = target;
+        }
+        self.k += 1;
+        Some(self.k)
+    }
+
+    /// Sleep until the next step is due.
+    pub fn sleep_to_next(&self) {
+        let next = self.start + Duration::from_secs_f64((self.k + 1) as f64 * self.step);
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+    }
+
+    /// Steps run late so far.
+    #[must_use]
+    pub fn late_steps(&self) -> u64 {
+        self.late
+    }
+}
+
 /// What a `sim-robot` run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotRunReport {
@@ -424,8 +482,7 @@ pub fn run_sim_robot(
     let per_odom = ((1.0 / (opts.odom_rate * step)).round() as u64).max(1);
     let timeout = Duration::from_secs_f64(opts.cmd_timeout);
     let end = opts.duration.map(|d| start + Duration::from_secs_f64(d));
-    let mut k: u64 = 0;
-    let mut late = 0u64;
+    let mut clock = StepClock::new(start, step);
     let mut seen_seq = 0u64;
     let mut clamped = 0u64;
     publish_all(&robot, 0)?;
@@ -454,22 +511,13 @@ pub fn run_sim_robot(
             }
         }
         seen_seq = seq;
-        let target = (now.duration_since(start).as_secs_f64() / step) as u64;
-        if target > k + 1 {
-            late += target - k - 1;
-        }
-        while k < target {
+        while let Some(k) = clock.next_due(now) {
             robot.step();
-            k += 1;
             if k.is_multiple_of(per_odom) {
                 publish_all(&robot, k)?;
             }
         }
-        let next = start + Duration::from_secs_f64((k + 1) as f64 * step);
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        }
+        clock.sleep_to_next();
     }
     if let Some(w) = health.warning(Instant::now() + Duration::from_secs(2)) {
         events(&RobotEvent::Dropped(w));
@@ -480,13 +528,29 @@ pub fn run_sim_robot(
         dropped: health.dropped(),
         clamped,
         odometry: odom.published(),
-        late_steps: late,
+        late_steps: clock.late_steps(),
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn step_clock_catches_up_and_counts_late_steps() {
+        let step = 1e-3;
+        let start = Instant::now();
+        let mut c = StepClock::new(start, step);
+        // 10.5 steps after the start: steps 1 to 10 are due, 9 of them late.
+        let now = start + Duration::from_secs_f64(10.5 * step);
+        let due: Vec<u64> = std::iter::from_fn(|| c.next_due(now)).collect();
+        assert_eq!(due, (1..=10).collect::<Vec<_>>());
+        assert_eq!(c.late_steps(), 9);
+        // On time: one step, none late.
+        let now = start + Duration::from_secs_f64(11.2 * step);
+        assert_eq!(std::iter::from_fn(|| c.next_due(now)).count(), 1);
+        assert_eq!(c.late_steps(), 9);
+    }
 
     #[test]
     fn relative_and_compose_invert_each_other() {

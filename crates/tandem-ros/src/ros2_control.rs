@@ -33,7 +33,7 @@ use tandem_plant::sim::DelayedFopdt;
 use tandem_plant::Fopdt;
 use tandem_robot::kinds::RobotSetup;
 
-use crate::robot_node::stamp_of;
+use crate::robot_node::{stamp_of, StepClock};
 use crate::session::{DropWarning, RosNode, SessionOptions, TopicHealth};
 use crate::wire::msg::{Float64MultiArray, Header, JointState};
 use crate::wire::rmw::resolve_topic;
@@ -420,7 +420,8 @@ pub fn run_ros2_control_robot(
             effort: Vec::new(),
         })
     };
-    let (mut k, mut late, mut seen, mut clamped) = (0u64, 0u64, 0u64, 0u64);
+    let mut clock = StepClock::new(start, step);
+    let (mut seen, mut clamped) = (0u64, 0u64);
     let zero = vec![0.0; n];
     publish(&rig, 0)?;
     while !stop.load(Ordering::Relaxed) {
@@ -445,22 +446,13 @@ pub fn run_ros2_control_robot(
             }
             seen = b.seq;
         }
-        let target = (now.duration_since(start).as_secs_f64() / step) as u64;
-        if target > k + 1 {
-            late += target - k - 1;
-        }
-        while k < target {
+        while let Some(k) = clock.next_due(now) {
             rig.step();
-            k += 1;
             if k.is_multiple_of(per_msg) {
                 publish(&rig, k)?;
             }
         }
-        let next = start + Duration::from_secs_f64((k + 1) as f64 * step);
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        }
+        clock.sleep_to_next();
     }
     if let Some(w) = health.warning(Instant::now() + Duration::from_secs(2)) {
         events(&Ros2ControlEvent::Dropped(w));
@@ -470,7 +462,7 @@ pub fn run_ros2_control_robot(
         dropped: health.dropped(),
         clamped,
         joint_states: js.published(),
-        late_steps: late,
+        late_steps: clock.late_steps(),
         final_speeds: rig.truth().velocity,
     })
 }
