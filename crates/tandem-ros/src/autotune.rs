@@ -39,7 +39,8 @@ use tandem_plant::Fopdt;
 use tandem_run::OutputDir;
 
 use crate::experiment::{
-    run_experiment, ExperimentEvent, ExperimentOptions, HoldThenZero, BAG_DIR,
+    run_experiment, send_command, EmergencyZero, ExperimentEvent, ExperimentOptions, HoldThenZero,
+    BAG_DIR,
 };
 use crate::joint_states::JointListener;
 use crate::ros2_control::{COMMANDS_TOPIC, JOINT_STATES_TOPIC};
@@ -256,7 +257,8 @@ pub fn verify_on_robot(
     let js_topic = resolve_topic(&x.namespace, JOINT_STATES_TOPIC)?;
     let z = session.open_until(stop, |_, _| {})?;
     let mut node = RosNode::new(z, session, &format!("autotune_{}", x.robot))?;
-    let publisher = node.publisher::<Float64MultiArray>(&cmd_topic)?;
+    let publisher = std::sync::Arc::new(node.publisher::<Float64MultiArray>(&cmd_topic)?);
+    let _emergency = EmergencyZero::register(&publisher, x.joints.len());
     let listener = JointListener::subscribe(&mut node, &js_topic, x.joints.clone(), |_| {})?;
     listener.wait_first(x.start_timeout, stop)?;
     // A speed from positions needs two joint states: wait for it (bounded).
@@ -326,7 +328,7 @@ pub fn verify_on_robot(
                 .zip(&y)
                 .map(|(pi, yj)| pi.update(step, *yj))
                 .collect();
-            publisher.publish(&Float64MultiArray::flat(u.clone()))?;
+            let u = send_command(&publisher, u)?.data;
             v.t.push(t);
             for j in 0..n {
                 v.y[j].push(y[j]);

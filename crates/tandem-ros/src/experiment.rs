@@ -13,7 +13,7 @@
 //!   anything is sent); the run aborts when a joint's speed exceeds `max_joint_speed`, when
 //!   no joint state came for `stale_timeout` (0.2 s by default), or on `stop` (Ctrl-C).
 //!   Every way out — the end, an abort, an error, an unwinding panic — sends the holding
-//!   level, then zero ([`HoldThenZero`]).
+//!   level, then zero ([`HoldThenZero`]); a panic, zero ([`emergency_stop`]).
 //! * Output (written atomically, [`tandem_run::OutputDir`]): `OUT/rosbag/` (rosbag2: MCAP
 //!   and `metadata.yaml`, the commands as sent and the joint states as received) and
 //!   `OUT/experiment.json` ([`ExperimentRecord`], defined in `tandem-ident` so that
@@ -23,8 +23,9 @@
 //! A joint missing from the robot's joint states is an error before anything is played.
 
 use std::path::PathBuf;
+use std::sync::atomic::AtomicU64;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use tandem_ident::excitation::{ExcitationError, Plan};
@@ -192,6 +193,78 @@ pub enum ExperimentEvent {
     Aborted(String),
 }
 
+/// The command publishers of the experiments and verifications running in this process,
+/// for [`emergency_stop`].
+static EMERGENCY: Mutex<Vec<(u64, CommandPublisher, usize)>> = Mutex::new(Vec::new());
+
+/// A shared publisher of voltage commands.
+pub type CommandPublisher = Arc<RosPublisher<Float64MultiArray>>;
+static NEXT_EMERGENCY_ID: AtomicU64 = AtomicU64::new(0);
+/// Set by [`emergency_stop`]: every later command of this process is zero.
+static HALTED: AtomicBool = AtomicBool::new(false);
+
+/// Publish the voltages `u` (zeros once [`emergency_stop`] ran) and return what was sent.
+pub fn send_command(
+    publisher: &RosPublisher<Float64MultiArray>,
+    mut u: Vec<f64>,
+) -> Result<Float64MultiArray, RosError> {
+    if HALTED.load(Ordering::SeqCst) {
+        u.iter_mut().for_each(|v| *v = 0.0);
+    }
+    let m = Float64MultiArray::flat(u);
+    publisher.publish(&m)?;
+    Ok(m)
+}
+
+/// Zero commands to every wheel of every running experiment and verification (for a panic
+/// hook: the binary installs one that calls this before it exits, when no destructor runs),
+/// twice 0.2 s apart so that the transport has sent them.
+pub fn emergency_stop() {
+    HALTED.store(true, Ordering::SeqCst);
+    let pubs: Vec<(CommandPublisher, usize)> = EMERGENCY
+        .lock()
+        .unwrap_or_else(PoisonError::into_inner)
+        .iter()
+        .map(|(_, p, n)| (Arc::clone(p), *n))
+        .collect();
+    if pubs.is_empty() {
+        return;
+    }
+    for round in 0..2 {
+        for (p, n) in &pubs {
+            let _ = p.publish(&Float64MultiArray::flat(vec![0.0; *n]));
+        }
+        if round == 0 {
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+}
+
+/// A command publisher registered for [`emergency_stop`] while this lives.
+pub struct EmergencyZero(u64);
+
+impl EmergencyZero {
+    /// Register `publisher` of `joints` voltages.
+    #[must_use]
+    pub fn register(publisher: &CommandPublisher, joints: usize) -> Self {
+        let id = NEXT_EMERGENCY_ID.fetch_add(1, Ordering::Relaxed);
+        EMERGENCY
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .push((id, Arc::clone(publisher), joints));
+        Self(id)
+    }
+}
+
+impl Drop for EmergencyZero {
+    fn drop(&mut self) {
+        EMERGENCY
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .retain(|(id, _, _)| *id != self.0);
+    }
+}
+
 /// Sends the holding level, then zero, when dropped: every way out of the experiment.
 pub struct HoldThenZero<'a> {
     publisher: &'a RosPublisher<Float64MultiArray>,
@@ -219,8 +292,7 @@ impl<'a> HoldThenZero<'a> {
     }
 
     fn send(&self, u: Vec<f64>) {
-        let m = Float64MultiArray::flat(u);
-        if self.publisher.publish(&m).is_ok() {
+        if let Ok(m) = send_command(self.publisher, u) {
             self.sent.fetch_add(1, Ordering::Relaxed);
             if let Some(r) = self.rec {
                 r.record(0, m.to_cdr());
@@ -258,7 +330,8 @@ pub fn run_experiment(
         })
     })?;
     let mut node = RosNode::new(z, session, &format!("experiment_{}", opts.robot))?;
-    let publisher = node.publisher::<Float64MultiArray>(&cmd_topic)?;
+    let publisher = Arc::new(node.publisher::<Float64MultiArray>(&cmd_topic)?);
+    let _emergency = EmergencyZero::register(&publisher, opts.joints.len());
     let out = OutputDir::begin(&opts.out).map_err(tandem_run::RunError::from)?;
     let rec = Recording::start(
         &out.path().join(BAG_DIR),
@@ -328,8 +401,7 @@ pub fn run_experiment(
                     break;
                 }
             }
-            let m = Float64MultiArray::flat(clamp(opts.plan.commands(t)));
-            publisher.publish(&m)?;
+            let m = send_command(&publisher, clamp(opts.plan.commands(t)))?;
             sent.fetch_add(1, Ordering::Relaxed);
             rec.record(0, m.to_cdr());
             k += 1;

@@ -955,6 +955,7 @@ fn main() -> ExitCode {
     // A panic (a bug) still stops the robots: zero commands, one line, exit 2.
     std::panic::set_hook(Box::new(|info| {
         tandem_ros::formation_node::emergency_stop();
+        tandem_ros::experiment::emergency_stop();
         let msg = info
             .payload()
             .downcast_ref::<&str>()

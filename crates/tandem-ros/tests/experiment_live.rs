@@ -608,3 +608,63 @@ fn ctrl_c_aborts_sends_zero_and_leaves_a_valid_bag() {
     assert_eq!(last, [0.0, 0.0], "the last commands recorded are zero");
     assert!(rec.commands_sent > 50, "{rec:?}");
 }
+
+#[test]
+fn a_panic_mid_experiment_sends_zero_and_exits_2() {
+    use std::sync::{Arc, Mutex};
+    use tandem_ros::wire::msg::{Float64MultiArray, RosMessage};
+    use tandem_ros::wire::rmw::topic_keyexpr;
+    use zenoh::Wait;
+
+    let port = free_port();
+    let mut robot = sim_robot(port, &[]);
+    // The test listens to the commands on its own session.
+    let s = common::raw_session(&ep(port));
+    let key =
+        topic_keyexpr::<Float64MultiArray>(0, "/r1/forward_command_controller/commands").unwrap();
+    let log: Arc<Mutex<Vec<Vec<f64>>>> = Arc::default();
+    let l = Arc::clone(&log);
+    let _sub = s
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            if let Ok(m) = Float64MultiArray::from_cdr(&sample.payload().to_bytes()) {
+                l.lock().unwrap().push(m.data);
+            }
+        })
+        .wait()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("exp");
+    let e = ep(port);
+    let x = Proc::spawn_env(
+        "experiment",
+        &[
+            "experiment",
+            "--robot",
+            "r1",
+            "--signal",
+            "step",
+            "--level",
+            "1",
+            "--amplitude",
+            "2",
+            "--duration",
+            "5",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[("TANDEM_ROS_TEST_PANIC_AFTER", "4")],
+    );
+    let (code, _, stderr) = x.wait(Duration::from_secs(60));
+    std::thread::sleep(Duration::from_millis(300));
+    robot.kill();
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("internal error"), "{stderr}");
+    let l = log.lock().unwrap();
+    // It was playing (3 V on the left wheel), and the last commands are zero.
+    assert!(l.iter().any(|u| u[0] == 3.0), "{} commands", l.len());
+    assert_eq!(l.last().unwrap(), &vec![0.0, 0.0]);
+}
