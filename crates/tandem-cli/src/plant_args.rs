@@ -39,9 +39,9 @@ impl PlantArgs {
 /// Largest `--from` file read \[bytes\] (an identification JSON is a few kB).
 const MAX_FROM_BYTES: u64 = 16 << 20;
 
-/// The identification of `--from` (`tandem identify --json` output), read through its type
-/// with a size cap (FIFOs and devices cannot exhaust memory).
-pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
+/// The text of a `--from` file, read with a size cap (FIFOs and devices cannot exhaust
+/// memory).
+fn read_from_file(path: &std::path::Path) -> Result<String> {
     use std::io::Read;
     let f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut text = String::new();
@@ -56,13 +56,54 @@ pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
             MAX_FROM_BYTES >> 20
         );
     }
-    tandem_json::from_report::<Identification, tandem_ident::IdentificationSchema>(&text)
+    Ok(text)
+}
+
+/// The identification of `--from` (`tandem identify --json` output), read through its type
+/// with a size cap (FIFOs and devices cannot exhaust memory).
+pub fn read_identification(path: &std::path::Path) -> Result<Identification> {
+    identification_of(path, &read_from_file(path)?)
+}
+
+/// The identification in `text`, read from `path`.
+fn identification_of(path: &std::path::Path, text: &str) -> Result<Identification> {
+    tandem_json::from_report::<Identification, tandem_ident::IdentificationSchema>(text)
         .with_context(|| {
             format!(
                 "--from {}: not an identification (tandem identify --json output)",
                 path.display()
             )
         })
+}
+
+/// What a `--from` file holds: one identification (`tandem identify --json`), or every
+/// wheel of an experiment (`tandem identify DIR --experiment --json`, schema
+/// `tandem.experiment-identification/1`).
+pub enum FromFile {
+    /// One wheel.
+    One(Box<Identification>),
+    /// Every wheel of an experiment.
+    Wheels(tandem_ident::experiment::ExperimentIdentification),
+}
+
+/// Read a `--from` file once (a FIFO can only be read once), told by its schema tag.
+pub fn read_from(path: &std::path::Path) -> Result<FromFile> {
+    let text = read_from_file(path)?;
+    #[derive(serde::Deserialize)]
+    struct Tag {
+        schema: Option<String>,
+    }
+    let id =
+        <tandem_ident::experiment::ExperimentIdentificationSchema as tandem_json::SchemaId>::ID;
+    if matches!(serde_json::from_str::<Tag>(&text), Ok(Tag { schema: Some(s) }) if s == id) {
+        return tandem_json::from_report::<
+            tandem_ident::experiment::ExperimentIdentification,
+            tandem_ident::experiment::ExperimentIdentificationSchema,
+        >(&text)
+        .map(FromFile::Wheels)
+        .with_context(|| format!("--from {}: not a valid {id} report", path.display()));
+    }
+    identification_of(path, &text).map(|i| FromFile::One(Box::new(i)))
 }
 
 /// The plant of a JSON file written by `tandem identify --json`, named by its path.
@@ -97,17 +138,6 @@ fn identification_for(
         );
     };
     read_identification(path).map(Some)
-}
-
-/// The uncertainty box of `rules` around `plant` (`--uncertainty`, with `--from FILE` for
-/// `ci95` and `cov`; a Gaussian gives its marginal 95 % box).
-pub fn plant_box(
-    rules: &DesignRequest,
-    plant: &Fopdt,
-    from: Option<&std::path::Path>,
-) -> Result<Option<PlantBox>> {
-    let ident = identification_for(rules, from)?;
-    Ok(rules.plant_box(plant, ident.as_ref())?)
 }
 
 /// The methods of the comma-separated `list`, through the library's one parser.
@@ -145,10 +175,45 @@ pub fn resolve_design(
     record: bool,
 ) -> Result<Resolved> {
     let (name, p) = plant.resolve()?;
+    let ident = identification_for(rules, plant.from.as_deref())?;
+    resolved(name, p, ident.as_ref(), rules, sim, list, record)
+}
+
+/// [`resolve_design`] for an identification already read (one wheel of an experiment, or
+/// a `--from` file): it gives the plant and, for `--uncertainty from-ident`, the
+/// uncertainty.
+pub fn resolve_wheel_design(
+    name: &str,
+    ident: &Identification,
+    rules: &DesignRequest,
+    sim: &AnalysisRequest,
+    list: &str,
+) -> Result<Resolved> {
+    let ident_used = rules.needs_identification()?.then_some(ident);
+    resolved(
+        name.to_string(),
+        ident.plant,
+        ident_used,
+        rules,
+        sim,
+        list,
+        false,
+    )
+}
+
+fn resolved(
+    name: String,
+    p: Fopdt,
+    ident: Option<&Identification>,
+    rules: &DesignRequest,
+    sim: &AnalysisRequest,
+    list: &str,
+    record: bool,
+) -> Result<Resolved> {
     let mut opts = sim.options_for(&p, record)?;
     opts.round_digits = rules.round_digits;
     rules.check()?;
-    let pbox = plant_box(rules, &p, plant.from.as_deref())?;
+    let pbox = rules.plant_box(&p, ident)?;
     let methods = methods(rules, list, opts.settling_band, pbox)?;
     Ok(Resolved {
         name,
