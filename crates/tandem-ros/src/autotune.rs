@@ -43,7 +43,7 @@ use crate::experiment::{
     BAG_DIR,
 };
 use crate::joint_states::JointListener;
-use crate::ros2_control::{COMMANDS_TOPIC, JOINT_STATES_TOPIC};
+use crate::ros2_control::{commands_topic, JOINT_STATES_TOPIC};
 use crate::session::{RosNode, SessionOptions};
 use crate::wire::msg::Float64MultiArray;
 use crate::wire::rmw::resolve_topic;
@@ -242,7 +242,7 @@ pub struct Verification {
 
 /// Close each wheel's loop through a [`DigitalPi`] of `gains` at `period` on the robot and
 /// step the reference to `step` \[rad/s\] for `duration` \[s\] (see the module
-/// documentation); the commands go to `NS/forward_command_controller/commands`.
+/// documentation); the commands go to `NS/<controller>/commands`.
 #[allow(clippy::too_many_arguments)]
 pub fn verify_on_robot(
     session: &SessionOptions,
@@ -253,7 +253,7 @@ pub fn verify_on_robot(
     duration: f64,
     stop: &AtomicBool,
 ) -> Result<Verification, RosError> {
-    let cmd_topic = resolve_topic(&x.namespace, COMMANDS_TOPIC)?;
+    let cmd_topic = resolve_topic(&x.namespace, &commands_topic(&x.controller))?;
     let js_topic = resolve_topic(&x.namespace, JOINT_STATES_TOPIC)?;
     let z = session.open_until(stop, |_, _| {})?;
     let mut node = RosNode::new(z, session, &format!("autotune_{}", x.robot))?;

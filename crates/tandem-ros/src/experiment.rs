@@ -34,7 +34,7 @@ use tandem_run::OutputDir;
 
 use crate::joint_states::JointListener;
 use crate::recording::{now_ns, RecordTopic, Recording};
-use crate::ros2_control::{COMMANDS_TOPIC, JOINT_STATES_TOPIC};
+use crate::ros2_control::{commands_topic, JOINT_STATES_TOPIC};
 use crate::session::{RosNode, RosPublisher, SessionOptions};
 use crate::wire::msg::{Float64MultiArray, JointState, RosMessage};
 use crate::wire::rmw::resolve_topic;
@@ -52,6 +52,8 @@ pub struct ExperimentOptions {
     pub namespace: String,
     /// Wheel joints in command order.
     pub joints: Vec<String>,
+    /// The forward command controller's name: commands on `NS/<controller>/commands`.
+    pub controller: String,
     /// What to play.
     pub plan: Plan,
     /// Cap on each command \[V\], in (0, `voltage_limit`].
@@ -321,7 +323,7 @@ pub fn run_experiment(
     mut events: impl FnMut(&ExperimentEvent),
 ) -> Result<ExperimentReport, RosError> {
     opts.validate()?;
-    let cmd_topic = resolve_topic(&opts.namespace, COMMANDS_TOPIC)?;
+    let cmd_topic = resolve_topic(&opts.namespace, &commands_topic(&opts.controller))?;
     let js_topic = resolve_topic(&opts.namespace, JOINT_STATES_TOPIC)?;
     let z = session.open_until(stop, |attempts, why| {
         events(&ExperimentEvent::WaitingForRouter {
@@ -462,6 +464,7 @@ mod tests {
             robot: "r1".into(),
             namespace: "/r1".into(),
             joints: vec!["l".into(), "r".into()],
+            controller: crate::ros2_control::DEFAULT_CONTROLLER.into(),
             plan: Plan {
                 excitation: Excitation {
                     waveform: Waveform::Step,

@@ -105,6 +105,11 @@ struct ExperimentArgs {
     /// Namespace of the robot's topics (default /NAME).
     #[arg(long)]
     namespace: Option<String>,
+    /// The forward command controller that takes the wheel voltages: commands on
+    /// NAMESPACE/CONTROLLER/commands (std_msgs/Float64MultiArray) (default: the robot's
+    /// [robots.ros] controller, else forward_command_controller).
+    #[arg(long)]
+    controller: Option<String>,
     /// Wheel joint names in command order, comma-separated (default
     /// NAME_left_wheel_joint,NAME_right_wheel_joint).
     #[arg(long = "joints", value_name = "A,B")]
@@ -224,6 +229,11 @@ enum Command {
         /// (std_msgs/Float64MultiArray); NAMESPACE/joint_states out; the wheels open loop.
         #[arg(long = "ros2-control")]
         ros2_control: bool,
+        /// The forward command controller of --ros2-control: commands on
+        /// NAMESPACE/CONTROLLER/commands (default: the robot's [robots.ros] controller, else
+        /// forward_command_controller).
+        #[arg(long)]
+        controller: Option<String>,
         /// Joint-state rate (Hz) of --ros2-control.
         #[arg(
             long = "joint-states-rate",
@@ -498,9 +508,23 @@ fn sim_robot_ros2_control(
     mut opts: Ros2ControlOptions,
     session: &SessionArgs,
 ) -> Result<(), RosError> {
+    let (scn, valid, _) = load(scenario, set)?;
+    // Empty: not given as flags; then the robot's [robots.ros], then the defaults.
+    let table0 = ros_table(&scn, name);
+    if opts.joints.is_empty() {
+        opts.joints = table0
+            .joints
+            .clone()
+            .unwrap_or_else(|| default_joint_names(name));
+    }
+    if opts.controller.is_empty() {
+        opts.controller = table0
+            .controller
+            .clone()
+            .unwrap_or_else(|| tandem_ros::ros2_control::DEFAULT_CONTROLLER.to_string());
+    }
     opts.validate()?;
     let session = session.options()?;
-    let (scn, valid, _) = load(scenario, set)?;
     let cfg = valid.config();
     let setup = robot_setup(&valid, name)?;
     opts.measurement.seed = cfg.seed;
@@ -568,11 +592,18 @@ fn experiment_options(
     });
     let waveform = Waveform::with_defaults(&x.signal, time_constant, x.duration, x.bit_period)
         .map_err(excitation_arg)?;
-    let joints = x.joints.as_ref().map_or_else(
-        || default_joint_names(&x.robot),
-        |j| j.split(',').map(|s| s.trim().to_string()).collect(),
-    );
     let mut table = ros_table(&scn, &x.robot);
+    // The flags over the robot's [robots.ros], over the defaults.
+    let joints = match (&x.joints, &table.joints) {
+        (Some(j), _) => j.split(',').map(|s| s.trim().to_string()).collect(),
+        (None, Some(j)) => j.clone(),
+        (None, None) => default_joint_names(&x.robot),
+    };
+    let controller = x
+        .controller
+        .clone()
+        .or_else(|| table.controller.clone())
+        .unwrap_or_else(|| tandem_ros::ros2_control::DEFAULT_CONTROLLER.to_string());
     if let Some(ns) = &x.namespace {
         set_key(&mut table, "--namespace", "namespace", ns)?;
     }
@@ -584,6 +615,7 @@ fn experiment_options(
     let opts = ExperimentOptions {
         robot: x.robot.clone(),
         namespace: iface.namespace.clone(),
+        controller,
         plan: Plan {
             excitation: Excitation {
                 waveform,
@@ -648,6 +680,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
             publish_pose,
             pose_topic,
             ros2_control,
+            controller,
             joint_states_rate,
             velocity_noise,
             encoder_cpr,
@@ -664,15 +697,15 @@ fn run(cli: Cli) -> Result<(), RosError> {
                         joint_states_rate,
                         cmd_timeout,
                         duration,
-                        joints: joints.map_or_else(
-                            || default_joint_names(&name),
-                            |j| j.split(',').map(|s| s.trim().to_string()).collect(),
-                        ),
+                        joints: joints
+                            .map(|j| j.split(',').map(|s| s.trim().to_string()).collect())
+                            .unwrap_or_default(),
                         measurement: Measurement {
                             velocity_noise,
                             encoder_cpr,
                             seed: 0,
                         },
+                        controller: controller.unwrap_or_default(),
                     },
                     &session,
                 );

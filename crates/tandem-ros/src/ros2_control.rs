@@ -39,8 +39,18 @@ use crate::wire::msg::{Float64MultiArray, Header, JointState};
 use crate::wire::rmw::resolve_topic;
 use crate::RosError;
 
-/// The command topic, relative to the robot's namespace.
+/// The command topic of the default controller, relative to the robot's namespace.
 pub const COMMANDS_TOPIC: &str = "forward_command_controller/commands";
+/// The controller whose `commands` topic takes the wheel voltages, by default (ros2_control's
+/// `forward_command_controller` loaded under its own name).
+pub const DEFAULT_CONTROLLER: &str = "forward_command_controller";
+
+/// The command topic of `controller`, relative to the robot's namespace
+/// (`<controller>/commands`, as ros2_controllers' forward command controllers name it).
+#[must_use]
+pub fn commands_topic(controller: &str) -> String {
+    format!("{controller}/commands")
+}
 /// The joint-state topic, relative to the robot's namespace.
 pub const JOINT_STATES_TOPIC: &str = "joint_states";
 
@@ -243,6 +253,8 @@ pub struct Ros2ControlOptions {
     pub joints: Vec<String>,
     /// How the joint states are measured.
     pub measurement: Measurement,
+    /// The forward command controller's name: commands on `NS/<controller>/commands`.
+    pub controller: String,
 }
 
 impl Ros2ControlOptions {
@@ -371,7 +383,7 @@ pub fn run_ros2_control_robot(
         })
     })?;
     let mut node = RosNode::new(z, session, &format!("sim_{name}"))?;
-    let cmd_topic = resolve_topic(namespace, COMMANDS_TOPIC)?;
+    let cmd_topic = resolve_topic(namespace, &commands_topic(&opts.controller))?;
     let js_topic = resolve_topic(namespace, JOINT_STATES_TOPIC)?;
     let js = node.publisher::<JointState>(&js_topic)?;
     let inbox = Arc::new(Mutex::new(Inbox::default()));
@@ -593,6 +605,7 @@ mod tests {
                 encoder_cpr: None,
                 seed: 1,
             },
+            controller: DEFAULT_CONTROLLER.into(),
         };
         ok.validate().unwrap();
         let mut o = ok.clone();

@@ -121,6 +121,66 @@ fn experiment_records_a_bag_that_identifies_both_wheels() {
 }
 
 #[test]
+fn a_controller_of_another_name_carries_its_commands_and_the_record_says_so() {
+    // A forward command controller loaded as `wheel_voltages`: the robot takes it from its
+    // scenario's [robots.ros] (a table added under r1), the experiment from its flag.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("scenario.toml");
+    let text = tandem_scenario::DEFAULT_TOML.replacen(
+        "[[robots]]\nname = \"r2\"",
+        "[robots.ros]\ncontroller = \"wheel_voltages\"\n\n[[robots]]\nname = \"r2\"",
+        1,
+    );
+    assert!(text.contains("wheel_voltages"));
+    std::fs::write(&scenario, text).unwrap();
+    let port = free_port();
+    let mut robot = sim_robot(port, &["--scenario", scenario.to_str().unwrap()]);
+    let out = dir.path().join("exp");
+    let e = ep(port);
+    let (code, stdout, stderr) = run(
+        &[
+            "experiment",
+            "--robot",
+            "r1",
+            "--controller",
+            "wheel_voltages",
+            "--signal",
+            "step",
+            "--amplitude",
+            "3",
+            "--duration",
+            "1",
+            "--settle",
+            "0.2",
+            "--all-wheels",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(60),
+    );
+    robot.kill();
+    assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
+    let rec = read_record(&out);
+    assert_eq!(rec.commands_topic, "/r1/wheel_voltages/commands");
+    // The wheels answered the step: the robot heard the commands on that topic.
+    let bag = out.join("rosbag");
+    let output = SeriesSpec::parse(&format!(
+        "{}:velocity[{}]",
+        rec.joint_states_topic, rec.joint_state_index[0]
+    ))
+    .unwrap();
+    let input = SeriesSpec::parse(&format!("{}:data[0]", rec.commands_topic)).unwrap();
+    let s = tandem_bag::read_series(&bag, &input, &output, TimeSource::Log, &Limits::default())
+        .unwrap();
+    let fastest = s.output.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    // 3 V into k = 1.1257 (rad/s)/V for 1 s with T = 33 ms: within 5 % of 3.38 rad/s.
+    assert!((fastest / (3.0 * 1.1257) - 1.0).abs() < 0.05, "{fastest}");
+}
+
+#[test]
 fn a_robot_that_stops_publishing_aborts_with_a_valid_bag() {
     let port = free_port();
     // The robot lives 4 s: the experiment's joint states stop mid-plan (14 s).

@@ -410,6 +410,15 @@ pub struct RobotRos {
     /// default `world`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub world_frame: Option<String>,
+    /// The ros2_control forward command controller that takes the wheel voltages, for
+    /// `tandem-ros experiment` and `autotune` (commands on `<namespace>/<controller>/commands`;
+    /// default `forward_command_controller`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
+    /// The wheel joints in the controller's command order (its `joints` parameter; default
+    /// `<name>_left_wheel_joint`, `<name>_right_wheel_joint`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<Vec<String>>,
 }
 
 /// `[robots.ros] cmd_type`: the message a robot's base controller takes.
