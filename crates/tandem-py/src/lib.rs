@@ -293,6 +293,12 @@ where
     F: FnOnce(&AtomicBool) -> anyhow::Result<T> + Send,
 {
     let guard = sigint::Guard::new();
+    // A Ctrl-C that came before the guard (while the options were read) is pending in
+    // Python, not in the stop flag: raise it now rather than after the work.
+    if let Err(e) = py.check_signals() {
+        drop(guard);
+        return Err(e);
+    }
     let out = py
         .detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&sigint::STOP))));
     let interrupted = sigint::STOP.load(Ordering::SeqCst);
@@ -318,11 +324,31 @@ fn report_to_py<'py, T: serde::Serialize>(py: Python<'py>, r: &T) -> PyResult<Bo
 
 /// `f64` samples as bytes (native endian) for `numpy.frombuffer`.
 fn f64_bytes<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyBytes> {
-    let mut out = Vec::with_capacity(v.len() * 8);
-    for x in v {
-        out.extend_from_slice(&x.to_ne_bytes());
-    }
-    PyBytes::new(py, &out)
+    f64_bytes_of(py, &[v])
+}
+
+/// Several `f64` series one after the other in one bytes object (one allocation, one copy;
+/// NumPy views each part of one `frombuffer`).
+fn f64_bytes_of<'py>(py: Python<'py>, parts: &[&[f64]]) -> Bound<'py, PyBytes> {
+    let n: usize = parts.iter().map(|p| p.len()).sum();
+    let filled = PyBytes::new_with(py, n * 8, |buf| {
+        let mut chunks = buf.chunks_exact_mut(8);
+        for x in parts.iter().flat_map(|p| p.iter()) {
+            if let Some(c) = chunks.next() {
+                c.copy_from_slice(&x.to_ne_bytes());
+            }
+        }
+        Ok(())
+    });
+    // new_with fails only when Python cannot allocate: fall back to the two-copy route,
+    // which raises MemoryError the usual way.
+    filled.unwrap_or_else(|_| {
+        let mut out = Vec::with_capacity(n * 8);
+        for x in parts.iter().flat_map(|p| p.iter()) {
+            out.extend_from_slice(&x.to_ne_bytes());
+        }
+        PyBytes::new(py, &out)
+    })
 }
 
 /// Bytes of native-endian `f64` back to numbers (`numpy.ndarray.tobytes()` of float64).
@@ -387,17 +413,10 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
     report_to_py(py, &report)
 }
 
-/// One design's sampled responses: method, then t, y, u (reference step) and t, yd, ud (load
-/// step), each as float64 bytes.
-type Curves<'py> = (
-    String,
-    Bound<'py, PyBytes>,
-    Bound<'py, PyBytes>,
-    Bound<'py, PyBytes>,
-    Bound<'py, PyBytes>,
-    Bound<'py, PyBytes>,
-    Bound<'py, PyBytes>,
-);
+/// One design's sampled responses: method, the samples of the reference step and of the
+/// load step, and t, y, u (reference step) then t, yd, ud (load step) in one float64 bytes
+/// object (`3 n + 3 m` values).
+type Curves<'py> = (String, usize, usize, Bound<'py, PyBytes>);
 
 /// `tandem step --json` (the metrics), every stable design's recorded responses, and the
 /// seconds the library call took (for measuring this layer's overhead).
@@ -437,17 +456,27 @@ fn step<'py>(
         .analyses
         .iter()
         .map(|a| {
-            (
-                a.report.method.to_string(),
-                f64_bytes(py, &a.servo.t),
-                f64_bytes(py, &a.servo.y),
-                f64_bytes(py, &a.servo.u),
-                f64_bytes(py, &a.regulator.t),
-                f64_bytes(py, &a.regulator.y),
-                f64_bytes(py, &a.regulator.u),
-            )
+            let (n, k) = (a.servo.t.len(), a.regulator.t.len());
+            if a.servo.y.len() != n
+                || a.servo.u.len() != n
+                || a.regulator.y.len() != k
+                || a.regulator.u.len() != k
+            {
+                return Err(PyRuntimeError::new_err(
+                    "internal error: a response's series differ in length (please report it)",
+                ));
+            }
+            let series: [&[f64]; 6] = [
+                &a.servo.t,
+                &a.servo.y,
+                &a.servo.u,
+                &a.regulator.t,
+                &a.regulator.y,
+                &a.regulator.u,
+            ];
+            Ok((a.report.method.to_string(), n, k, f64_bytes_of(py, &series)))
         })
-        .collect();
+        .collect::<PyResult<Vec<_>>>()?;
     Ok((report_to_py(py, &report)?, curves, native_s))
 }
 

@@ -502,8 +502,11 @@ def step(plant: Any = "seed-right", designs: Any = "all", t: Any = None, **optio
             o["dt"] = float(ta[-1] / (len(ta) - 1))
     report, curves, native_s = _tandem.step(o)
     out = {}
-    for method, t_, y, u, td, yd, ud in curves:
-        r = Response(method, _array(t_), _array(y), _array(u), _array(td), _array(yd), _array(ud))
+    for method, n, m, b in curves:
+        # One read-only view of the bytes, sliced: t, y, u (n samples), then t, yd, ud (m).
+        a = _array(b)
+        r = Response(method, a[:n], a[n:2 * n], a[2 * n:3 * n], a[3 * n:3 * n + m],
+                     a[3 * n + m:3 * n + 2 * m], a[3 * n + 2 * m:])
         if grid is not None and (len(r.t) != len(grid) or np.max(np.abs(r.t - grid)) > 1e-9 * grid[-1]):
             raise InvalidInput(
                 f"t: the responses were sampled at {len(r.t)} points, not on the given grid of {len(grid)}"
