@@ -60,12 +60,13 @@ def test_results_pickle():
 
 
 def test_ctrl_c_interrupts_a_long_call():
+    # 20000 s of the pair (rows every 10 s: little memory), interrupted after 1 s.
     code = (
         "import time, tandem\n"
         "print('ready', flush=True)\n"
         "t = time.perf_counter()\n"
         "try:\n"
-        "    tandem.simulate(None, sets=['simulation.duration=2000'])\n"
+        "    tandem.simulate(None, sets=['simulation.duration=20000', 'output.sample_period=10'])\n"
         "    print('finished')\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted', time.perf_counter() - t)\n"
@@ -74,9 +75,11 @@ def test_ctrl_c_interrupts_a_long_call():
     assert p.stdout.readline().strip() == "ready"
     time.sleep(1.0)
     p.send_signal(signal.SIGINT)
-    out, _ = p.communicate(timeout=60)
+    out, _ = p.communicate(timeout=120)
     assert out.startswith("interrupted"), out
-    assert float(out.split()[1]) < 20.0
+    # The whole run takes about 10 s in a release build (more in a debug one); interrupted
+    # after 1 s, it stops within milliseconds.
+    assert float(out.split()[1]) < 5.0, out
 
 
 def test_ctrl_c_interrupts_a_monte_carlo_study_and_python_keeps_its_handler():
