@@ -17,8 +17,7 @@ use tandem_ros::formation_node::{run_formation, FormationEvent, FormationOptions
 use tandem_ros::interface::{set_key, RobotInterface};
 use tandem_ros::robot_node::{run_sim_robot, OdomOrigin, RobotEvent, RobotNodeOptions};
 use tandem_ros::ros2_control::{
-    default_joint_names, run_ros2_control_robot, Measurement, Ros2ControlEvent, Ros2ControlOptions,
-    WheelRig,
+    default_joint_names, run_ros2_control_robot, Measurement, Ros2ControlOptions, WheelRig,
 };
 use tandem_ros::session::{DropWarning, RouterCheck, SessionOptions};
 use tandem_ros::sim::SimRobot;
@@ -499,6 +498,25 @@ fn ros_table(scn: &Scenario, name: &str) -> RobotRos {
         .unwrap_or_default()
 }
 
+/// One `sim-robot` event (either mode) as its stderr line.
+fn say_robot_event(name: &str, e: &RobotEvent) {
+    match e {
+        RobotEvent::Interface {
+            publishes,
+            subscribes,
+        } => eprintln!(
+            "sim-robot {name}: publishes {}; subscribes {}",
+            publishes.join(", "),
+            subscribes.join(", ")
+        ),
+        RobotEvent::WaitingForRouter { attempts, why } => eprintln!(
+            "sim-robot {name}: waiting for a zenoh router ({attempts} attempt(s)): {}",
+            clean_line(why)
+        ),
+        RobotEvent::Dropped(w) => say_dropped(&format!("sim-robot {name}"), w),
+    }
+}
+
 /// `sim-robot --ros2-control`: the robot's wheels open loop on voltage commands.
 fn sim_robot_ros2_control(
     name: &str,
@@ -544,29 +562,9 @@ fn sim_robot_ros2_control(
         session.describe()?
     );
     let stop = stop_flag();
-    let r = run_ros2_control_robot(
-        &session,
-        name,
-        &iface.namespace,
-        rig,
-        &opts,
-        &stop,
-        |e| match e {
-            Ros2ControlEvent::Interface {
-                publishes,
-                subscribes,
-            } => eprintln!(
-                "sim-robot {name}: publishes {}; subscribes {}",
-                publishes.join(", "),
-                subscribes.join(", ")
-            ),
-            Ros2ControlEvent::WaitingForRouter { attempts, why } => eprintln!(
-                "sim-robot {name}: waiting for a zenoh router ({attempts} attempt(s)): {}",
-                clean_line(why)
-            ),
-            Ros2ControlEvent::Dropped(w) => say_dropped(&format!("sim-robot {name}"), w),
-        },
-    )?;
+    let r = run_ros2_control_robot(&session, name, &iface.namespace, rig, &opts, &stop, |e| {
+        say_robot_event(name, e)
+    })?;
     println!(
         "sim-robot {name}: {} commands ({} dropped, {} clamped to the voltage limit), {} joint states, {} late steps; final wheel speeds {:?} rad/s",
         r.commands, r.dropped, r.clamped, r.joint_states, r.late_steps, r.final_speeds
@@ -751,20 +749,8 @@ fn run(cli: Cli) -> Result<(), RosError> {
                 described
             );
             let stop = stop_flag();
-            let r = run_sim_robot(&session, robot, &iface, &opts, &stop, |e| match e {
-                RobotEvent::Interface {
-                    publishes,
-                    subscribes,
-                } => eprintln!(
-                    "sim-robot {name}: publishes {}; subscribes {}",
-                    publishes.join(", "),
-                    subscribes.join(", ")
-                ),
-                RobotEvent::WaitingForRouter { attempts, why } => eprintln!(
-                    "sim-robot {name}: waiting for a zenoh router ({attempts} attempt(s)): {}",
-                    clean_line(why)
-                ),
-                RobotEvent::Dropped(w) => say_dropped(&format!("sim-robot {name}"), w),
+            let r = run_sim_robot(&session, robot, &iface, &opts, &stop, |e| {
+                say_robot_event(&name, e)
             })?;
             println!(
                 "sim-robot {name}: {} commands ({} dropped, {} clamped to the actuators' reach), {} odometry messages, {} late steps; final pose ({:.4}, {:.4}, {:.4})",

@@ -34,7 +34,7 @@ use tandem_plant::Fopdt;
 use tandem_robot::kinds::RobotSetup;
 
 use crate::robot_node::{stamp_of, StepClock};
-use crate::session::{DropWarning, RosNode, SessionOptions, TopicHealth};
+use crate::session::{RosNode, SessionOptions, TopicHealth};
 use crate::wire::msg::{Float64MultiArray, Header, JointState};
 use crate::wire::rmw::resolve_topic;
 use crate::RosError;
@@ -337,26 +337,8 @@ pub struct Ros2ControlReport {
     pub final_speeds: Vec<f64>,
 }
 
-/// What the node wants its user to know.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Ros2ControlEvent {
-    /// The keys it publishes and subscribes.
-    Interface {
-        /// Data keys published.
-        publishes: Vec<String>,
-        /// Data keys subscribed.
-        subscribes: Vec<String>,
-    },
-    /// No router yet: still trying.
-    WaitingForRouter {
-        /// Attempts so far.
-        attempts: u64,
-        /// Why the last failed.
-        why: String,
-    },
-    /// Commands were dropped (at most one event per second).
-    Dropped(DropWarning),
-}
+/// What the node wants its user to know: the events of the odometry `sim-robot`.
+pub use crate::robot_node::RobotEvent as Ros2ControlEvent;
 
 #[derive(Default)]
 struct Inbox {
