@@ -60,13 +60,13 @@ def test_results_pickle():
 
 
 def test_ctrl_c_interrupts_a_long_call():
-    # 20000 s of the pair (rows every 10 s: little memory), interrupted after 1 s.
+    # 500000 s of the pair (rows every 100 s: little memory), interrupted after 1 s.
     code = (
         "import time, tandem\n"
         "print('ready', flush=True)\n"
         "t = time.perf_counter()\n"
         "try:\n"
-        "    tandem.simulate(None, sets=['simulation.duration=20000', 'output.sample_period=10'])\n"
+        "    tandem.simulate(None, sets=['simulation.duration=500000', 'output.sample_period=100'])\n"
         "    print('finished')\n"
         "except KeyboardInterrupt:\n"
         "    print('interrupted', time.perf_counter() - t)\n"
@@ -77,7 +77,7 @@ def test_ctrl_c_interrupts_a_long_call():
     p.send_signal(signal.SIGINT)
     out, _ = p.communicate(timeout=120)
     assert out.startswith("interrupted"), out
-    # The whole run takes about 10 s in a release build (more in a debug one); interrupted
+    # The whole run takes over a minute in a release build (more in a debug one); interrupted
     # after 1 s, it stops within milliseconds.
     assert float(out.split()[1]) < 5.0, out
 
