@@ -124,6 +124,13 @@ pub struct BagSeries {
     pub first_ns: i64,
     /// Input, held (zero-order) from its latest sample at or before each time.
     pub input: Vec<f64>,
+    /// How late the hold shows the input's changes, on average \[s\]: each change is held
+    /// from the first output time at or after it, and the lags are weighed by the size of
+    /// the change (0 when the input never changes). A model fitted to the held series sees
+    /// the input this much late, so its dead time comes out short by as much. Commands and
+    /// measurements at the same rate on different instants (a controller's commands and a
+    /// robot's joint states) make it the constant phase between them, up to one period.
+    pub input_lag_s: f64,
     /// Output.
     pub output: Vec<f64>,
     /// The input's message type.
@@ -673,6 +680,7 @@ fn finish(st: State<'_>, input: &SeriesSpec, output: &SeriesSpec) -> Result<BagS
         first_ns: a.first_ns,
         time: a.time,
         input: a.input,
+        input_lag_s: a.input_lag_s,
         output: a.output,
         input_type: u.type_name,
         output_type: y.type_name,
@@ -690,6 +698,7 @@ pub(crate) struct Held {
     pub(crate) input: Vec<f64>,
     pub(crate) output: Vec<f64>,
     pub(crate) first_ns: i64,
+    pub(crate) input_lag_s: f64,
     pub(crate) dropped_before: usize,
     pub(crate) dropped_same_time: usize,
 }
@@ -697,11 +706,13 @@ pub(crate) struct Held {
 /// Zero-order hold of `u` onto the times of `y` (both sorted, times in ns): at each output
 /// time, the latest input at or before it. Output samples before the first input, and at the
 /// time of the previous kept sample, are dropped. Times in seconds from the first kept one.
+/// Also the lag the hold gives the input ([`BagSeries::input_lag_s`]).
 pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
     let mut h = Held::default();
     let mut j = 0usize;
     let mut t0: Option<i64> = None;
     let mut last: Option<i64> = None;
+    let (mut shown, mut lag_w, mut w_sum) = (None::<usize>, 0.0, 0.0);
     for &(t, yv) in y {
         while j < u.len() && u[j].0 <= t {
             j += 1;
@@ -719,8 +730,21 @@ pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
         h.first_ns = origin;
         // Differences of i64 nanoseconds: exact; one correctly rounded division to seconds.
         h.time.push((t as i128 - origin as i128) as f64 / 1e9);
-        h.input.push(u[j - 1].1);
+        let (tu, uv) = u[j - 1];
+        // The input now held came at tu and shows from t: weigh its lag by its change.
+        if shown != Some(j - 1) {
+            if let Some(&prev) = h.input.last() {
+                let w = (uv - prev).abs();
+                lag_w += w * (t as i128 - tu as i128) as f64 / 1e9;
+                w_sum += w;
+            }
+            shown = Some(j - 1);
+        }
+        h.input.push(uv);
         h.output.push(yv);
+    }
+    if w_sum > 0.0 {
+        h.input_lag_s = lag_w / w_sum;
     }
     h
 }
@@ -747,6 +771,20 @@ mod tests {
         assert_eq!(h.dropped_same_time, 1);
         // No input at all: everything dropped.
         assert_eq!(hold(&[], &y).dropped_before, 6);
+    }
+
+    #[test]
+    fn the_hold_lag_is_the_change_weighted_delay_of_each_shown_input() {
+        // Outputs every 10 ns. Input 0 at 0; 2 at 14 (shown at 20: lag 6); 2 again at 24
+        // (no change); 1 at 33 and 5 at 36 (only 5 is shown, at 40: lag 4, change 3).
+        let u = [(0, 0.0), (14, 2.0), (24, 2.0), (33, 1.0), (36, 5.0)];
+        let y: Vec<(i64, f64)> = (0..6).map(|k| (10 * k, 0.0)).collect();
+        let h = hold(&u, &y);
+        assert_eq!(h.input, [0.0, 0.0, 2.0, 2.0, 5.0, 5.0]);
+        let want = (2.0 * 6e-9 + 3.0 * 4e-9) / 5.0;
+        assert!((h.input_lag_s - want).abs() < 1e-21, "{}", h.input_lag_s);
+        // A constant input: no lag.
+        assert_eq!(hold(&[(0, 1.0), (15, 1.0)], &y).input_lag_s, 0.0);
     }
 
     #[test]

@@ -57,7 +57,13 @@ pub struct WheelIdentification {
     pub output: String,
     /// What the bag reader skipped or assumed reading the series, one line each.
     pub series_warnings: Vec<String>,
-    /// The identification (plant, intervals, fit, warnings).
+    /// How late the bag's held input showed the commands' changes \[s\], added to the
+    /// fitted `h` and its interval: the commands and the joint states are not on the same
+    /// instants, and a command held from the next joint state looks this much late.
+    #[serde(default)]
+    pub input_lag_s: f64,
+    /// The identification (plant, intervals, fit, warnings), its `h` corrected by
+    /// `input_lag_s`.
     pub identification: crate::Identification,
 }
 
@@ -75,6 +81,9 @@ pub struct WheelSeries {
     pub output: Vec<f64>,
     /// What the reader skipped or assumed.
     pub warnings: Vec<String>,
+    /// How late the held input shows its changes on average \[s\] (see
+    /// `tandem_bag::BagSeries::input_lag_s`): added back to the identified dead time.
+    pub input_lag_s: f64,
 }
 
 /// Identify every wheel of the experiment `rec` (its directory named `experiment` in the
@@ -95,13 +104,20 @@ pub fn identify_experiment(
         let s = read(&input, &output)?;
         let (t, u, y) = rec.wheel_record(j, s.first_ns, &s.time, &s.input, &s.output)?;
         let data = crate::Dataset::new(t, u, y, &format!("{experiment} {joint}"))?;
-        let identification = crate::identify(&data, opts, |_, _| {})?;
+        let mut identification = crate::identify(&data, opts, |_, _| {})?;
+        let lag = if s.input_lag_s.is_finite() && s.input_lag_s > 0.0 {
+            s.input_lag_s
+        } else {
+            0.0
+        };
+        shift_dead_time(&mut identification, lag)?;
         wheels.push(WheelIdentification {
             joint: joint.clone(),
             window_s: rec.window_s(j),
             input,
             output,
             series_warnings: s.warnings,
+            input_lag_s: lag,
             identification,
         });
     }
@@ -112,6 +128,21 @@ pub fn identify_experiment(
         aborted: rec.aborted.clone(),
         wheels,
     })
+}
+
+/// Move an identification's dead time by `lag` \[s\] (its plant and its interval; the
+/// covariance is unchanged): the fit of a model to an input
+/// shown `lag` late is, exactly, the fit with `h + lag` to the input on time.
+fn shift_dead_time(id: &mut crate::Identification, lag: f64) -> Result<(), IdentError> {
+    if lag == 0.0 {
+        return Ok(());
+    }
+    let p = id.plant;
+    id.plant = tandem_plant::Fopdt::new(p.k(), p.h() + lag, p.t())?;
+    if let Some(ci) = id.ci95.as_mut() {
+        ci.h = [ci.h[0] + lag, ci.h[1] + lag];
+    }
+    Ok(())
 }
 
 /// What `tandem identify DIR --experiment` reports: every wheel of the experiment.

@@ -6,20 +6,24 @@
 //!    ([`tandem_ident::experiment::identify_experiment`]), as `tandem identify DIR
 //!    --experiment` does: `OUT/identification.json`.
 //! 3. Each wheel's PI designed by the robust `fastest` method over its own identified 95 %
-//!    box (`--uncertainty from-ident`), analysed as a digital PI at the command period, as
-//!    `tandem tune --from identification.json --method fastest --uncertainty from-ident
-//!    --control-period TS` does.
+//!    box (`--uncertainty from-ident`) for a PI sampled at the command period: designed with
+//!    the zero-order hold's delay added to `h`, then analysed as a digital PI on the
+//!    identified plant ([`design_wheel`]).
 //! 4. The designs exported: `OUT/pid_controller.yaml` (ros2_controllers `pid_controller`)
 //!    and `OUT/tandem_pi.h` (C header; symbols suffixed `_<JOINT>`).
 //! 5. Verification: a wheel-speed reference step closed through tandem's own
 //!    [`tandem_pi::DigitalPi`] (the exported gains, period and clamps) running **in this
-//!    node**: joint-state speeds in, voltage commands out on the forward command controller,
-//!    at the command rate. This is the route that works with any robot exposing the
-//!    ros2_control interfaces of the experiment, the sim-robot included, without loading a
-//!    controller on it; a robot's own `pid_controller` with the exported YAML runs the same
-//!    law with less transport delay. The measured overshoot and settling time are set side
-//!    by side with those the design predicted (for the digital loop without transport
-//!    delay).
+//!    node**: joint-state speeds in, voltage commands out on the forward command controller.
+//!    This is the route that works with any robot exposing the ros2_control interfaces of
+//!    the experiment, the sim-robot included, without loading a controller on it; a robot's
+//!    own `pid_controller` with the exported YAML runs the same law. When the joint states
+//!    come at the command rate the loop updates once per joint state, as a ros2_control
+//!    controller updates once per hardware read ([`LoopClock::JointStates`]); otherwise a
+//!    timer at the command period reads the latest. The measured overshoot and settling
+//!    time are set beside two predictions: the design's (the digital loop on the identified
+//!    plant, whose `h` already holds the transport both ways because the bag's times are
+//!    arrival times) and the loop as it ran (the same with the measured mean age of the
+//!    joint state each update used added to `h`, [`predict_loop`]).
 //! 6. `OUT/autotune.json` ([`AutotuneReport`]) and `OUT/report.html`.
 //!
 //! The same safety holds in the verification as in the experiment: commands clamped to
@@ -88,8 +92,17 @@ pub struct WheelTuning {
     pub period: f64,
     /// What the design predicted for a reference step (digital loop at `period`).
     pub predicted: Option<StepComparison>,
+    /// What it predicts for the verification loop as it ran: the same digital loop with the
+    /// measured joint-state age ([`LoopTiming::measurement_age_s`]) added to `h`. The
+    /// measured figures are to be read against these.
+    pub predicted_loop: Option<StepComparison>,
     /// What the verification measured.
     pub measured: Option<StepComparison>,
+    /// Spread of the measured speed over the verification's last quarter, once settled:
+    /// the standard deviation about its mean \[rad/s\]. Measurement noise of this size
+    /// raises the measured overshoot by about its largest excursion, 3 to 4 of these over a
+    /// few hundred samples.
+    pub measured_noise_rad_s: Option<f64>,
 }
 
 /// The two step-response figures compared.
@@ -125,6 +138,8 @@ pub struct AutotuneReport {
     pub settling_band: f64,
     /// Why the verification stopped early, if it did.
     pub verification_aborted: Option<String>,
+    /// How the verification loop ran (none: no verification).
+    pub verification_loop: Option<LoopTiming>,
     /// Files written in the output directory.
     pub files: Vec<String>,
 }
@@ -180,13 +195,33 @@ pub fn identify_dir(
             input: s.input,
             output: s.output,
             warnings: s.warnings,
+            input_lag_s: s.input_lag_s,
         })
     })
     .map_err(ident_err)
 }
 
-/// The robust `fastest` design of one identified wheel at `period` (the analysis the CLI's
-/// `tune --method fastest --uncertainty from-ident --control-period` runs).
+/// Delays the sampled design tries, in periods: the zero-order hold's mean delay `Ts/2`
+/// first (Åström & Wittenmark, *Computer-Controlled Systems*, 3rd ed., §7.2: a sampled loop
+/// behaves like the continuous one with `e^{−s Ts/2}` added), then more if the digital
+/// loop still overshoots.
+pub const SAMPLING_DELAYS: [f64; 3] = [0.5, 0.75, 1.0];
+
+/// Overshoot the digital loop may exceed the asked limit by before the next delay of
+/// [`SAMPLING_DELAYS`] is tried \[percentage points\].
+pub const SAMPLED_OVERSHOOT_SLACK_PP: f64 = 0.1;
+
+/// The robust `fastest` design of one identified wheel for a PI sampled at `period`.
+///
+/// `fastest` designs the continuous loop; a PI run every `period` with its output held
+/// adds about `period / 2` of delay, so the design is made for the plant and 95 % box with
+/// that added to `h` ([`SAMPLING_DELAYS`], each tried until the digital loop on the
+/// identified plant keeps the overshoot limit within [`SAMPLED_OVERSHOOT_SLACK_PP`]). The
+/// analysis returned is of the digital loop at `period` on the identified plant; its
+/// `parameters` hold `sampling_delay_s`, the delay the design added, and its `robust`
+/// report is the design's, over the shifted box. (The CLI's `tune --control-period`
+/// designs the continuous loop and analyses it sampled: at 100 Hz on the paper's plants
+/// that overshoots 2.8 and 4.3 %.)
 pub fn design_wheel(
     id: &tandem_ident::Identification,
     period: f64,
@@ -198,37 +233,111 @@ pub fn design_wheel(
         max_overshoot,
         ..Default::default()
     };
-    let sim = tandem_request::AnalysisRequest {
+    rules.check().map_err(|e| model(&e))?;
+    let digital = tandem_request::AnalysisRequest {
         control_period: Some(period),
         ..Default::default()
-    };
-    let opts = sim.options_for(&id.plant, true).map_err(|e| model(&e))?;
-    rules.check().map_err(|e| model(&e))?;
+    }
+    .options_for(&id.plant, true)
+    .map_err(|e| model(&e))?;
     let pbox = rules
         .plant_box(&id.plant, Some(id))
         .map_err(|e| model(&e))?;
-    let methods = rules
-        .methods(&["fastest"], opts.settling_band, pbox)
+    let true_ctx = tandem_tuning::analysis::PlantContext::new(&id.plant);
+    let mut last = None;
+    for frac in SAMPLING_DELAYS {
+        let extra = frac * period;
+        let plant =
+            Fopdt::new(id.plant.k(), id.plant.h() + extra, id.plant.t()).map_err(|e| model(&e))?;
+        let shifted = pbox
+            .map(|b| {
+                tandem_plant::uncertainty::PlantBox::new(b.k, [b.h[0] + extra, b.h[1] + extra], b.t)
+            })
+            .transpose()
+            .map_err(|e| model(&e))?;
+        let opts = tandem_request::AnalysisRequest::default()
+            .options_for(&plant, false)
+            .map_err(|e| model(&e))?;
+        let methods = rules
+            .methods(&["fastest"], opts.settling_band, shifted)
+            .map_err(|e| model(&e))?;
+        let ctx = tandem_tuning::analysis::PlantContext::new(&plant);
+        let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, shifted.as_ref())
+            .map_err(|e| model(&e))?;
+        let design = m
+            .analyses
+            .into_iter()
+            .next()
+            .ok_or_else(|| RosError::Model("design: no fastest design was found".into()))?;
+        let gains = PiGains::new(design.report.kp, design.report.ki).map_err(|e| model(&e))?;
+        let mut a = tandem_tuning::analysis::analyse_gains(
+            &true_ctx,
+            &gains,
+            design.report.method,
+            &digital,
+        )
         .map_err(|e| model(&e))?;
-    let ctx = tandem_tuning::analysis::PlantContext::new(&id.plant);
-    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
-        .map_err(|e| model(&e))?;
-    let a = m
-        .analyses
-        .into_iter()
-        .next()
-        .ok_or_else(|| RosError::Model("design: no fastest design was found".into()))?;
-    if !a.report.stable {
-        return Err(RosError::Model(
-            "design: the fastest design is not stable".into(),
-        ));
+        a.report.parameters = design.report.parameters;
+        a.report.parameters.insert("sampling_delay_s".into(), extra);
+        a.report.fastest = design.report.fastest;
+        a.report.robust = design.report.robust;
+        let within = a.report.stable
+            && a.report.step.as_ref().is_some_and(|s| {
+                s.settling_time_s.is_some()
+                    && s.overshoot_pct <= max_overshoot + SAMPLED_OVERSHOOT_SLACK_PP
+            });
+        if within {
+            return Ok(a);
+        }
+        last = Some(a);
     }
-    Ok(a)
+    match last {
+        Some(a) if a.report.stable => Ok(a),
+        _ => Err(RosError::Model(
+            "design: the fastest design is not stable as a digital loop at the command period"
+                .into(),
+        )),
+    }
+}
+
+/// How the verification loop was clocked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoopClock {
+    /// One PI update per joint state received, as a ros2_control controller updates once
+    /// per read of the hardware: chosen when the joint states come at the command rate
+    /// (within 10 %).
+    JointStates,
+    /// A timer at the command period reading the latest joint state: chosen otherwise.
+    Timer,
+}
+
+/// How the verification loop ran: what the prediction for it needs to know.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LoopTiming {
+    /// How it was clocked.
+    pub clock: LoopClock,
+    /// The joint states' arrival rate measured before the step \[Hz\].
+    pub joint_states_rate_hz: f64,
+    /// Mean age of the joint state each PI update used, from its arrival to the command
+    /// \[s\]: the delay this loop adds to the identified plant's (whose `h` already holds the
+    /// transport both ways, the bag's times being arrival times).
+    pub measurement_age_s: f64,
+    /// Largest such age \[s\].
+    pub measurement_age_max_s: f64,
+    /// Joint states that came and were never used, the loop having woken late for them
+    /// (clocked by the joint states: a late wake-up skips to the newest; by a timer: none
+    /// counted). Not zero means the loop ran slower than designed for a moment, and the
+    /// measured response carries it.
+    pub skipped_joint_states: u64,
+    /// Clocked by the joint states: updates made more than half a period after their joint
+    /// state came (0 for a timer, whose joint states are as old as the phase makes them).
+    pub late_updates: u64,
 }
 
 /// A closed-loop step response measured on the robot, per wheel: times \[s\] from the step,
 /// speeds \[rad/s\] and commands \[V\].
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Verification {
     /// Times \[s\] from the step.
     pub t: Vec<f64>,
@@ -236,13 +345,37 @@ pub struct Verification {
     pub y: Vec<Vec<f64>>,
     /// Per wheel, the commands \[V\].
     pub u: Vec<Vec<f64>>,
+    /// How the loop ran.
+    pub timing: LoopTiming,
     /// Why it stopped early, if it did.
     pub aborted: Option<String>,
 }
 
+/// Joint states timed over at most 20 arrivals or 0.3 s: their rate \[Hz\].
+fn arrival_rate(listener: &JointListener, stale: f64, stop: &AtomicBool) -> Result<f64, RosError> {
+    let stale_err = || RosError::Aborted(format!("joint_states stopped: none for {stale} s"));
+    let wait =
+        |seen: u64| listener.next_after(seen, Instant::now() + Duration::from_secs_f64(stale));
+    let first = wait(listener.received()).ok_or_else(stale_err)?;
+    let mut last = first.clone();
+    while last.count - first.count < 20
+        && last.at.duration_since(first.at) < Duration::from_millis(300)
+        && !stop.load(Ordering::Relaxed)
+    {
+        last = wait(last.count).ok_or_else(stale_err)?;
+    }
+    let dt = last.at.duration_since(first.at).as_secs_f64();
+    if last.count == first.count || dt <= 0.0 {
+        return Err(stale_err());
+    }
+    Ok((last.count - first.count) as f64 / dt)
+}
+
 /// Close each wheel's loop through a [`DigitalPi`] of `gains` at `period` on the robot and
 /// step the reference to `step` \[rad/s\] for `duration` \[s\] (see the module
-/// documentation); the commands go to `NS/<controller>/commands`.
+/// documentation); the commands go to `NS/<controller>/commands`. The loop runs once per
+/// joint state when they come at the command rate ([`LoopClock`]), which leaves it almost no
+/// delay beyond the identified plant's.
 #[allow(clippy::too_many_arguments)]
 pub fn verify_on_robot(
     session: &SessionOptions,
@@ -268,6 +401,12 @@ pub fn verify_on_robot(
     {
         std::thread::sleep(Duration::from_millis(5));
     }
+    let rate = arrival_rate(&listener, x.stale_timeout, stop)?;
+    let clock = if (rate * period - 1.0).abs() <= 0.1 {
+        LoopClock::JointStates
+    } else {
+        LoopClock::Timer
+    };
     let mut pis = gains
         .iter()
         .map(|g| {
@@ -280,35 +419,65 @@ pub fn verify_on_robot(
     let n = x.joints.len();
     let sent = AtomicU64::new(0);
     let mut v = Verification {
+        t: Vec::new(),
         y: vec![Vec::new(); n],
         u: vec![Vec::new(); n],
-        ..Verification::default()
+        timing: LoopTiming {
+            clock,
+            joint_states_rate_hz: rate,
+            measurement_age_s: 0.0,
+            measurement_age_max_s: 0.0,
+            skipped_joint_states: 0,
+            late_updates: 0,
+        },
+        aborted: None,
     };
+    let stale = Duration::from_secs_f64(x.stale_timeout);
+    let mut age_sum = 0.0;
     {
         // Zero on every way out.
         let _zero = HoldThenZero::new(&publisher, None, vec![0.0; n], &sent);
-        let start = Instant::now();
         let p = Duration::from_secs_f64(period);
+        let mut seen = listener.received();
+        let mut start: Option<Instant> = None;
         let mut k: u64 = 0;
         loop {
-            let now = Instant::now();
-            let t = now.duration_since(start).as_secs_f64();
-            if t >= duration {
-                break;
-            }
             if stop.load(Ordering::Relaxed) {
                 v.aborted = Some("interrupted (Ctrl-C)".into());
                 break;
             }
-            let (age, speeds) = listener.latest(now);
+            let sample = match clock {
+                LoopClock::JointStates => listener.next_after(seen, Instant::now() + stale),
+                LoopClock::Timer => listener.current(),
+            };
+            let now = Instant::now();
+            let t = start.map_or(0.0, |s| now.duration_since(s).as_secs_f64());
+            if t >= duration {
+                break;
+            }
+            let age = sample.as_ref().map_or(f64::INFINITY, |s| {
+                now.saturating_duration_since(s.at).as_secs_f64()
+            });
             if age > x.stale_timeout {
                 v.aborted = Some(format!(
-                    "joint_states stopped: none for {age:.3} s (limit {} s) at t = {t:.3} s",
+                    "joint_states stopped: none for {:.3} s (limit {} s) at t = {t:.3} s",
+                    age.min(x.stale_timeout),
                     x.stale_timeout
                 ));
                 break;
             }
-            let Some(y) = speeds else {
+            if clock == LoopClock::JointStates && !v.t.is_empty() {
+                if let Some(s) = &sample {
+                    v.timing.skipped_joint_states += s.count.saturating_sub(seen + 1);
+                }
+            }
+            if clock == LoopClock::JointStates && age > 0.5 * period {
+                v.timing.late_updates += 1;
+            }
+            let Some(y) = sample.and_then(|s| {
+                seen = s.count;
+                s.speeds
+            }) else {
                 v.aborted = Some("the joint states gave no wheel speed".into());
                 break;
             };
@@ -329,20 +498,48 @@ pub fn verify_on_robot(
                 .map(|(pi, yj)| pi.update(step, *yj))
                 .collect();
             let u = send_command(&publisher, u)?.data;
-            v.t.push(t);
+            let start = *start.get_or_insert(now);
+            v.t.push(now.duration_since(start).as_secs_f64());
+            age_sum += age;
+            v.timing.measurement_age_max_s = v.timing.measurement_age_max_s.max(age);
             for j in 0..n {
                 v.y[j].push(y[j]);
                 v.u[j].push(u[j]);
             }
             k += 1;
-            let next = start + p.mul_f64(k as f64);
-            let now = Instant::now();
-            if next > now {
-                std::thread::sleep(next - now);
+            if clock == LoopClock::Timer {
+                let next = start + p.mul_f64(k as f64);
+                let now = Instant::now();
+                if next > now {
+                    std::thread::sleep(next - now);
+                }
             }
         }
     }
+    if !v.t.is_empty() {
+        v.timing.measurement_age_s = age_sum / v.t.len() as f64;
+    }
     Ok(v)
+}
+
+/// The digital loop of `gains` at `period` around `plant` with `extra_delay` \[s\] added to
+/// its `h`: the prediction for a verification loop whose measurements were that old.
+pub fn predict_loop(
+    plant: &Fopdt,
+    gains: &PiGains,
+    period: f64,
+    extra_delay: f64,
+) -> Result<tandem_tuning::analysis::Responses, RosError> {
+    let model = |e: &dyn std::fmt::Display| RosError::Model(format!("loop prediction: {e}"));
+    let p = Fopdt::new(plant.k(), plant.h() + extra_delay.max(0.0), plant.t())
+        .map_err(|e| model(&e))?;
+    let opts = tandem_request::AnalysisRequest {
+        control_period: Some(period),
+        ..Default::default()
+    }
+    .options_for(&p, true)
+    .map_err(|e| model(&e))?;
+    tandem_tuning::analysis::responses(&p, gains, &opts).map_err(|e| model(&e))
 }
 
 /// Run the whole autotune (see the module documentation).
@@ -458,6 +655,23 @@ pub fn run_autotune(
     } else {
         None
     };
+    let loop_predictions = match &verification {
+        Some(ver) => ids
+            .wheels
+            .iter()
+            .zip(&gains)
+            .map(|(w, g)| {
+                predict_loop(
+                    &w.identification.plant,
+                    g,
+                    period,
+                    ver.timing.measurement_age_s,
+                )
+                .map(Some)
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        None => vec![None; ids.wheels.len()],
+    };
     let wheels: Vec<WheelTuning> = ids
         .wheels
         .iter()
@@ -478,7 +692,12 @@ pub fn run_autotune(
                 ki: a.report.ki,
                 period,
                 predicted: a.report.step.as_ref().map(StepComparison::from),
+                predicted_loop: loop_predictions[j]
+                    .as_ref()
+                    .and_then(|r| r.step.as_ref())
+                    .map(StepComparison::from),
                 measured,
+                measured_noise_rad_s: verification.as_ref().and_then(|ver| tail_spread(&ver.y[j])),
             }
         })
         .collect();
@@ -489,9 +708,10 @@ pub fn run_autotune(
         verify_step: v,
         settling_band: band,
         verification_aborted: verification.as_ref().and_then(|ver| ver.aborted.clone()),
+        verification_loop: verification.as_ref().map(|ver| ver.timing),
         files: Vec::new(),
     };
-    let html = report_html(&report, &designs, verification.as_ref());
+    let html = report_html(&report, &designs, &loop_predictions, verification.as_ref());
     write("report.html", &html, &mut files)?;
     files.push("autotune.json".into());
     report.files = files.clone();
@@ -499,6 +719,17 @@ pub fn run_autotune(
     write("autotune.json", &json_text(&report)?, &mut f2)?;
     let dir = out.commit().map_err(tandem_run::RunError::from)?;
     Ok(AutotuneRun { report, dir })
+}
+
+/// Standard deviation of the last quarter of `y` about its mean (none under 8 samples).
+fn tail_spread(y: &[f64]) -> Option<f64> {
+    let tail = &y[y.len() - y.len() / 4..];
+    if tail.len() < 8 {
+        return None;
+    }
+    let n = tail.len() as f64;
+    let mean = tail.iter().sum::<f64>() / n;
+    Some((tail.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
 }
 
 fn json_text<T: Serialize>(v: &T) -> Result<String, RosError> {
@@ -514,6 +745,7 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 fn report_html(
     r: &AutotuneReport,
     designs: &[tandem_tuning::analysis::Analysis],
+    loops: &[Option<tandem_tuning::analysis::Responses>],
     ver: Option<&Verification>,
 ) -> String {
     let mut h = tandem_report::HtmlReport::new(&format!("tandem autotune: {}", r.robot));
@@ -531,9 +763,13 @@ fn report_html(
                 format!("{:.4}", w.ki),
                 w.predicted
                     .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
+                w.predicted_loop
+                    .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
                 w.measured
                     .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
                 w.predicted
+                    .map_or("-".into(), |p| fmt_opt(p.settling_time_s, 3)),
+                w.predicted_loop
                     .map_or("-".into(), |p| fmt_opt(p.settling_time_s, 3)),
                 w.measured
                     .map_or("-".into(), |p| fmt_opt(p.settling_time_s, 3)),
@@ -549,16 +785,36 @@ fn report_html(
             "Kp [V/(rad/s)]",
             "Ki [V/rad]",
             "overshoot predicted [%]",
+            "overshoot predicted, loop as run [%]",
             "overshoot measured [%]",
             "settling predicted [s]",
+            "settling predicted, loop as run [s]",
             "settling measured [s]",
         ],
         &rows,
     );
+    let timing = r.verification_loop.map_or(String::new(), |l| {
+        format!(
+            " The loop was clocked by {} (joint states measured at {:.1} Hz); the joint state \
+             each update used was on average {:.2} ms old (at most {:.2} ms); {} joint states \
+             skipped and {} late updates.",
+            match l.clock {
+                LoopClock::JointStates => "the joint states, one update per message",
+                LoopClock::Timer => "a timer at the command period",
+            },
+            l.joint_states_rate_hz,
+            1e3 * l.measurement_age_s,
+            1e3 * l.measurement_age_max_s,
+            l.skipped_joint_states,
+            l.late_updates
+        )
+    });
     h.paragraph(&format!(
         "Verification: a reference step of {} rad/s, the PI run by tandem-ros over the robot's \
-         forward command controller at {} s; settling band {} %. Predicted: the digital loop on \
-         the identified plant without transport delay.",
+         forward command controller at {} s; settling band {} %. Predicted: the design's \
+         digital loop on the identified plant (whose delay holds the transport both ways). \
+         Predicted, loop as run: the same with the measured joint-state age added to the \
+         delay.{timing}",
         r.verify_step,
         r.wheels.first().map_or(0.0, |w| w.period),
         100.0 * r.settling_band
@@ -567,7 +823,7 @@ fn report_html(
         h.paragraph(&format!("The verification stopped early: {a}"));
     }
     if let Some(v) = ver {
-        for (j, (w, d)) in r.wheels.iter().zip(designs).enumerate() {
+        for (j, ((w, d), lp)) in r.wheels.iter().zip(designs).zip(loops).enumerate() {
             let mut p = tandem_report::LinePlot::new(
                 format!("{}: reference step", w.joint),
                 "t [s]",
@@ -582,6 +838,17 @@ fn report_html(
                 .collect();
             p.series
                 .push(tandem_report::Series::new("predicted", pred).dashed());
+            if let Some(lp) = lp {
+                let curve = lp
+                    .servo
+                    .t
+                    .iter()
+                    .zip(&lp.servo.y)
+                    .map(|(t, y)| (*t, y * r.verify_step))
+                    .collect();
+                p.series
+                    .push(tandem_report::Series::new("predicted, loop as run", curve).dashed());
+            }
             p.series.push(tandem_report::Series::new(
                 "measured",
                 v.t.iter().copied().zip(v.y[j].iter().copied()).collect(),
@@ -592,4 +859,66 @@ fn report_html(
         }
     }
     h.render()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tandem_plant::sim::DelayedFopdt;
+
+    #[test]
+    fn tail_spread_is_the_sample_deviation_of_the_last_quarter() {
+        // 40 samples: a ramp (ignored), then ±0.5 alternating over the last 10.
+        let mut y: Vec<f64> = (0..30).map(f64::from).collect();
+        y.extend((0..10).map(|i| 5.0 + if i % 2 == 0 { 0.5 } else { -0.5 }));
+        let s = tail_spread(&y).unwrap();
+        assert!((s - 0.5 * (10.0f64 / 9.0).sqrt()).abs() < 1e-12, "{s}");
+        assert_eq!(tail_spread(&[1.0; 20]), None);
+    }
+
+    #[test]
+    fn loop_prediction_matches_the_exported_pi_stepped_around_the_rig_plant() {
+        // A second route to the prediction: tandem_pi::DigitalPi (the law the exports and the
+        // verification run) updated every period around the sim-robot's exact-delay plant
+        // stepper, the measurement `extra` older, recorded on a fine grid.
+        let plant = Fopdt::new(1.0646, 0.084, 0.056).unwrap();
+        let gains = PiGains::new(0.4125, 5.3975).unwrap();
+        let (period, extra, dt) = (0.01, 0.003, 1e-4);
+        let pred = predict_loop(&plant, &gains, period, extra).unwrap();
+        let want = pred.step.unwrap();
+        let delayed = Fopdt::new(plant.k(), plant.h() + extra, plant.t()).unwrap();
+        let mut sim = DelayedFopdt::new(&delayed, dt, 0.0, 0.0).unwrap();
+        let mut pi = DigitalPi::new(PiConfig::new(gains, period).unwrap());
+        let per = (period / dt).round() as usize;
+        let (mut t, mut y, mut u) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut yk, mut uk) = (0.0, 0.0);
+        for i in 0..(3.0 / dt) as usize {
+            if i % per == 0 {
+                uk = pi.update(1.0, yk);
+            }
+            t.push(i as f64 * dt);
+            y.push(yk);
+            u.push(uk);
+            yk = sim.step(uk);
+        }
+        let got = StepMetrics::from_response(&t, &y, &u, 1.0, want.settling_band).unwrap();
+        assert!(
+            // Measured 3e-4 pp apart: the fine grid's peak sits within dt of the true one.
+            (got.overshoot_pct - want.overshoot_pct).abs() < 5e-3,
+            "{got:?} vs {want:?}"
+        );
+        let (a, b) = (got.settling_time_s.unwrap(), want.settling_time_s.unwrap());
+        assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+        // The added delay is felt: without it the loop settles differently.
+        let none = predict_loop(&plant, &gains, period, 0.0)
+            .unwrap()
+            .step
+            .unwrap();
+        assert!(
+            (none.overshoot_pct - want.overshoot_pct).abs() > 0.05 || {
+                let c = none.settling_time_s.unwrap();
+                (c - b).abs() > 5e-3
+            }
+        );
+    }
 }

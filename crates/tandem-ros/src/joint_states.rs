@@ -4,7 +4,7 @@
 //! the autotune verification listen through it.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use tandem_ident::experiment::Measure;
@@ -54,10 +54,24 @@ pub fn measure_of(js: &JointState, idx: &[usize]) -> Option<Measure> {
     }
 }
 
+/// One joint state as the listener holds it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointSample {
+    /// Joint states received so far, this one included.
+    pub count: u64,
+    /// When it came.
+    pub at: Instant,
+    /// The joints' speeds \[rad/s\] (none before they can be told).
+    pub speeds: Option<Vec<f64>>,
+}
+
+/// The listener's state and the condition its waiters sleep on.
+type Shared = (Mutex<Latest>, Condvar);
+
 /// A subscription to a robot's joint states for a list of joints (see the module
 /// documentation).
 pub struct JointListener {
-    latest: Arc<Mutex<Latest>>,
+    latest: Arc<Shared>,
     health: Arc<TopicHealth>,
     joints: Vec<String>,
     topic: String,
@@ -73,7 +87,7 @@ impl JointListener {
         joints: Vec<String>,
         on_raw: impl Fn(Vec<u8>) + Send + Sync + 'static,
     ) -> Result<Self, RosError> {
-        let latest = Arc::new(Mutex::new(Latest::default()));
+        let latest: Arc<Shared> = Arc::new((Mutex::new(Latest::default()), Condvar::new()));
         let health = TopicHealth::new(topic);
         let sub = {
             let latest = Arc::clone(&latest);
@@ -81,11 +95,13 @@ impl JointListener {
             node.subscribe_checked::<JointState, _>(topic, Arc::clone(&health), move |m| {
                 on_raw(m.raw);
                 let js = m.message;
-                let mut l = latest.lock().unwrap_or_else(PoisonError::into_inner);
+                let (lock, arrived) = &*latest;
+                let mut l = lock.lock().unwrap_or_else(PoisonError::into_inner);
                 l.count += 1;
                 l.at = Some(Instant::now());
                 let Ok(idx) = joint_indices(&js, &joints) else {
                     l.first.get_or_insert(js);
+                    arrived.notify_all();
                     return Ok(());
                 };
                 let t = js.header.stamp.as_secs_f64();
@@ -109,6 +125,7 @@ impl JointListener {
                 };
                 l.speeds = speeds.or(l.speeds.take());
                 l.first.get_or_insert(js);
+                arrived.notify_all();
                 Ok(())
             })?
         };
@@ -140,13 +157,7 @@ impl JointListener {
                     why: "interrupted before the first joint state".into(),
                 });
             }
-            if let Some(f) = self
-                .latest
-                .lock()
-                .unwrap_or_else(PoisonError::into_inner)
-                .first
-                .clone()
-            {
+            if let Some(f) = self.lock().first.clone() {
                 break f;
             }
             if t0.elapsed().as_secs_f64() > timeout {
@@ -171,7 +182,7 @@ impl JointListener {
     /// joints' latest speeds \[rad/s\] (none before they can be told).
     #[must_use]
     pub fn latest(&self, now: Instant) -> (f64, Option<Vec<f64>>) {
-        let l = self.latest.lock().unwrap_or_else(PoisonError::into_inner);
+        let l = self.lock();
         (
             l.at.map_or(f64::INFINITY, |a| {
                 now.saturating_duration_since(a).as_secs_f64()
@@ -183,10 +194,48 @@ impl JointListener {
     /// Joint states received (decoded).
     #[must_use]
     pub fn received(&self) -> u64 {
-        self.latest
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
-            .count
+        self.lock().count
+    }
+
+    /// Wait until a joint state after the `seen`-th has come, at most until `deadline`;
+    /// none when it did not. A loop that calls this with the count it last got runs once
+    /// per joint state, as a ros2_control controller runs once per read of the hardware.
+    #[must_use]
+    pub fn next_after(&self, seen: u64, deadline: Instant) -> Option<JointSample> {
+        let (_, arrived) = &*self.latest;
+        let mut l = self.lock();
+        loop {
+            if l.count > seen {
+                return l.at.map(|at| JointSample {
+                    count: l.count,
+                    at,
+                    speeds: l.speeds.clone(),
+                });
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return None;
+            }
+            l = arrived
+                .wait_timeout(l, deadline - now)
+                .unwrap_or_else(PoisonError::into_inner)
+                .0;
+        }
+    }
+
+    /// The latest joint state (none before the first).
+    #[must_use]
+    pub fn current(&self) -> Option<JointSample> {
+        let l = self.lock();
+        l.at.map(|at| JointSample {
+            count: l.count,
+            at,
+            speeds: l.speeds.clone(),
+        })
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Latest> {
+        self.latest.0.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
     /// Joint states dropped (did not decode).

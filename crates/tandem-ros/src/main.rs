@@ -833,7 +833,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
             })?;
             let r = &run.report;
             println!(
-                "{:<24} {:>9} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10}",
+                "{:<24} {:>9} {:>8} {:>8} {:>9} {:>9} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
                 "joint",
                 "k",
                 "h [s]",
@@ -841,14 +841,16 @@ fn run(cli: Cli) -> Result<(), RosError> {
                 "Kp",
                 "Ki",
                 "OS pred %",
+                "OS loop %",
                 "OS meas %",
                 "ts pred s",
+                "ts loop s",
                 "ts meas s"
             );
             let ts = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
             for w in &r.wheels {
                 println!(
-                    "{:<24} {:>9.4} {:>8.4} {:>8.4} {:>9.4} {:>9.3} {:>10} {:>10} {:>10} {:>10}",
+                    "{:<24} {:>9.4} {:>8.4} {:>8.4} {:>9.4} {:>9.3} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
                     w.joint,
                     w.plant.k(),
                     w.plant.h(),
@@ -857,10 +859,26 @@ fn run(cli: Cli) -> Result<(), RosError> {
                     w.ki,
                     w.predicted
                         .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
+                    w.predicted_loop
+                        .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
                     w.measured
                         .map_or("-".into(), |p| format!("{:.2}", p.overshoot_pct)),
                     w.predicted.map_or("-".into(), |p| ts(p.settling_time_s)),
+                    w.predicted_loop.map_or("-".into(), |p| ts(p.settling_time_s)),
                     w.measured.map_or("-".into(), |p| ts(p.settling_time_s)),
+                );
+            }
+            if let Some(l) = &r.verification_loop {
+                println!(
+                    "verification loop: clocked by {}, joint states at {:.1} Hz, mean age {:.2} ms (predicted for the loop as run with it added to h), {} joint states skipped, {} late updates",
+                    match l.clock {
+                        tandem_ros::autotune::LoopClock::JointStates => "the joint states",
+                        tandem_ros::autotune::LoopClock::Timer => "a timer",
+                    },
+                    l.joint_states_rate_hz,
+                    1e3 * l.measurement_age_s,
+                    l.skipped_joint_states,
+                    l.late_updates
                 );
             }
             if let Some(a) = &r.verification_aborted {

@@ -92,6 +92,9 @@ fn experiment_records_a_bag_that_identifies_both_wheels() {
         .unwrap();
         let s = tandem_bag::read_series(&bag, &input, &output, TimeSource::Log, &Limits::default())
             .unwrap();
+        // The commands go out on the experiment's clock, the joint states on the robot's:
+        // the hold shows each command at the next joint state, within one 10 ms period.
+        assert!((0.0..0.0101).contains(&s.input_lag_s), "{}", s.input_lag_s);
         // Every command within the cap; the last one recorded is zero.
         assert!(s.input.iter().all(|u| u.abs() <= 5.0 + 1e-12));
         let (t, u, y) = rec
@@ -99,16 +102,22 @@ fn experiment_records_a_bag_that_identifies_both_wheels() {
             .unwrap();
         let data = Dataset::new(t, u, y, "live").unwrap();
         let id = identify(&data, &IdentOptions::default(), |_, _| {}).unwrap();
-        eprintln!("wheel {j}: {:?}, ci95 {:?}", id.plant, id.ci95);
+        eprintln!(
+            "wheel {j}: {:?}, ci95 {:?}, lag {}",
+            id.plant, id.ci95, s.input_lag_s
+        );
+        // As `identify --experiment` does: the hold's lag added back to h.
+        let id_h = id.plant.h() + s.input_lag_s;
         // The live path adds the transport's and the scheduler's delays (a few ms on a
-        // loaded machine) to the plant's: h within 15 ms, k within 5 %, T within 25 %.
+        // loaded machine) to the plant's: h from 2 ms short to 8 ms long (measured idle:
+        // +0.3 to +1.2 ms), k within 5 %, T within 25 %.
         assert!(
             (id.plant.k() / k - 1.0).abs() < 0.05,
             "wheel {j}: {:?}",
             id.plant
         );
         assert!(
-            (id.plant.h() - h).abs() < 0.015,
+            (-0.002..0.008).contains(&(id_h - h)),
             "wheel {j}: {:?}",
             id.plant
         );
@@ -320,46 +329,75 @@ fn experiment_refusals_are_one_line_and_exit_2() {
 
 #[test]
 fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
-    let port = free_port();
-    let mut robot = sim_robot(port, &["--velocity-noise", "0.02"]);
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("tune");
-    let e = ep(port);
-    let (code, stdout, stderr) = run(
-        &[
-            "autotune",
-            "--robot",
-            "r1",
-            "--signal",
-            "prbs",
-            "--amplitude",
-            "4",
-            "--duration",
-            "4",
-            "--settle",
-            "0.5",
-            "--verify-step",
-            "5",
-            "--verify-duration",
-            "2",
-            "--peer",
-            "--connect",
-            &e,
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        Duration::from_secs(240),
-    );
-    robot.kill();
-    assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
-    let text = std::fs::read_to_string(out.join("autotune.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // One autotune against a fresh sim-robot; its output directory and autotune.json.
+    let attempt = |dir: &std::path::Path| {
+        let port = free_port();
+        let mut robot = sim_robot(port, &["--velocity-noise", "0.02"]);
+        let out = dir.join("tune");
+        let e = ep(port);
+        let (code, stdout, stderr) = run(
+            &[
+                "autotune",
+                "--robot",
+                "r1",
+                "--signal",
+                "prbs",
+                "--amplitude",
+                "4",
+                "--duration",
+                "4",
+                "--settle",
+                "0.5",
+                "--verify-step",
+                "5",
+                "--verify-duration",
+                "2",
+                "--peer",
+                "--connect",
+                &e,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            Duration::from_secs(240),
+        );
+        robot.kill();
+        assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
+        let text = std::fs::read_to_string(out.join("autotune.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        (out, v)
+    };
+    // The comparison holds for a loop that ran as designed: a verification whose loop woke
+    // late (a joint state skipped, or an update more than half a period after its joint
+    // state: another process held both cores) says so in its report and is run again, at
+    // most three times in all.
+    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let mut runs = Vec::new();
+    for d in &dirs {
+        let (out, v) = attempt(d.path());
+        let l = &v["verification_loop"];
+        let disturbed = l["skipped_joint_states"].as_u64().unwrap() > 0
+            || l["late_updates"].as_u64().unwrap() > 0;
+        eprintln!("verification loop: {l}");
+        runs.push((out, v));
+        if !disturbed {
+            break;
+        }
+    }
+    let (out, v) = runs.pop().unwrap();
+    let l = &v["verification_loop"];
+    assert_eq!(l["skipped_joint_states"], 0, "three disturbed runs: {l}");
+    assert_eq!(l["late_updates"], 0, "three disturbed runs: {l}");
     assert_eq!(v["schema"], "tandem.autotune/1");
     assert!(v["verification_aborted"].is_null(), "{v}");
+    // The joint states come at the command rate (100 Hz): one PI update per joint state.
+    assert_eq!(l["clock"], "joint_states", "{v}");
+    let age = l["measurement_age_s"].as_f64().unwrap();
+    assert!((0.0..0.005).contains(&age), "{age}");
     let wheels = v["wheels"].as_array().unwrap();
     assert_eq!(wheels.len(), 2);
     for w in wheels {
-        let pred = &w["predicted"];
+        let design = &w["predicted"];
+        let pred = &w["predicted_loop"];
         let meas = &w["measured"];
         let (op, om) = (
             pred["overshoot_pct"].as_f64().unwrap(),
@@ -375,10 +413,21 @@ fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
             "{}: overshoot {op:.2} % predicted, {om:.2} % measured; settling {tp:.3} s, {tm:.3} s",
             w["joint"]
         );
-        // The live loop adds transport and sampling delay the prediction does not have:
-        // the figures agree loosely (overshoot within 15 points, settling within 3x).
-        assert!(om <= op + 15.0, "{w}");
-        assert!(tm <= 3.0 * tp + 0.1, "{w}");
+        // The sampled design keeps the asked 0 % on the digital loop (within the design's
+        // slack).
+        let od = design["overshoot_pct"].as_f64().unwrap();
+        assert!(od <= 0.1, "{w}");
+        // Measured against predicted. The measurement noise (0.02 rad/s, white) lifts the
+        // measured peak by its largest excursion over ~200 samples: allowed 4 sigma of the
+        // 5 rad/s step (1.6 pp) plus 0.5 pp. Settling: within 10 % and two periods (the
+        // measured time is quantised to the 10 ms loop). Measured on this machine without
+        // noise: 0.00 / 0.00 % vs 0.00 / 0.00 %, 0.329 / 0.328 s vs 0.332 / 0.327 s; with it,
+        // 0.94 to 1.29 % measured.
+        let noise = 100.0 * 4.0 * 0.02 / 5.0;
+        assert!((om - op).abs() <= noise + 0.5, "{w}");
+        assert!((tm - tp).abs() <= 0.1 * tp + 0.02, "{w}");
+        let spread = w["measured_noise_rad_s"].as_f64().unwrap();
+        assert!((0.01..0.04).contains(&spread), "{spread}");
     }
     let yaml = std::fs::read_to_string(out.join("pid_controller.yaml")).unwrap();
     assert!(

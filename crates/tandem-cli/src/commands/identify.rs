@@ -416,6 +416,7 @@ fn run_experiment(a: &Args, opts: &tandem_ident::IdentOptions) -> Result<()> {
                 input: s.input,
                 output: s.output,
                 warnings: s.warnings,
+                input_lag_s: s.input_lag_s,
             })
         },
     )
