@@ -133,6 +133,11 @@ pub struct BagSeries {
     pub input_lag_s: f64,
     /// Output.
     pub output: Vec<f64>,
+    /// Each output sample's `header.stamp` \[ns since the Unix epoch\] (none when the
+    /// output's type has no header): the robot's time of the measurement, whatever the time
+    /// source. A difference quotient of positions wants these intervals, not the log
+    /// times', which carry the transport's jitter.
+    pub output_stamps_ns: Option<Vec<i64>>,
     /// The input's message type.
     pub input_type: String,
     /// The output's message type.
@@ -215,6 +220,8 @@ struct Sel {
     schema: Schema,
     value: FieldPath,
     stamp: Option<(FieldPath, FieldPath)>,
+    /// The stamp is the sample's time (else the log time is, and the stamp rides along).
+    use_stamp: bool,
     index: u64,
 }
 
@@ -222,6 +229,8 @@ struct Sel {
 #[derive(Default)]
 struct Samples {
     tv: Vec<(i64, f64)>,
+    /// Each sample's `header.stamp` \[ns\], when its type has one (whatever the time source).
+    stamps: Vec<Option<i64>>,
     type_name: String,
     channels: usize,
     missing: u64,
@@ -364,15 +373,12 @@ impl State<'_> {
             let value = schema
                 .path(&spec.field)
                 .map_err(|e| e.on_topic(&ch.topic))?;
-            let stamp = match self.time {
-                TimeSource::Log => None,
-                TimeSource::Header => match (
-                    schema.path("header.stamp.sec"),
-                    schema.path("header.stamp.nanosec"),
-                ) {
-                    (Ok(s), Ok(ns)) => Some((s, ns)),
-                    _ => None,
-                },
+            let stamp = match (
+                schema.path("header.stamp.sec"),
+                schema.path("header.stamp.nanosec"),
+            ) {
+                (Ok(s), Ok(ns)) => Some((s, ns)),
+                _ => None,
             };
             let smp = &mut self.samples[role];
             smp.channels += 1;
@@ -388,6 +394,7 @@ impl State<'_> {
                 schema,
                 value,
                 stamp,
+                use_stamp: self.time == TimeSource::Header,
                 index: 0,
             });
         }
@@ -417,8 +424,8 @@ fn message(
         smp.missing += 1;
         return Ok(());
     };
-    let t = match &s.stamp {
-        None => i64::try_from(log_time).ok(),
+    let stamp = match &s.stamp {
+        None => None,
         Some((sec, ns)) => {
             let sec = s.schema.read(sec, data).map_err(decode)?;
             let ns = s.schema.read(ns, data).map_err(decode)?;
@@ -428,6 +435,11 @@ fn message(
                 _ => None,
             }
         }
+    };
+    let t = if s.use_stamp && s.stamp.is_some() {
+        stamp
+    } else {
+        i64::try_from(log_time).ok()
     };
     let Some(t) = t else {
         smp.missing += 1;
@@ -453,6 +465,7 @@ fn message(
         });
     }
     smp.tv.push((t, v));
+    smp.stamps.push(stamp);
     Ok(())
 }
 
@@ -652,8 +665,12 @@ fn finish(st: State<'_>, input: &SeriesSpec, output: &SeriesSpec) -> Result<BagS
     }
     let [mut u, mut y] = st.samples;
     u.tv.sort_by_key(|s| s.0);
-    y.tv.sort_by_key(|s| s.0);
+    // The output's stamps follow its samples through the sort.
+    let mut ys: Vec<((i64, f64), Option<i64>)> = y.tv.drain(..).zip(y.stamps.drain(..)).collect();
+    ys.sort_by_key(|s| s.0 .0);
+    (y.tv, y.stamps) = ys.into_iter().unzip();
     let a = hold(&u.tv, &y.tv);
+    let output_stamps_ns: Option<Vec<i64>> = a.kept.iter().map(|&i| y.stamps[i]).collect();
     if a.dropped_before > 0 {
         warnings.push(format!(
             "{} samples of {output} came before the first sample of {input} and were dropped",
@@ -682,6 +699,7 @@ fn finish(st: State<'_>, input: &SeriesSpec, output: &SeriesSpec) -> Result<BagS
         input: a.input,
         input_lag_s: a.input_lag_s,
         output: a.output,
+        output_stamps_ns,
         input_type: u.type_name,
         output_type: y.type_name,
         input_samples: u.tv.len(),
@@ -699,6 +717,8 @@ pub(crate) struct Held {
     pub(crate) output: Vec<f64>,
     pub(crate) first_ns: i64,
     pub(crate) input_lag_s: f64,
+    /// Indices in `y` of the kept output samples.
+    pub(crate) kept: Vec<usize>,
     pub(crate) dropped_before: usize,
     pub(crate) dropped_same_time: usize,
 }
@@ -713,7 +733,7 @@ pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
     let mut t0: Option<i64> = None;
     let mut last: Option<i64> = None;
     let (mut shown, mut lag_w, mut w_sum) = (None::<usize>, 0.0, 0.0);
-    for &(t, yv) in y {
+    for (i, &(t, yv)) in y.iter().enumerate() {
         while j < u.len() && u[j].0 <= t {
             j += 1;
         }
@@ -742,6 +762,7 @@ pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
         }
         h.input.push(uv);
         h.output.push(yv);
+        h.kept.push(i);
     }
     if w_sum > 0.0 {
         h.input_lag_s = lag_w / w_sum;

@@ -84,6 +84,9 @@ pub struct WheelSeries {
     /// How late the held input shows its changes on average \[s\] (see
     /// `tandem_bag::BagSeries::input_lag_s`): added back to the identified dead time.
     pub input_lag_s: f64,
+    /// Each output sample's `header.stamp` \[ns\], when the messages have one: positions
+    /// are differenced over these intervals.
+    pub output_stamps_ns: Option<Vec<i64>>,
 }
 
 /// Identify every wheel of the experiment `rec` (its directory named `experiment` in the
@@ -102,7 +105,14 @@ pub fn identify_experiment(
         let input = format!("{}:{}", rec.commands_topic, rec.input_field(j));
         let output = format!("{}:{}", rec.joint_states_topic, rec.output_field(j));
         let s = read(&input, &output)?;
-        let (t, u, y) = rec.wheel_record(j, s.first_ns, &s.time, &s.input, &s.output)?;
+        let (t, u, y) = rec.wheel_record_stamped(
+            j,
+            s.first_ns,
+            &s.time,
+            &s.input,
+            &s.output,
+            s.output_stamps_ns.as_deref(),
+        )?;
         let data = crate::Dataset::new(t, u, y, &format!("{experiment} {joint}"))?;
         let mut identification = crate::identify(&data, opts, |_, _| {})?;
         let lag = if s.input_lag_s.is_finite() && s.input_lag_s > 0.0 {
@@ -270,19 +280,43 @@ impl ExperimentRecord {
         input: &[f64],
         output: &[f64],
     ) -> Result<WheelRecord, IdentError> {
+        self.wheel_record_stamped(j, first_ns, time, input, output, None)
+    }
+
+    /// [`Self::wheel_record`] with each output sample's stamp \[ns\] (`stamps`, same length
+    /// as `output`): positions are then differenced over the stamps' intervals, the times
+    /// the robot measured them at, and each speed is placed at its sample's time. The
+    /// arrival times would put the transport's jitter into every speed (±1 ms of a 10 ms
+    /// period is ±10 %, and two messages arriving together a division by almost zero).
+    pub fn wheel_record_stamped(
+        &self,
+        j: usize,
+        first_ns: i64,
+        time: &[f64],
+        input: &[f64],
+        output: &[f64],
+        stamps: Option<&[i64]>,
+    ) -> Result<WheelRecord, IdentError> {
         let [a, b] = self.window_s(j);
         // Seconds from the plan's start of sample i.
         let offset = (first_ns as f64 - self.start_ns as f64) / 1e9;
-        let (mut t, mut u, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        let stamps = stamps.filter(|s| s.len() == output.len());
+        let (mut t, mut u, mut y, mut st) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for i in 0..time.len().min(input.len()).min(output.len()) {
             let s = time[i] + offset;
             if s >= a && s <= b {
                 t.push(s - a);
                 u.push(input[i]);
                 y.push(output[i]);
+                if let Some(ns) = stamps {
+                    st.push(ns[i]);
+                }
             }
         }
         if self.measurement == Measure::PositionDifference {
+            if stamps.is_some() {
+                return Ok(stamped_difference(&t, &u, &y, &st));
+            }
             let (t2, v) = backward_difference(&t, &y);
             let u2 = u.get(1..).map(<[f64]>::to_vec).unwrap_or_default();
             return Ok((t2, u2, v));
@@ -293,6 +327,23 @@ impl ExperimentRecord {
 
 /// A wheel's record: times \[s\], inputs \[V\], outputs (speeds \[rad/s\]).
 pub type WheelRecord = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// The backward difference of positions `p` over their stamps `ns` \[ns\], placed at the
+/// samples' times `t` with their inputs `u`, `k >= 1`; samples whose stamp does not advance
+/// are skipped.
+fn stamped_difference(t: &[f64], u: &[f64], p: &[f64], ns: &[i64]) -> WheelRecord {
+    let n = t.len().min(u.len()).min(p.len()).min(ns.len());
+    let (mut tt, mut uu, mut v) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 1..n {
+        let dt = (ns[k] as i128 - ns[k - 1] as i128) as f64 / 1e9;
+        if dt > 0.0 && t[k] > tt.last().copied().unwrap_or(f64::NEG_INFINITY) {
+            tt.push(t[k]);
+            uu.push(u[k]);
+            v.push((p[k] - p[k - 1]) / dt);
+        }
+    }
+    (tt, uu, v)
+}
 
 /// The backward difference `v_k = (p_k − p_{k−1}) / (t_k − t_{k−1})` at the times `t_k`,
 /// `k >= 1` (half a sample late on average: the identified delay includes it).
@@ -383,5 +434,41 @@ mod tests {
         assert_eq!(t.len(), 4);
         assert_eq!(uu.len(), 4);
         assert!(v.iter().all(|v| (v - 3.0).abs() < 1e-12), "{v:?}");
+    }
+
+    #[test]
+    fn stamped_positions_give_exact_speeds_whatever_the_arrival_jitter() {
+        // A wheel at 3 rad/s measured every 10 ms (stamps exact), arriving with up to
+        // ±2 ms of jitter, two of them together: the arrival times' quotient is far off
+        // (one divides by 0.1 ms), the stamps' is exact.
+        let p = record(Wheels::All, Measure::PositionDifference);
+        let jitter = [
+            0.0, 1.5e-3, -2e-3, 0.9e-3, 0.0, -1.2e-3, 1.8e-3, 1.9e-3, -0.4e-3, 0.0,
+        ];
+        let stamps: Vec<i64> = (0..10).map(|k| 10_000_000 * k).collect();
+        let time: Vec<f64> = (0..10)
+            .map(|k| 0.01 * k as f64 + jitter[k] + if k == 7 { -0.0099 } else { 0.0 })
+            .collect();
+        let mut order: Vec<usize> = (0..10).collect();
+        order.sort_by(|&a, &b| time[a].total_cmp(&time[b]));
+        let time: Vec<f64> = order.iter().map(|&k| time[k]).collect();
+        let stamps: Vec<i64> = order.iter().map(|&k| stamps[k]).collect();
+        let pos: Vec<f64> = stamps.iter().map(|&ns| 3.0 * ns as f64 / 1e9).collect();
+        let u = vec![1.0; 10];
+        let (_, _, by_arrival) = p.wheel_record(0, 1_000_000_000, &time, &u, &pos).unwrap();
+        assert!(
+            by_arrival.iter().any(|v| (v - 3.0).abs() > 1.0),
+            "{by_arrival:?}"
+        );
+        let (t, uu, v) = p
+            .wheel_record_stamped(0, 1_000_000_000, &time, &u, &pos, Some(&stamps))
+            .unwrap();
+        assert_eq!(t.len(), uu.len());
+        assert!(t.windows(2).all(|w| w[1] > w[0]));
+        // Each quotient of consecutive samples (by arrival) whose stamps advance.
+        assert!(
+            !v.is_empty() && v.iter().all(|v| (v - 3.0).abs() < 1e-9),
+            "{v:?}"
+        );
     }
 }

@@ -196,6 +196,7 @@ pub fn identify_dir(
             output: s.output,
             warnings: s.warnings,
             input_lag_s: s.input_lag_s,
+            output_stamps_ns: s.output_stamps_ns,
         })
     })
     .map_err(ident_err)

@@ -252,6 +252,10 @@ enum Command {
         /// their finite differences (default: exact).
         #[arg(long = "encoder-cpr")]
         encoder_cpr: Option<u32>,
+        /// Publish joint positions only, the velocity array empty (--ros2-control), as a
+        /// hardware interface with position state interfaces only does.
+        #[arg(long = "positions-only")]
+        positions_only: bool,
         /// Wheel joint names LEFT,RIGHT in command order (--ros2-control; default
         /// NAME_left_wheel_joint,NAME_right_wheel_joint).
         #[arg(long = "joints", value_name = "LEFT,RIGHT")]
@@ -682,6 +686,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
             joint_states_rate,
             velocity_noise,
             encoder_cpr,
+            positions_only,
             joints,
             session,
         } => {
@@ -701,6 +706,7 @@ fn run(cli: Cli) -> Result<(), RosError> {
                         measurement: Measurement {
                             velocity_noise,
                             encoder_cpr,
+                            positions_only,
                             seed: 0,
                         },
                         controller: controller.unwrap_or_default(),

@@ -14,7 +14,7 @@
 //!   the velocity is the finite difference of quantised positions over the publishing
 //!   period (as a hardware interface that counts encoder ticks reports it); with
 //!   `velocity_noise` white Gaussian noise of that standard deviation \[rad/s\] (seeded) is
-//!   added to the reported velocity.
+//!   added to the reported velocity; with `positions_only` the velocity array is empty.
 //! * The plant: each wheel's simulated FOPDT of the scenario (`actual`, eq. (2) of the
 //!   paper, `G(s) = k e^{−hs} / (T s + 1)`, voltage → wheel speed) stepped exactly in its
 //!   delay by [`tandem_plant::sim::DelayedFopdt`] at the scenario's integration step, the
@@ -91,6 +91,9 @@ pub struct Measurement {
     pub velocity_noise: f64,
     /// Encoder counts per wheel revolution (none: exact positions).
     pub encoder_cpr: Option<u32>,
+    /// Publish positions only, `velocity` empty (a hardware interface with position state
+    /// interfaces only): readers must difference the positions.
+    pub positions_only: bool,
     /// Seed of the noise.
     pub seed: u64,
 }
@@ -235,6 +238,9 @@ impl Sensor {
             for v in &mut velocity {
                 *v += self.m.velocity_noise * self.rng.normal();
             }
+        }
+        if self.m.positions_only {
+            velocity.clear();
         }
         WheelReading { position, velocity }
     }
@@ -533,6 +539,7 @@ mod tests {
         let mut s = Sensor::new(Measurement {
             velocity_noise: 0.0,
             encoder_cpr: Some(cpr),
+            positions_only: false,
             seed: 1,
         });
         let truth = |p: f64| WheelReading {
@@ -552,6 +559,7 @@ mod tests {
         let m = Measurement {
             velocity_noise: 0.5,
             encoder_cpr: None,
+            positions_only: false,
             seed: 7,
         };
         let truth = WheelReading {
@@ -585,6 +593,7 @@ mod tests {
             measurement: Measurement {
                 velocity_noise: 0.0,
                 encoder_cpr: None,
+                positions_only: false,
                 seed: 1,
             },
             controller: DEFAULT_CONTROLLER.into(),

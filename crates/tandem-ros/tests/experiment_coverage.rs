@@ -72,6 +72,7 @@ fn run(seed: u64, plan: &Plan) -> Run {
     let mut sensor = Sensor::new(Measurement {
         velocity_noise: NOISE,
         encoder_cpr: None,
+        positions_only: false,
         seed,
     });
     let per = (1.0 / (RATE * rig.step_size())).round() as u64;

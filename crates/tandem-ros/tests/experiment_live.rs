@@ -327,66 +327,80 @@ fn experiment_refusals_are_one_line_and_exit_2() {
     robot.kill();
 }
 
-#[test]
-fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
-    // One autotune against a fresh sim-robot; its output directory and autotune.json.
-    let attempt = |dir: &std::path::Path| {
-        let port = free_port();
-        let mut robot = sim_robot(port, &["--velocity-noise", "0.02"]);
-        let out = dir.join("tune");
-        let e = ep(port);
-        let (code, stdout, stderr) = run(
-            &[
-                "autotune",
-                "--robot",
-                "r1",
-                "--signal",
-                "prbs",
-                "--amplitude",
-                "4",
-                "--duration",
-                "4",
-                "--settle",
-                "0.5",
-                "--verify-step",
-                "5",
-                "--verify-duration",
-                "2",
-                "--peer",
-                "--connect",
-                &e,
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            Duration::from_secs(240),
-        );
-        robot.kill();
-        assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
-        let text = std::fs::read_to_string(out.join("autotune.json")).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-        (out, v)
-    };
-    // The comparison holds for a loop that ran as designed: a verification whose loop woke
-    // late (a joint state skipped, or an update more than half a period after its joint
-    // state: another process held both cores) says so in its report and is run again, at
-    // most three times in all.
-    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
-    let mut runs = Vec::new();
-    for d in &dirs {
-        let (out, v) = attempt(d.path());
+/// One autotune against a fresh sim-robot started with `robot_extra`: its output directory
+/// and autotune.json.
+fn autotune_once(
+    dir: &std::path::Path,
+    robot_extra: &[&str],
+) -> (std::path::PathBuf, serde_json::Value) {
+    let port = free_port();
+    let mut robot = sim_robot(port, robot_extra);
+    let out = dir.join("tune");
+    let e = ep(port);
+    let (code, stdout, stderr) = run(
+        &[
+            "autotune",
+            "--robot",
+            "r1",
+            "--signal",
+            "prbs",
+            "--amplitude",
+            "4",
+            "--duration",
+            "4",
+            "--settle",
+            "0.5",
+            "--verify-step",
+            "5",
+            "--verify-duration",
+            "2",
+            "--peer",
+            "--connect",
+            &e,
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        Duration::from_secs(240),
+    );
+    robot.kill();
+    assert_eq!(code, Some(0), "stdout: {stdout}\nstderr: {stderr}");
+    let text = std::fs::read_to_string(out.join("autotune.json")).unwrap();
+    (out, serde_json::from_str(&text).unwrap())
+}
+
+/// [`autotune_once`] until its verification loop ran as designed, at most three times.
+///
+/// The comparison holds for a loop that ran as designed: a verification whose loop woke
+/// late (a joint state skipped, or an update more than half a period after its joint state:
+/// another process held both cores) says so in its report and is run again.
+fn autotune_undisturbed(
+    dirs: &[tempfile::TempDir],
+    robot_extra: &[&str],
+) -> (std::path::PathBuf, serde_json::Value) {
+    let mut last = None;
+    for d in dirs.iter().take(3) {
+        let (out, v) = autotune_once(d.path(), robot_extra);
         let l = &v["verification_loop"];
+        eprintln!("verification loop: {l}");
         let disturbed = l["skipped_joint_states"].as_u64().unwrap() > 0
             || l["late_updates"].as_u64().unwrap() > 0;
-        eprintln!("verification loop: {l}");
-        runs.push((out, v));
+        last = Some((out, v));
         if !disturbed {
             break;
         }
     }
-    let (out, v) = runs.pop().unwrap();
+    let (out, v) = last.expect("at least one run");
     let l = &v["verification_loop"];
     assert_eq!(l["skipped_joint_states"], 0, "three disturbed runs: {l}");
     assert_eq!(l["late_updates"], 0, "three disturbed runs: {l}");
+    (out, v)
+}
+
+#[test]
+fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
+    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let (out, v) = autotune_undisturbed(&dirs, &["--velocity-noise", "0.02"]);
+    let l = &v["verification_loop"];
     assert_eq!(v["schema"], "tandem.autotune/1");
     assert!(v["verification_aborted"].is_null(), "{v}");
     // The joint states come at the command rate (100 Hz): one PI update per joint state.
@@ -447,6 +461,40 @@ fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
         .join("metadata.yaml")
         .is_file());
     assert!(out.join("identification.json").is_file());
+}
+
+#[test]
+fn autotune_from_positions_only_differences_them_and_still_matches_its_prediction() {
+    // A robot whose joint states carry positions only: the experiment records that, the
+    // identification differences the positions (half a sample of delay more in h), and the
+    // verification loop differences them as well, so the prediction holds again.
+    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let (out, v) = autotune_undisturbed(&dirs, &["--positions-only"]);
+    let rec = read_record(&out.join("experiment"));
+    assert_eq!(rec.measurement, Measure::PositionDifference);
+    assert!(v["verification_aborted"].is_null(), "{v}");
+    let truth_h = [0.0954, 0.084];
+    for (w, h) in v["wheels"].as_array().unwrap().iter().zip(truth_h) {
+        let hi = w["plant"]["h"].as_f64().unwrap();
+        // The backward difference is the mean speed over the last 10 ms: about 5 ms late.
+        assert!((0.002..0.010).contains(&(hi - h)), "{w}");
+        let (p, m) = (&w["predicted_loop"], &w["measured"]);
+        let (op, om) = (
+            p["overshoot_pct"].as_f64().unwrap(),
+            m["overshoot_pct"].as_f64().unwrap(),
+        );
+        let (tp, tm) = (
+            p["settling_time_s"].as_f64().unwrap(),
+            m["settling_time_s"].as_f64().expect("settles"),
+        );
+        eprintln!(
+            "{}: h {hi:.4}; overshoot {op:.2} / {om:.2} %, settling {tp:.3} / {tm:.3} s",
+            w["joint"]
+        );
+        // No noise: within half a point and 10 % + two periods.
+        assert!((om - op).abs() <= 0.5, "{w}");
+        assert!((tm - tp).abs() <= 0.1 * tp + 0.02, "{w}");
+    }
 }
 
 #[test]

@@ -417,6 +417,7 @@ fn run_experiment(a: &Args, opts: &tandem_ident::IdentOptions) -> Result<()> {
                 output: s.output,
                 warnings: s.warnings,
                 input_lag_s: s.input_lag_s,
+                output_stamps_ns: s.output_stamps_ns,
             })
         },
     )
@@ -437,6 +438,12 @@ fn run_experiment(a: &Args, opts: &tandem_ident::IdentOptions) -> Result<()> {
             w.joint, w.input, w.output, w.window_s[0], w.window_s[1]
         );
         print_identification(&w.joint, &w.identification);
+        if w.input_lag_s > 0.0 {
+            println!(
+                "h includes {:.3} ms the held commands lagged the joint states by (input_lag_s)",
+                1e3 * w.input_lag_s
+            );
+        }
         println!();
     }
     Ok(())
