@@ -480,6 +480,32 @@ fn step<'py>(
     Ok((report_to_py(py, &report)?, curves, native_s))
 }
 
+/// Busy-wait `seconds` natively with the GIL released, writing over 8 MiB, then return the
+/// seconds spent: the machine's own floor for a call that computes that long
+/// (`bench/python_step.py` times it beside `step`, to tell this layer's overhead from what
+/// any native call of that length costs: the first Python work after milliseconds of native
+/// work runs from cold caches, tens of microseconds on a virtual machine).
+#[pyfunction]
+#[pyo3(name = "_spin")]
+fn spin(py: Python<'_>, seconds: f64) -> f64 {
+    py.detach(|| {
+        let start = std::time::Instant::now();
+        let d = std::time::Duration::from_secs_f64(seconds.clamp(0.0, 1.0));
+        // Streamed over 8 MiB, more than this machine's caches, as numeric work of
+        // milliseconds streams over its data: the caches are as cold after it.
+        let mut buf = vec![0u64; 1 << 20];
+        let mut i = 0usize;
+        while start.elapsed() < d {
+            for x in buf.iter_mut().skip(i).step_by(8).take(4096) {
+                *x = x.wrapping_add(1);
+            }
+            i = (i + 4096 * 8) % buf.len();
+        }
+        std::hint::black_box(&buf);
+        start.elapsed().as_secs_f64()
+    })
+}
+
 /// `tandem region --json`: `sigma` (a list of decay levels [1/s]), `methods`, `points` and the
 /// rule flags.
 #[pyfunction]
@@ -674,6 +700,7 @@ fn _tandem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plant, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(step, m)?)?;
+    m.add_function(wrap_pyfunction!(spin, m)?)?;
     m.add_function(wrap_pyfunction!(region, m)?)?;
     m.add_function(wrap_pyfunction!(identify, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;

@@ -34,6 +34,25 @@ impl From<PyErr> for ToPyError {
     }
 }
 
+thread_local! {
+    /// Field names as Python strings, by the address of their `&'static str`: a report's
+    /// hundred-odd keys are made once per thread instead of once per call.
+    static KEYS: std::cell::RefCell<std::collections::HashMap<(usize, usize), Py<PyString>>> =
+        std::cell::RefCell::new(std::collections::HashMap::new());
+}
+
+/// The Python string of a field name (see [`KEYS`]).
+fn key<'py>(py: Python<'py>, k: &'static str) -> Bound<'py, PyString> {
+    let id = (k.as_ptr() as usize, k.len());
+    KEYS.with(|m| {
+        m.borrow_mut()
+            .entry(id)
+            .or_insert_with(|| PyString::intern(py, k).unbind())
+            .bind(py)
+            .clone()
+    })
+}
+
 /// `value` as Python objects.
 pub fn to_python<'py, T: Serialize + ?Sized>(
     py: Python<'py>,
@@ -186,7 +205,7 @@ impl<'py> ser::Serializer for Ser<'py> {
         _index: u32,
         variant: &'static str,
     ) -> Result<Self::Ok, Self::Error> {
-        self.serialize_str(variant)
+        Ok(key(self.py, variant).into_any())
     }
     fn serialize_newtype_struct<T: Serialize + ?Sized>(
         self,
@@ -347,7 +366,8 @@ impl<'py> ser::SerializeStruct for Map<'py> {
         key: &'static str,
         v: &T,
     ) -> Result<(), ToPyError> {
-        self.dict.set_item(key, v.serialize(self.ser)?)?;
+        self.dict
+            .set_item(self::key(self.ser.py, key), v.serialize(self.ser)?)?;
         Ok(())
     }
     fn end(self) -> Result<Self::Ok, ToPyError> {
@@ -363,7 +383,8 @@ impl<'py> ser::SerializeStructVariant for Map<'py> {
         key: &'static str,
         v: &T,
     ) -> Result<(), ToPyError> {
-        self.dict.set_item(key, v.serialize(self.ser)?)?;
+        self.dict
+            .set_item(self::key(self.ser.py, key), v.serialize(self.ser)?)?;
         Ok(())
     }
     fn end(self) -> Result<Self::Ok, ToPyError> {

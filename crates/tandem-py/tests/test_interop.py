@@ -135,3 +135,16 @@ def test_the_gil_is_released_during_a_call():
     # Holding the GIL, the call would leave this thread a tick or two; released, it ticks
     # throughout (at most one per millisecond).
     assert elapsed > 0.02 and ticks > 0.02 * elapsed / 0.001, (ticks, elapsed)
+
+
+def test_spin_probe_takes_the_time_asked_and_responses_are_built_once():
+    # The bench's machine floor: a native busy-wait of the asked length, GIL released.
+    from tandem import _tandem
+
+    t0 = time.perf_counter()
+    spun = _tandem._spin(0.02)
+    assert 0.02 <= spun <= time.perf_counter() - t0
+    # StepResult builds its Responses on first use, once, as views of one buffer.
+    s = tandem.step("seed-right", "sigma", duration=0.5)
+    a = s.responses
+    assert a is s.responses and a["sigma"].y.base is a["sigma"].t.base

@@ -322,19 +322,40 @@ class StepResult(Report):
     """``tandem step --json`` (``plant``, ``responses`` with each design's metrics,
     ``skipped``) plus :attr:`responses`: the sampled signals of each design as arrays."""
 
-    __slots__ = ("curves", "native_time_s")
+    __slots__ = ("_curves", "_raw", "native_time_s")
 
-    def __init__(self, data: dict, curves: dict, native_time_s: float = float("nan")):
+    def __init__(self, data: dict, curves: Any, native_time_s: float = float("nan")):
+        """``curves``: method -> :class:`Response`, or the extension's raw list of
+        ``(method, n, m, bytes)``, turned into Responses on first use (a call that reads only
+        the metrics then never builds them)."""
         super().__init__(data)
-        self.curves = curves
+        if isinstance(curves, dict):
+            self._curves, self._raw = curves, None
+        else:
+            self._curves, self._raw = None, curves
         #: Seconds spent in the Rust library call (the rest of the call is this layer).
         self.native_time_s = native_time_s
+
+    @property
+    def curves(self) -> dict:
+        """Method name -> :class:`Response` (views of one float64 buffer per design)."""
+        if self._curves is None:
+            out = {}
+            for method, n, m, b in self._raw:
+                # One read-only view of the bytes, sliced: t, y, u (n samples), then t, yd,
+                # ud (m).
+                a = _array(b)
+                out[method] = Response(method, a[:n], a[n:2 * n], a[2 * n:3 * n], a[3 * n:3 * n + m],
+                                       a[3 * n + m:3 * n + 2 * m], a[3 * n + 2 * m:])
+            self._curves, self._raw = out, None
+        return self._curves
 
     def __getstate__(self):
         return (self._data, self.curves, self.native_time_s)
 
     def __setstate__(self, state):
-        self._data, self.curves, self.native_time_s = state
+        self._data, self._curves, self.native_time_s = state
+        self._raw = None
 
     @property
     def responses(self) -> dict:
@@ -501,18 +522,14 @@ def step(plant: Any = "seed-right", designs: Any = "all", t: Any = None, **optio
             o["duration"] = float(ta[-1])
             o["dt"] = float(ta[-1] / (len(ta) - 1))
     report, curves, native_s = _tandem.step(o)
-    out = {}
-    for method, n, m, b in curves:
-        # One read-only view of the bytes, sliced: t, y, u (n samples), then t, yd, ud (m).
-        a = _array(b)
-        r = Response(method, a[:n], a[n:2 * n], a[2 * n:3 * n], a[3 * n:3 * n + m],
-                     a[3 * n + m:3 * n + 2 * m], a[3 * n + 2 * m:])
-        if grid is not None and (len(r.t) != len(grid) or np.max(np.abs(r.t - grid)) > 1e-9 * grid[-1]):
-            raise InvalidInput(
-                f"t: the responses were sampled at {len(r.t)} points, not on the given grid of {len(grid)}"
-            )
-        out[method] = r
-    return StepResult(report, out, native_s)
+    r = StepResult(report, curves, native_s)
+    if grid is not None:
+        for resp in r.curves.values():
+            if len(resp.t) != len(grid) or np.max(np.abs(resp.t - grid)) > 1e-9 * grid[-1]:
+                raise InvalidInput(
+                    f"t: the responses were sampled at {len(resp.t)} points, not on the given grid of {len(grid)}"
+                )
+    return r
 
 
 def identify(t: Any, u: Any = None, y: Any = None, *, time_col: str = "time",
