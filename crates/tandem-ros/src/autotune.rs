@@ -6,9 +6,10 @@
 //!    ([`tandem_ident::experiment::identify_experiment`]), as `tandem identify DIR
 //!    --experiment` does: `OUT/identification.json`.
 //! 3. Each wheel's PI designed by the robust `fastest` method over its own identified 95 %
-//!    box (`--uncertainty from-ident`) for a PI sampled at the command period: designed with
-//!    the zero-order hold's delay added to `h`, then analysed as a digital PI on the
-//!    identified plant ([`design_wheel`]).
+//!    box (`--uncertainty from-ident`) for a PI sampled at the command period, as `tandem
+//!    tune --from identification.json --method fastest --uncertainty from-ident
+//!    --control-period TS` does: designed with the zero-order hold's delay added to `h`,
+//!    then analysed as a digital PI on the identified plant ([`design_wheel`]).
 //! 4. The designs exported: `OUT/pid_controller.yaml` (ros2_controllers `pid_controller`)
 //!    and `OUT/tandem_pi.h` (C header; symbols suffixed `_<JOINT>`).
 //! 5. Verification: a wheel-speed reference step closed through tandem's own
@@ -202,27 +203,11 @@ pub fn identify_dir(
     .map_err(ident_err)
 }
 
-/// Delays the sampled design tries, in periods: the zero-order hold's mean delay `Ts/2`
-/// first (Åström & Wittenmark, *Computer-Controlled Systems*, 3rd ed., §7.2: a sampled loop
-/// behaves like the continuous one with `e^{−s Ts/2}` added), then more if the digital
-/// loop still overshoots.
-pub const SAMPLING_DELAYS: [f64; 3] = [0.5, 0.75, 1.0];
-
-/// Overshoot the digital loop may exceed the asked limit by before the next delay of
-/// [`SAMPLING_DELAYS`] is tried \[percentage points\].
-pub const SAMPLED_OVERSHOOT_SLACK_PP: f64 = 0.1;
-
-/// The robust `fastest` design of one identified wheel for a PI sampled at `period`.
-///
-/// `fastest` designs the continuous loop; a PI run every `period` with its output held
-/// adds about `period / 2` of delay, so the design is made for the plant and 95 % box with
-/// that added to `h` ([`SAMPLING_DELAYS`], each tried until the digital loop on the
-/// identified plant keeps the overshoot limit within [`SAMPLED_OVERSHOOT_SLACK_PP`]). The
-/// analysis returned is of the digital loop at `period` on the identified plant; its
-/// `parameters` hold `sampling_delay_s`, the delay the design added, and its `robust`
-/// report is the design's, over the shifted box. (The CLI's `tune --control-period`
-/// designs the continuous loop and analyses it sampled: at 100 Hz on the paper's plants
-/// that overshoots 2.8 and 4.3 %.)
+/// The robust `fastest` design of one identified wheel for a PI sampled at `period`: the
+/// analysis the CLI's `tune --method fastest --uncertainty from-ident --control-period`
+/// runs. With a control period the engine designs for the sampled loop (the zero-order
+/// hold's delay added to `h`, [`tandem_tuning::analysis::SAMPLING_DELAYS`]) and analyses the
+/// digital loop on the identified plant; `parameters` hold `sampling_delay_s`.
 pub fn design_wheel(
     id: &tandem_ident::Identification,
     period: f64,
@@ -234,71 +219,33 @@ pub fn design_wheel(
         max_overshoot,
         ..Default::default()
     };
-    rules.check().map_err(|e| model(&e))?;
-    let digital = tandem_request::AnalysisRequest {
+    let sim = tandem_request::AnalysisRequest {
         control_period: Some(period),
         ..Default::default()
-    }
-    .options_for(&id.plant, true)
-    .map_err(|e| model(&e))?;
+    };
+    let opts = sim.options_for(&id.plant, true).map_err(|e| model(&e))?;
+    rules.check().map_err(|e| model(&e))?;
     let pbox = rules
         .plant_box(&id.plant, Some(id))
         .map_err(|e| model(&e))?;
-    let true_ctx = tandem_tuning::analysis::PlantContext::new(&id.plant);
-    let mut last = None;
-    for frac in SAMPLING_DELAYS {
-        let extra = frac * period;
-        let plant =
-            Fopdt::new(id.plant.k(), id.plant.h() + extra, id.plant.t()).map_err(|e| model(&e))?;
-        let shifted = pbox
-            .map(|b| {
-                tandem_plant::uncertainty::PlantBox::new(b.k, [b.h[0] + extra, b.h[1] + extra], b.t)
-            })
-            .transpose()
-            .map_err(|e| model(&e))?;
-        let opts = tandem_request::AnalysisRequest::default()
-            .options_for(&plant, false)
-            .map_err(|e| model(&e))?;
-        let methods = rules
-            .methods(&["fastest"], opts.settling_band, shifted)
-            .map_err(|e| model(&e))?;
-        let ctx = tandem_tuning::analysis::PlantContext::new(&plant);
-        let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, shifted.as_ref())
-            .map_err(|e| model(&e))?;
-        let design = m
-            .analyses
-            .into_iter()
-            .next()
-            .ok_or_else(|| RosError::Model("design: no fastest design was found".into()))?;
-        let gains = PiGains::new(design.report.kp, design.report.ki).map_err(|e| model(&e))?;
-        let mut a = tandem_tuning::analysis::analyse_gains(
-            &true_ctx,
-            &gains,
-            design.report.method,
-            &digital,
-        )
+    let methods = rules
+        .methods(&["fastest"], opts.settling_band, pbox)
         .map_err(|e| model(&e))?;
-        a.report.parameters = design.report.parameters;
-        a.report.parameters.insert("sampling_delay_s".into(), extra);
-        a.report.fastest = design.report.fastest;
-        a.report.robust = design.report.robust;
-        let within = a.report.stable
-            && a.report.step.as_ref().is_some_and(|s| {
-                s.settling_time_s.is_some()
-                    && s.overshoot_pct <= max_overshoot + SAMPLED_OVERSHOOT_SLACK_PP
-            });
-        if within {
-            return Ok(a);
-        }
-        last = Some(a);
-    }
-    match last {
-        Some(a) if a.report.stable => Ok(a),
-        _ => Err(RosError::Model(
+    let ctx = tandem_tuning::analysis::PlantContext::new(&id.plant);
+    let m = tandem_tuning::pipeline::analyse_methods(&ctx, &methods, &opts, pbox.as_ref())
+        .map_err(|e| model(&e))?;
+    let a = m
+        .analyses
+        .into_iter()
+        .next()
+        .ok_or_else(|| RosError::Model("design: no fastest design was found".into()))?;
+    if !a.report.stable {
+        return Err(RosError::Model(
             "design: the fastest design is not stable as a digital loop at the command period"
                 .into(),
-        )),
+        ));
     }
+    Ok(a)
 }
 
 /// How the verification loop was clocked.

@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 use tandem_pi::PiGains;
 use tandem_plant::{
     continuous_response, digital_response, Accuracy, Convergence, DisturbanceMetrics, Fopdt,
-    LoopResponse, LoopSpec, ResponseSpec, StepMetrics,
+    LoopResponse, LoopSpec, PlantBox, ResponseSpec, StepMetrics,
 };
 use tandem_spectrum::Root;
 
@@ -218,6 +218,9 @@ pub fn analyse_until(
     opts: &AnalysisOptions,
     stop: &AtomicBool,
 ) -> Result<Analysis, TuningError> {
+    if let (Method::Fastest(spec), Some(ts)) = (method, opts.control_period) {
+        return sampled_fastest(ctx, spec, ts, opts, stop);
+    }
     let design = tune_until(&ctx.plant, method, stop)?;
     let mut a = analyse_gains(ctx, &design.gains, design.method, opts)?;
     if let Some((name, v)) = design.parameter {
@@ -235,6 +238,73 @@ pub fn analyse_until(
         )?);
     }
     Ok(a)
+}
+
+/// Delays a `fastest` design for a sampled PI tries, in control periods: the zero-order
+/// hold's mean delay `Ts/2` first (Åström & Wittenmark, *Computer-Controlled Systems*, 3rd
+/// ed., §7.2: a loop sampled every `Ts` with its output held behaves like the continuous one
+/// with `e^{−s Ts/2}` added), then more while the digital loop still overshoots.
+pub const SAMPLING_DELAYS: [f64; 3] = [0.5, 0.75, 1.0];
+
+/// How far the digital loop may exceed the `fastest` overshoot limit before the next delay
+/// of [`SAMPLING_DELAYS`] is tried \[percentage points\].
+pub const SAMPLED_OVERSHOOT_SLACK_PP: f64 = 0.1;
+
+/// `fastest` for a PI sampled every `ts`: designed for the plant (and box) with a delay of
+/// [`SAMPLING_DELAYS`] added to `h`, analysed as the digital loop on the plant itself; the
+/// first design whose digital step keeps the overshoot limit within
+/// [`SAMPLED_OVERSHOOT_SLACK_PP`] and settles is taken (else the last). The delay added is
+/// reported as the parameter `sampling_delay_s`; the design's `fastest` record (and its box
+/// verification) are of the shifted plant and box. The continuous design analysed digitally
+/// overshoots: 2.76 % and 3.09 % on the paper's plants at `Ts = 10 ms`.
+fn sampled_fastest(
+    ctx: &PlantContext,
+    spec: &crate::fastest::FastestSpec,
+    ts: f64,
+    opts: &AnalysisOptions,
+    stop: &AtomicBool,
+) -> Result<Analysis, TuningError> {
+    let p = &ctx.plant;
+    for (i, frac) in SAMPLING_DELAYS.into_iter().enumerate() {
+        let extra = frac * ts;
+        let plant = Fopdt::new(p.k(), p.h() + extra, p.t())?;
+        let uncertainty = spec
+            .uncertainty
+            .map(|b| PlantBox::new(b.k, [b.h[0] + extra, b.h[1] + extra], b.t))
+            .transpose()?;
+        let shifted = Method::Fastest(crate::fastest::FastestSpec {
+            uncertainty,
+            ..*spec
+        });
+        let design = tune_until(&plant, &shifted, stop)?;
+        let mut a = analyse_gains(ctx, &design.gains, design.method, opts)?;
+        if let Some((name, v)) = design.parameter {
+            a.report.parameters.insert(name, v);
+        }
+        a.report
+            .parameters
+            .insert("sampling_delay_s".to_string(), extra);
+        a.report.fastest = design.fastest;
+        if let Some(digits) = opts.round_digits {
+            a.report.rounding = Some(crate::rules::rounding_cost(
+                p,
+                &design.gains,
+                a.report.decay_rate,
+                digits,
+            )?);
+        }
+        let within = a.report.step.as_ref().is_some_and(|s| {
+            s.settling_time_s.is_some()
+                && s.overshoot_pct <= spec.max_overshoot_pct + SAMPLED_OVERSHOOT_SLACK_PP
+        });
+        if (a.report.stable && within) || i + 1 == SAMPLING_DELAYS.len() {
+            return Ok(a);
+        }
+    }
+    Err(TuningError::Infeasible {
+        constraint: "sampled design",
+        detail: "no delay to design with".into(),
+    })
 }
 
 /// Analyse given gains (labelled `method`).
@@ -353,6 +423,54 @@ pub fn responses(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Overshoot [%] of the unit step of `tandem_pi::DigitalPi` (gains `g`, period `ts`)
+    /// around the exact-delay stepper `tandem_plant::sim::DelayedFopdt` on a 0.1 ms grid: a
+    /// route to the digital loop that shares no code with `digital_response`'s.
+    fn stepped_overshoot(p: &Fopdt, g: &PiGains, ts: f64) -> f64 {
+        let dt = 1e-4;
+        let mut sim = tandem_plant::sim::DelayedFopdt::new(p, dt, 0.0, 0.0).unwrap();
+        let mut pi = tandem_pi::DigitalPi::new(tandem_pi::PiConfig::new(*g, ts).unwrap());
+        let per = (ts / dt).round() as usize;
+        let (mut y, mut u, mut peak) = (0.0, 0.0, 0.0f64);
+        for i in 0..(20.0 * (p.h() + p.t()) / dt) as usize {
+            if i % per == 0 {
+                u = pi.update(1.0, y);
+            }
+            y = sim.step(u);
+            peak = peak.max(y);
+        }
+        100.0 * (peak - 1.0).max(0.0)
+    }
+
+    #[test]
+    fn fastest_at_a_control_period_is_designed_for_the_sampled_loop() {
+        let ts = 0.01;
+        let digital = AnalysisOptions {
+            control_period: Some(ts),
+            ..Default::default()
+        };
+        let fastest = Method::Fastest(crate::fastest::FastestSpec::default());
+        for name in ["seed-right", "seed-left"] {
+            let p = Fopdt::builtin(name).unwrap();
+            let ctx = PlantContext::new(&p);
+            let a = analyse(&ctx, &fastest, &digital).unwrap();
+            let extra = a.report.parameters["sampling_delay_s"];
+            assert!(SAMPLING_DELAYS
+                .iter()
+                .any(|f| (f * ts - extra).abs() < 1e-15));
+            let os = a.report.step.unwrap().overshoot_pct;
+            assert!(os <= SAMPLED_OVERSHOOT_SLACK_PP, "{name}: {os}");
+            // The second route agrees (the fine grid resolves the peak to ~1e-3 pp).
+            let g = PiGains::new(a.report.kp, a.report.ki).unwrap();
+            let stepped = stepped_overshoot(&p, &g, ts);
+            assert!((stepped - os).abs() < 0.01, "{name}: {stepped} vs {os}");
+            // The continuous design, sampled, overshoots (2.76 % and 3.09 % measured).
+            let c = analyse(&ctx, &fastest, &AnalysisOptions::default()).unwrap();
+            let gc = PiGains::new(c.report.kp, c.report.ki).unwrap();
+            assert!(stepped_overshoot(&p, &gc, ts) > 2.0, "{name}");
+        }
+    }
 
     #[test]
     fn sigma_is_fastest_without_overshoot_on_seed_plants() {
