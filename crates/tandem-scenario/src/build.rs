@@ -206,6 +206,11 @@ impl DesignCache {
     }
 }
 
+/// Largest wheel radius accepted \[m\].
+pub const MAX_WHEEL_RADIUS: f64 = 10.0;
+/// Largest half-track, wheelbase, point offset and body radius accepted \[m\].
+pub const MAX_LENGTH: f64 = 100.0;
+
 fn finite_positive(
     key: &str,
     v: f64,
@@ -355,6 +360,34 @@ impl Scenario {
             for (k, v) in [("lambda", r.lambda), ("tau_c", r.tau_c)] {
                 if let Some(v) = v {
                     finite_positive(&format!("{key}.{k}"), v, inv)?;
+                }
+            }
+            // Geometry beyond a vehicle's: refused here, before a 1e300 m wheel turns every
+            // speed into an overflow.
+            let lengths: Vec<(&str, f64, f64)> = match &r.kind {
+                RobotKind::Differential(d) => vec![
+                    ("wheel_radius", d.wheel_radius, MAX_WHEEL_RADIUS),
+                    ("half_track", d.half_track, MAX_LENGTH),
+                    ("point_offset", d.point_offset.abs(), MAX_LENGTH),
+                ],
+                RobotKind::Ackermann(k) | RobotKind::Tricycle(k) => vec![
+                    ("wheel_radius", k.wheel_radius, MAX_WHEEL_RADIUS),
+                    ("wheelbase", k.wheelbase, MAX_LENGTH),
+                    ("point_offset", k.point_offset.abs(), MAX_LENGTH),
+                ],
+            };
+            for (k, v, max) in lengths
+                .into_iter()
+                .chain([("radius", r.radius, MAX_LENGTH)])
+            {
+                if v > max {
+                    return Err(inv(
+                        &format!("{key}.{k}"),
+                        format!(
+                            "{} m is out of range: accepted at most {max} m in size",
+                            tandem_json::Num(v)
+                        ),
+                    ));
                 }
             }
             let mut actuator = |which: Actuator,

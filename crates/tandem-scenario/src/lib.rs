@@ -1035,6 +1035,17 @@ mod tests {
         assert!(e.contains("simulation.duration"), "{e}");
         let e = err(&DEFAULT_TOML.replacen("wheel_radius = 0.035", "wheel_radius = 0.0", 1));
         assert!(e.contains("wheel_radius"), "{e}");
+        // Finite but beyond a vehicle: named with the bound.
+        let e = err(&DEFAULT_TOML.replacen("wheel_radius = 0.035", "wheel_radius = 1e300", 1));
+        assert!(
+            e.contains("wheel_radius") && e.contains("at most 10 m"),
+            "{e}"
+        );
+        let e = err(&DEFAULT_TOML.replacen("half_track = 0.1", "half_track = 1e9", 1));
+        assert!(
+            e.contains("half_track") && e.contains("at most 100 m"),
+            "{e}"
+        );
         let e = err(&DEFAULT_TOML.replacen("radius = 0.13", "radius = -1", 1));
         assert!(e.contains("radius"), "{e}");
         let e = err(&DEFAULT_TOML.replace("control_period = 0.001", "control_period = 0.0015"));
