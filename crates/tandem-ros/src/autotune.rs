@@ -312,6 +312,9 @@ fn arrival_rate(listener: &JointListener, stale: f64, stop: &AtomicBool) -> Resu
     {
         last = wait(last.count).ok_or_else(stale_err)?;
     }
+    if stop.load(Ordering::Relaxed) {
+        return Err(RosError::Aborted("interrupted (Ctrl-C)".into()));
+    }
     let dt = last.at.duration_since(first.at).as_secs_f64();
     if last.count == first.count || dt <= 0.0 {
         return Err(stale_err());
