@@ -124,9 +124,10 @@ pub struct BagSeries {
     pub first_ns: i64,
     /// Input, held (zero-order) from its latest sample at or before each time.
     pub input: Vec<f64>,
-    /// How late the hold shows the input's changes, on average \[s\]: each change is held
-    /// from the first output time at or after it, and the lags are weighed by the size of
-    /// the change (0 when the input never changes). A model fitted to the held series sees
+    /// How late the hold shows the input's changes, on average \[s\]: each change (a sample
+    /// whose value differs from the one before; repeats are not changes) is held from the
+    /// first output time at or after it, and the lags are weighed by the size of the change
+    /// (0 when the input never changes). A model fitted to the held series sees
     /// the input this much late, so its dead time comes out short by as much. Commands and
     /// measurements at the same rate on different instants (a controller's commands and a
     /// robot's joint states) make it the constant phase between them, up to one period.
@@ -732,9 +733,13 @@ pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
     let mut j = 0usize;
     let mut t0: Option<i64> = None;
     let mut last: Option<i64> = None;
-    let (mut shown, mut lag_w, mut w_sum) = (None::<usize>, 0.0, 0.0);
+    let (mut changed_at, mut lag_w, mut w_sum) = (0i64, 0.0, 0.0);
     for (i, &(t, yv)) in y.iter().enumerate() {
         while j < u.len() && u[j].0 <= t {
+            // When the input took the value it holds: a repeat of a value is no change.
+            if j == 0 || u[j].1 != u[j - 1].1 {
+                changed_at = u[j].0;
+            }
             j += 1;
         }
         if j == 0 {
@@ -750,15 +755,14 @@ pub(crate) fn hold(u: &[(i64, f64)], y: &[(i64, f64)]) -> Held {
         h.first_ns = origin;
         // Differences of i64 nanoseconds: exact; one correctly rounded division to seconds.
         h.time.push((t as i128 - origin as i128) as f64 / 1e9);
-        let (tu, uv) = u[j - 1];
-        // The input now held came at tu and shows from t: weigh its lag by its change.
-        if shown != Some(j - 1) {
-            if let Some(&prev) = h.input.last() {
+        let uv = u[j - 1].1;
+        // A new value, taken at changed_at, shows from t: weigh its lag by its change.
+        if let Some(&prev) = h.input.last() {
+            if uv != prev {
                 let w = (uv - prev).abs();
-                lag_w += w * (t as i128 - tu as i128) as f64 / 1e9;
+                lag_w += w * (t as i128 - changed_at as i128) as f64 / 1e9;
                 w_sum += w;
             }
-            shown = Some(j - 1);
         }
         h.input.push(uv);
         h.output.push(yv);
@@ -806,6 +810,10 @@ mod tests {
         assert!((h.input_lag_s - want).abs() < 1e-21, "{}", h.input_lag_s);
         // A constant input: no lag.
         assert_eq!(hold(&[(0, 1.0), (15, 1.0)], &y).input_lag_s, 0.0);
+        // A change repeated before it shows (commands sent every period, value unchanged):
+        // the lag runs from the change, 14 to 20, not from the repeat at 18.
+        let h = hold(&[(0, 0.0), (14, 2.0), (18, 2.0)], &y);
+        assert!((h.input_lag_s - 6e-9).abs() < 1e-21, "{}", h.input_lag_s);
     }
 
     #[test]

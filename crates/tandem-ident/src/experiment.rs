@@ -141,8 +141,9 @@ pub fn identify_experiment(
 }
 
 /// Move an identification's dead time by `lag` \[s\] (its plant and its interval; the
-/// covariance is unchanged): the fit of a model to an input
-/// shown `lag` late is, exactly, the fit with `h + lag` to the input on time.
+/// covariance, the search record and the warnings stay those of the fit): the fit of a model
+/// to an input shown `lag` late is the fit with `h + lag` to the input on time, exactly for a
+/// constant lag and to first order for the mean of varying ones.
 fn shift_dead_time(id: &mut crate::Identification, lag: f64) -> Result<(), IdentError> {
     if lag == 0.0 {
         return Ok(());
@@ -314,7 +315,9 @@ impl ExperimentRecord {
             }
         }
         if self.measurement == Measure::PositionDifference {
-            if stamps.is_some() {
+            // Stamps that do not advance (a driver that leaves them at zero, a coarse clock)
+            // say nothing of the intervals: the arrival times are used then.
+            if stamps.is_some() && st.windows(2).all(|w| w[1] > w[0]) {
                 return Ok(stamped_difference(&t, &u, &y, &st));
             }
             let (t2, v) = backward_difference(&t, &y);
@@ -470,5 +473,11 @@ mod tests {
             !v.is_empty() && v.iter().all(|v| (v - 3.0).abs() < 1e-9),
             "{v:?}"
         );
+        // Stamps left at zero: the arrival times are differenced, as without stamps.
+        let zeros = vec![0i64; 10];
+        let (_, _, v0) = p
+            .wheel_record_stamped(0, 1_000_000_000, &time, &u, &pos, Some(&zeros))
+            .unwrap();
+        assert_eq!(v0, by_arrival);
     }
 }

@@ -490,7 +490,12 @@ fn step<'py>(
 fn spin(py: Python<'_>, seconds: f64) -> f64 {
     py.detach(|| {
         let start = std::time::Instant::now();
-        let d = std::time::Duration::from_secs_f64(seconds.clamp(0.0, 1.0));
+        let s = if seconds.is_finite() {
+            seconds.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let d = std::time::Duration::from_secs_f64(s);
         // Streamed over 8 MiB, more than this machine's caches, as numeric work of
         // milliseconds streams over its data: the caches are as cold after it.
         let mut buf = vec![0u64; 1 << 20];

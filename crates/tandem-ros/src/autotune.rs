@@ -99,7 +99,8 @@ pub struct WheelTuning {
     pub predicted_loop: Option<StepComparison>,
     /// What the verification measured.
     pub measured: Option<StepComparison>,
-    /// Spread of the measured speed over the verification's last quarter, once settled:
+    /// Spread of the measured speed over the verification's last quarter, when the step
+    /// settled (none otherwise):
     /// the standard deviation about its mean \[rad/s\]. Measurement noise of this size
     /// raises the measured overshoot by about its largest excursion, 3 to 4 of these over a
     /// few hundred samples.
@@ -337,6 +338,7 @@ pub fn verify_on_robot(
     duration: f64,
     stop: &AtomicBool,
 ) -> Result<Verification, RosError> {
+    x.validate()?;
     let cmd_topic = resolve_topic(&x.namespace, &commands_topic(&x.controller))?;
     let js_topic = resolve_topic(&x.namespace, JOINT_STATES_TOPIC)?;
     let z = session.open_until(stop, |_, _| {})?;
@@ -352,7 +354,27 @@ pub fn verify_on_robot(
     {
         std::thread::sleep(Duration::from_millis(5));
     }
-    let rate = arrival_rate(&listener, x.stale_timeout, stop)?;
+    // A gap or a Ctrl-C while the rate is measured ends the verification, not the run: the
+    // report of what was identified and designed is still written.
+    let rate = match arrival_rate(&listener, x.stale_timeout, stop) {
+        Ok(r) => r,
+        Err(e) => {
+            return Ok(Verification {
+                t: Vec::new(),
+                y: vec![Vec::new(); x.joints.len()],
+                u: vec![Vec::new(); x.joints.len()],
+                timing: LoopTiming {
+                    clock: LoopClock::Timer,
+                    joint_states_rate_hz: 0.0,
+                    measurement_age_s: 0.0,
+                    measurement_age_max_s: 0.0,
+                    skipped_joint_states: 0,
+                    late_updates: 0,
+                },
+                aborted: Some(format!("before the step: {e}")),
+            })
+        }
+    };
     let clock = if (rate * period - 1.0).abs() <= 0.1 {
         LoopClock::JointStates
     } else {
@@ -611,6 +633,8 @@ pub fn run_autotune(
             .wheels
             .iter()
             .zip(&gains)
+            // A prediction that cannot be made (the loop unstable with the measured age
+            // added) is left out, not the report.
             .map(|(w, g)| {
                 predict_loop(
                     &w.identification.plant,
@@ -618,9 +642,9 @@ pub fn run_autotune(
                     period,
                     ver.timing.measurement_age_s,
                 )
-                .map(Some)
+                .ok()
             })
-            .collect::<Result<Vec<_>, _>>()?,
+            .collect(),
         None => vec![None; ids.wheels.len()],
     };
     let wheels: Vec<WheelTuning> = ids
@@ -648,7 +672,10 @@ pub fn run_autotune(
                     .and_then(|r| r.step.as_ref())
                     .map(StepComparison::from),
                 measured,
-                measured_noise_rad_s: verification.as_ref().and_then(|ver| tail_spread(&ver.y[j])),
+                measured_noise_rad_s: verification
+                    .as_ref()
+                    .filter(|_| measured.is_some_and(|m| m.settling_time_s.is_some()))
+                    .and_then(|ver| tail_spread(&ver.y[j])),
             }
         })
         .collect();
@@ -672,7 +699,8 @@ pub fn run_autotune(
     Ok(AutotuneRun { report, dir })
 }
 
-/// Standard deviation of the last quarter of `y` about its mean (none under 8 samples).
+/// Standard deviation of the last quarter of `y` about its mean (none under 8 samples); read
+/// as noise only for a run that settled.
 fn tail_spread(y: &[f64]) -> Option<f64> {
     let tail = &y[y.len() - y.len() / 4..];
     if tail.len() < 8 {

@@ -253,9 +253,10 @@ pub const SAMPLED_OVERSHOOT_SLACK_PP: f64 = 0.1;
 /// `fastest` for a PI sampled every `ts`: designed for the plant (and box) with a delay of
 /// [`SAMPLING_DELAYS`] added to `h`, analysed as the digital loop on the plant itself; the
 /// first design whose digital step keeps the overshoot limit within
-/// [`SAMPLED_OVERSHOOT_SLACK_PP`] and settles is taken (else the last). The delay added is
-/// reported as the parameter `sampling_delay_s`; the design's `fastest` record (and its box
-/// verification) are of the shifted plant and box. The continuous design analysed digitally
+/// [`SAMPLED_OVERSHOOT_SLACK_PP`] and settles is taken; when none does, the period is refused
+/// ([`TuningError::Infeasible`], naming the overshoot found). The delay added is reported as
+/// the parameter `sampling_delay_s`; the design's `fastest` record is of the shifted plant and
+/// box (the pipeline's `robust` report is over the box as given). The continuous design analysed digitally
 /// overshoots: 2.76 % and 3.09 % on the paper's plants at `Ts = 10 ms`.
 fn sampled_fastest(
     ctx: &PlantContext,
@@ -297,13 +298,30 @@ fn sampled_fastest(
             s.settling_time_s.is_some()
                 && s.overshoot_pct <= spec.max_overshoot_pct + SAMPLED_OVERSHOOT_SLACK_PP
         });
-        if (a.report.stable && within) || i + 1 == SAMPLING_DELAYS.len() {
+        if a.report.stable && within {
             return Ok(a);
+        }
+        if i + 1 == SAMPLING_DELAYS.len() {
+            let what = match (&a.report.step, a.report.stable) {
+                (Some(s), true) if s.settling_time_s.is_some() => {
+                    format!("overshoots {:.3} %", s.overshoot_pct)
+                }
+                (_, true) => "does not settle".to_string(),
+                _ => "is not stable".to_string(),
+            };
+            return Err(TuningError::Infeasible {
+                constraint: "--max-overshoot",
+                detail: format!(
+                    "sampled every {ts} s, the fastest design for {extra} s more delay still {what} \
+                     (limit {} % + {SAMPLED_OVERSHOOT_SLACK_PP} point): shorten --control-period",
+                    spec.max_overshoot_pct
+                ),
+            });
         }
     }
     Err(TuningError::Infeasible {
-        constraint: "sampled design",
-        detail: "no delay to design with".into(),
+        constraint: "--control-period",
+        detail: "no sampling delay to design with".into(),
     })
 }
 
@@ -455,10 +473,9 @@ mod tests {
             let p = Fopdt::builtin(name).unwrap();
             let ctx = PlantContext::new(&p);
             let a = analyse(&ctx, &fastest, &digital).unwrap();
+            // Ts/2 overshoots 0.40 % and 0.62 % (above the slack): 3Ts/4 is taken for both.
             let extra = a.report.parameters["sampling_delay_s"];
-            assert!(SAMPLING_DELAYS
-                .iter()
-                .any(|f| (f * ts - extra).abs() < 1e-15));
+            assert!((extra - 0.75 * ts).abs() < 1e-15, "{name}: {extra}");
             let os = a.report.step.unwrap().overshoot_pct;
             assert!(os <= SAMPLED_OVERSHOOT_SLACK_PP, "{name}: {os}");
             // The second route agrees (the fine grid resolves the peak to ~1e-3 pp).
@@ -470,6 +487,23 @@ mod tests {
             let gc = PiGains::new(c.report.kp, c.report.ki).unwrap();
             assert!(stepped_overshoot(&p, &gc, ts) > 2.0, "{name}");
         }
+        // A period longer than the plant's delay: refused, naming the overshoot found.
+        let p = Fopdt::builtin("seed-left").unwrap();
+        let e = analyse(
+            &PlantContext::new(&p),
+            &fastest,
+            &AnalysisOptions {
+                control_period: Some(0.2),
+                ..Default::default()
+            },
+        )
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("--max-overshoot") && e.contains("sampled every 0.2 s"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -84,10 +84,14 @@ pub fn analyse_methods_until(
         }
         let res = analyse_until(ctx, m, opts, stop).and_then(|mut a| {
             if let Some(b) = uncertainty {
+                // A sampled design's own verification is over the shifted box: the
+                // report's worst case is over the box as given.
+                let sampled = a.report.parameters.contains_key("sampling_delay_s");
                 let done = a
                     .report
                     .fastest
                     .as_ref()
+                    .filter(|_| !sampled)
                     .and_then(|f| f.box_verification.clone());
                 a.report.robust = match done {
                     Some(r) => Some(r),
