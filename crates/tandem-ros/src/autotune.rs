@@ -282,6 +282,10 @@ pub struct LoopTiming {
     /// Clocked by the joint states: updates made more than half a period after their joint
     /// state came (0 for a timer, whose joint states are as old as the phase makes them).
     pub late_updates: u64,
+    /// Spread (largest minus smallest) of the joint states' arrival minus their stamps over
+    /// the run \[s\]: a clock offset cancels, so more than a fraction of a period is a robot
+    /// or a transport that stalled and delivered late, which the measured response carries.
+    pub arrival_spread_s: f64,
 }
 
 /// A closed-loop step response measured on the robot, per wheel: times \[s\] from the step,
@@ -370,6 +374,7 @@ pub fn verify_on_robot(
                     measurement_age_max_s: 0.0,
                     skipped_joint_states: 0,
                     late_updates: 0,
+                    arrival_spread_s: 0.0,
                 },
                 aborted: Some(format!("before the step: {e}")),
             })
@@ -402,11 +407,13 @@ pub fn verify_on_robot(
             measurement_age_max_s: 0.0,
             skipped_joint_states: 0,
             late_updates: 0,
+            arrival_spread_s: 0.0,
         },
         aborted: None,
     };
     let stale = Duration::from_secs_f64(x.stale_timeout);
     let mut age_sum = 0.0;
+    let mut lag_range = (f64::INFINITY, f64::NEG_INFINITY);
     {
         // Zero on every way out.
         let _zero = HoldThenZero::new(&publisher, None, vec![0.0; n], &sent);
@@ -446,6 +453,12 @@ pub fn verify_on_robot(
             }
             if clock == LoopClock::JointStates && age > 0.5 * period {
                 v.timing.late_updates += 1;
+            }
+            if let Some(s) = &sample {
+                lag_range = (
+                    lag_range.0.min(s.stamp_lag_s),
+                    lag_range.1.max(s.stamp_lag_s),
+                );
             }
             let Some(y) = sample.and_then(|s| {
                 seen = s.count;
@@ -491,6 +504,9 @@ pub fn verify_on_robot(
     }
     if !v.t.is_empty() {
         v.timing.measurement_age_s = age_sum / v.t.len() as f64;
+    }
+    if lag_range.1 >= lag_range.0 {
+        v.timing.arrival_spread_s = lag_range.1 - lag_range.0;
     }
     Ok(v)
 }
@@ -776,7 +792,7 @@ fn report_html(
         format!(
             " The loop was clocked by {} (joint states measured at {:.1} Hz); the joint state \
              each update used was on average {:.2} ms old (at most {:.2} ms); {} joint states \
-             skipped and {} late updates.",
+             skipped and {} late updates; their arrivals spread {:.2} ms against their stamps.",
             match l.clock {
                 LoopClock::JointStates => "the joint states, one update per message",
                 LoopClock::Timer => "a timer at the command period",
@@ -785,7 +801,8 @@ fn report_html(
             1e3 * l.measurement_age_s,
             1e3 * l.measurement_age_max_s,
             l.skipped_joint_states,
-            l.late_updates
+            l.late_updates,
+            1e3 * l.arrival_spread_s
         )
     });
     h.paragraph(&format!(

@@ -20,7 +20,16 @@ struct Latest {
     speeds: Option<Vec<f64>>,
     prev_pos: Option<(Vec<f64>, f64)>,
     at: Option<Instant>,
+    /// Wall-clock arrival minus `header.stamp` of the latest \[s\].
+    stamp_lag: f64,
     count: u64,
+}
+
+/// Seconds since the Unix epoch on this machine's wall clock (0 before it).
+fn wall_seconds() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// Indices of `joints` in a joint state's names; `Err` names the first missing joint.
@@ -63,6 +72,10 @@ pub struct JointSample {
     pub at: Instant,
     /// The joints' speeds \[rad/s\] (none before they can be told).
     pub speeds: Option<Vec<f64>>,
+    /// Its arrival on this machine's wall clock minus its `header.stamp` \[s\]: transport
+    /// plus any clock offset between robot and here. The offset is constant, so a change of
+    /// this across a run is a joint state that came late (a robot or a network that stalled).
+    pub stamp_lag_s: f64,
 }
 
 /// The listener's state and the condition its waiters sleep on.
@@ -99,6 +112,7 @@ impl JointListener {
                 let mut l = lock.lock().unwrap_or_else(PoisonError::into_inner);
                 l.count += 1;
                 l.at = Some(Instant::now());
+                l.stamp_lag = wall_seconds() - js.header.stamp.as_secs_f64();
                 let Ok(idx) = joint_indices(&js, &joints) else {
                     l.first.get_or_insert(js);
                     arrived.notify_all();
@@ -210,6 +224,7 @@ impl JointListener {
                     count: l.count,
                     at,
                     speeds: l.speeds.clone(),
+                    stamp_lag_s: l.stamp_lag,
                 });
             }
             let now = Instant::now();
@@ -231,6 +246,7 @@ impl JointListener {
             count: l.count,
             at,
             speeds: l.speeds.clone(),
+            stamp_lag_s: l.stamp_lag,
         })
     }
 
