@@ -12,6 +12,17 @@ use tandem_bag::{Limits, SeriesSpec, TimeSource};
 use tandem_ident::experiment::{ExperimentRecord, ExperimentSchema, Measure};
 use tandem_ident::{identify, Dataset, IdentOptions};
 
+/// One live test at a time in this binary: each runs real-time loops in two or three
+/// processes (a robot, an experiment or autotune, a client), and two of them sharing the two
+/// cores of a CI machine disturb each other's loops (measured: every verification of three
+/// disturbed when the two autotune tests overlapped).
+static LIVE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn live() -> std::sync::MutexGuard<'static, ()> {
+    LIVE.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn sim_robot(port: u16, extra: &[&str]) -> Proc {
     let e = ep(port);
     let mut args = vec![
@@ -36,6 +47,7 @@ fn read_record(dir: &std::path::Path) -> ExperimentRecord {
 
 #[test]
 fn experiment_records_a_bag_that_identifies_both_wheels() {
+    let _live = live();
     let port = free_port();
     let mut robot = sim_robot(port, &["--velocity-noise", "0.02"]);
     let dir = tempfile::tempdir().unwrap();
@@ -131,6 +143,7 @@ fn experiment_records_a_bag_that_identifies_both_wheels() {
 
 #[test]
 fn a_controller_of_another_name_carries_its_commands_and_the_record_says_so() {
+    let _live = live();
     // A forward command controller loaded as `wheel_voltages`: the robot takes it from its
     // scenario's [robots.ros] (a table added under r1), the experiment from its flag.
     let dir = tempfile::tempdir().unwrap();
@@ -191,6 +204,7 @@ fn a_controller_of_another_name_carries_its_commands_and_the_record_says_so() {
 
 #[test]
 fn a_robot_that_stops_publishing_aborts_with_a_valid_bag() {
+    let _live = live();
     let port = free_port();
     // The robot lives 4 s: the experiment's joint states stop mid-plan (14 s).
     let e = ep(port);
@@ -255,6 +269,7 @@ fn a_robot_that_stops_publishing_aborts_with_a_valid_bag() {
 
 #[test]
 fn experiment_refusals_are_one_line_and_exit_2() {
+    let _live = live();
     let port = free_port();
     let mut robot = sim_robot(port, &[]);
     let e = ep(port);
@@ -434,6 +449,7 @@ fn compare_wheels(v: &serde_json::Value, overshoot_pp: f64) -> Result<(), String
 
 #[test]
 fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
+    let _live = live();
     let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
     // The measurement noise (0.02 rad/s, white) lifts the measured peak by its largest
     // excursion over ~200 samples: allowed 4 sigma of the 5 rad/s step (1.6 pp) plus 0.5 pp.
@@ -483,6 +499,7 @@ fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
 
 #[test]
 fn autotune_from_positions_only_differences_them_and_still_matches_its_prediction() {
+    let _live = live();
     // A robot whose joint states carry positions only: the experiment records that, the
     // identification differences the positions (half a sample of delay more in h), and the
     // verification loop differences them as well, so the prediction holds again.
@@ -502,6 +519,7 @@ fn autotune_from_positions_only_differences_them_and_still_matches_its_predictio
 
 #[test]
 fn ros2_control_sim_robot_drops_bad_commands_clamps_and_keeps_publishing() {
+    let _live = live();
     use std::sync::{Arc, Mutex};
     use tandem_ros::wire::msg::{Float64MultiArray, JointState, RosMessage};
     use tandem_ros::wire::rmw::topic_keyexpr;
@@ -592,6 +610,7 @@ fn ros2_control_sim_robot_drops_bad_commands_clamps_and_keeps_publishing() {
 
 #[test]
 fn bad_flags_of_the_ros2_control_mode_and_of_autotune_are_one_line() {
+    let _live = live();
     let cases: [(&[&str], &str); 6] = [
         (
             &[
@@ -738,6 +757,7 @@ fn experiment_until_aborted(
 
 #[test]
 fn a_wheel_beyond_the_speed_limit_aborts_and_every_wheel_ends_at_zero() {
+    let _live = live();
     // A 5 V step (level 1 + amplitude 4) drives the left wheel towards 5.6 rad/s: beyond
     // the 3 rad/s threshold it aborts, during the first wheel's turn.
     let (code, stderr, rec, last) =
@@ -761,6 +781,7 @@ fn a_wheel_beyond_the_speed_limit_aborts_and_every_wheel_ends_at_zero() {
 
 #[test]
 fn ctrl_c_aborts_sends_zero_and_leaves_a_valid_bag() {
+    let _live = live();
     let (code, stderr, rec, last) =
         experiment_until_aborted(&["--amplitude", "2"], Some(Duration::from_secs(4)));
     assert_eq!(code, Some(2), "{stderr}");
@@ -771,6 +792,7 @@ fn ctrl_c_aborts_sends_zero_and_leaves_a_valid_bag() {
 
 #[test]
 fn a_panic_mid_experiment_sends_zero_and_exits_2() {
+    let _live = live();
     use std::sync::{Arc, Mutex};
     use tandem_ros::wire::msg::{Float64MultiArray, RosMessage};
     use tandem_ros::wire::rmw::topic_keyexpr;
