@@ -304,6 +304,27 @@ pub struct Verification {
     pub aborted: Option<String>,
 }
 
+impl Verification {
+    /// No samples yet for `joints` wheels, a loop of `clock` at `rate` \[Hz\].
+    fn empty(joints: usize, clock: LoopClock, rate: f64) -> Self {
+        Self {
+            t: Vec::new(),
+            y: vec![Vec::new(); joints],
+            u: vec![Vec::new(); joints],
+            timing: LoopTiming {
+                clock,
+                joint_states_rate_hz: rate,
+                measurement_age_s: 0.0,
+                measurement_age_max_s: 0.0,
+                skipped_joint_states: 0,
+                late_updates: 0,
+                arrival_spread_s: 0.0,
+            },
+            aborted: None,
+        }
+    }
+}
+
 /// Joint states timed over at most 20 arrivals or 0.3 s: their rate \[Hz\].
 fn arrival_rate(listener: &JointListener, stale: f64, stop: &AtomicBool) -> Result<f64, RosError> {
     let stale_err = || RosError::Aborted(format!("joint_states stopped: none for {stale} s"));
@@ -363,21 +384,9 @@ pub fn verify_on_robot(
     let rate = match arrival_rate(&listener, x.stale_timeout, stop) {
         Ok(r) => r,
         Err(e) => {
-            return Ok(Verification {
-                t: Vec::new(),
-                y: vec![Vec::new(); x.joints.len()],
-                u: vec![Vec::new(); x.joints.len()],
-                timing: LoopTiming {
-                    clock: LoopClock::Timer,
-                    joint_states_rate_hz: 0.0,
-                    measurement_age_s: 0.0,
-                    measurement_age_max_s: 0.0,
-                    skipped_joint_states: 0,
-                    late_updates: 0,
-                    arrival_spread_s: 0.0,
-                },
-                aborted: Some(format!("before the step: {e}")),
-            })
+            let mut v = Verification::empty(x.joints.len(), LoopClock::Timer, 0.0);
+            v.aborted = Some(format!("before the step: {e}"));
+            return Ok(v);
         }
     };
     let clock = if (rate * period - 1.0).abs() <= 0.1 {
@@ -396,21 +405,7 @@ pub fn verify_on_robot(
         .map_err(|e| RosError::Model(e.to_string()))?;
     let n = x.joints.len();
     let sent = AtomicU64::new(0);
-    let mut v = Verification {
-        t: Vec::new(),
-        y: vec![Vec::new(); n],
-        u: vec![Vec::new(); n],
-        timing: LoopTiming {
-            clock,
-            joint_states_rate_hz: rate,
-            measurement_age_s: 0.0,
-            measurement_age_max_s: 0.0,
-            skipped_joint_states: 0,
-            late_updates: 0,
-            arrival_spread_s: 0.0,
-        },
-        aborted: None,
-    };
+    let mut v = Verification::empty(n, clock, rate);
     let stale = Duration::from_secs_f64(x.stale_timeout);
     let mut age_sum = 0.0;
     let mut lag_range = (f64::INFINITY, f64::NEG_INFINITY);
@@ -825,25 +820,20 @@ fn report_html(
                 "t [s]",
                 "wheel speed [rad/s]",
             );
-            let pred: Vec<(f64, f64)> = d
-                .servo
-                .t
-                .iter()
-                .zip(&d.servo.y)
-                .map(|(t, y)| (*t, y * r.verify_step))
-                .collect();
-            p.series
-                .push(tandem_report::Series::new("predicted", pred).dashed());
-            if let Some(lp) = lp {
-                let curve = lp
-                    .servo
-                    .t
-                    .iter()
-                    .zip(&lp.servo.y)
+            // A unit response scaled to the verification's step.
+            let scaled = |s: &tandem_plant::LoopResponse| -> Vec<(f64, f64)> {
+                s.t.iter()
+                    .zip(&s.y)
                     .map(|(t, y)| (*t, y * r.verify_step))
-                    .collect();
-                p.series
-                    .push(tandem_report::Series::new("predicted, loop as run", curve).dashed());
+                    .collect()
+            };
+            p.series
+                .push(tandem_report::Series::new("predicted", scaled(&d.servo)).dashed());
+            if let Some(lp) = lp {
+                p.series.push(
+                    tandem_report::Series::new("predicted, loop as run", scaled(&lp.servo))
+                        .dashed(),
+                );
             }
             p.series.push(tandem_report::Series::new(
                 "measured",
