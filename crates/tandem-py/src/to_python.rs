@@ -34,22 +34,41 @@ impl From<PyErr> for ToPyError {
     }
 }
 
+/// Slots of [`KEYS`] (a power of two, above the hundred-odd field names of the reports).
+const KEY_SLOTS: usize = 1024;
+
+/// One slot: the `&'static str`'s address and length, and its Python string.
+type KeySlot = Option<(usize, usize, Py<PyString>)>;
+
 thread_local! {
     /// Field names as Python strings, by the address of their `&'static str`: a report's
-    /// hundred-odd keys are made once per thread instead of once per call.
-    static KEYS: std::cell::RefCell<std::collections::HashMap<(usize, usize), Py<PyString>>> =
-        std::cell::RefCell::new(std::collections::HashMap::new());
+    /// hundred-odd keys are made once per thread instead of once per call. Direct-mapped
+    /// (a colliding name replaces the slot's): a SipHash `HashMap` here cost 40 % of a step
+    /// report's conversion (callgrind).
+    static KEYS: std::cell::RefCell<Vec<KeySlot>> =
+        std::cell::RefCell::new((0..KEY_SLOTS).map(|_| None).collect());
 }
 
 /// The Python string of a field name (see [`KEYS`]).
 fn key<'py>(py: Python<'py>, k: &'static str) -> Bound<'py, PyString> {
-    let id = (k.as_ptr() as usize, k.len());
+    let (addr, len) = (k.as_ptr() as usize, k.len());
+    // Fibonacci hashing of the address: names are laid out bytes apart in .rodata.
+    let slot = (addr.wrapping_mul(0x9E37_79B9_7F4A_7C15_u64 as usize)
+        >> (usize::BITS - KEY_SLOTS.trailing_zeros()))
+        % KEY_SLOTS;
     KEYS.with(|m| {
-        m.borrow_mut()
-            .entry(id)
-            .or_insert_with(|| PyString::intern(py, k).unbind())
-            .bind(py)
-            .clone()
+        // Not re-entered (interning runs no code of ours); if it were, intern uncached.
+        let Ok(mut m) = m.try_borrow_mut() else {
+            return PyString::intern(py, k);
+        };
+        match &m[slot] {
+            Some((a, l, s)) if *a == addr && *l == len => s.bind(py).clone(),
+            _ => {
+                let s = PyString::intern(py, k);
+                m[slot] = Some((addr, len, s.clone().unbind()));
+                s
+            }
+        }
     })
 }
 
