@@ -9,11 +9,15 @@ load step of the PI-sigma loop on seed-right, with metrics converged to 0.01 pp 
 python-control gets the same loop with e^{-hs} replaced by an order-ORDER Padé approximation
 and computes only the reference step, on the same time grid. Overhead = wall time of
 tandem.step minus the seconds spent inside the Rust library call (StepResult.native_time_s):
-option parsing, the SIGINT guard, converting the report and the arrays. The same run times the
-machine's floor (a native busy-wait as long as the step, through the same boundary) and a short
-call; the layer's own overhead is the step's minus the floor's. Build the wheel in
-release (`pip install ./crates/tandem-py`, or `maturin build --release`) and run it on an idle
-machine: on a loaded one the figures measure the scheduler.
+option parsing, the SIGINT guard, the GIL, the result object (its report and arrays are
+converted when first read: the second figure adds reading `.responses`). The same run times
+the machine's floor (a native busy-wait as long as the step, through the same boundary) and a
+short call; the layer's own overhead is the step's minus the floor's. The three are timed in
+alternating blocks of back-to-back calls. Build the wheel in release (`pip install
+./crates/tandem-py`, or `maturin build --release`) and run it on an idle machine: on a loaded
+one the figures measure the scheduler. On a VM they vary between runs by 2x to 4x with what
+the neighbours do; bench/python_overhead_instructions.py counts the same overhead in
+instructions, which does not.
 """
 
 import argparse
@@ -56,25 +60,36 @@ def main():
     _, y_pade = control.step_response(cl, t)
     err = float(np.max(np.abs(y_pade - r.responses["sigma"].y)))
 
-    # Overhead, interleaved with the machine's floor: `_tandem._spin(s)` busy-waits s seconds
+    # Overhead, against the machine's floor: `_tandem._spin(s)` busy-waits s seconds
     # natively (GIL released) and returns, so it pays what any native call of that length
     # pays on this machine (on a VM, the first Python work after milliseconds of native work
-    # runs from cold caches: tens of microseconds) and nothing of this layer's work.
+    # runs from cold caches: tens of microseconds) and nothing of this layer's work. The
+    # three are timed in alternating blocks of back-to-back calls, as a loop of calls runs
+    # (the first call of each block, which follows another kind, is not counted).
     from tandem import _tandem
 
     over, floor, with_arrays = [], [], []
-    for _ in range(max(a.reps, 200)):
-        t0 = time.perf_counter()
-        s = tandem.step(p, "sigma", duration=0.5, dt=1e-3)
-        over.append(time.perf_counter() - t0 - s.native_time_s)
-        t0 = time.perf_counter()
-        spun = _tandem._spin(s.native_time_s)
-        floor.append(time.perf_counter() - t0 - spun)
+    native = r.native_time_s
+    block = 10
+    for _ in range(max(a.reps, 200) // block):
+        for i in range(block + 1):
+            t0 = time.perf_counter()
+            s = tandem.step(p, "sigma", duration=0.5, dt=1e-3)
+            if i:
+                over.append(time.perf_counter() - t0 - s.native_time_s)
+            native = s.native_time_s
+        for i in range(block + 1):
+            t0 = time.perf_counter()
+            spun = _tandem._spin(native)
+            if i:
+                floor.append(time.perf_counter() - t0 - spun)
         # The arrays are built on first use of .responses: a call and that, timed together.
-        t0 = time.perf_counter()
-        s = tandem.step(p, "sigma", duration=0.5, dt=1e-3)
-        s.responses["sigma"].y
-        with_arrays.append(time.perf_counter() - t0 - s.native_time_s)
+        for i in range(block + 1):
+            t0 = time.perf_counter()
+            s = tandem.step(p, "sigma", duration=0.5, dt=1e-3)
+            s.responses["sigma"].y
+            if i:
+                with_arrays.append(time.perf_counter() - t0 - s.native_time_s)
     # The same call warm: a short response repeated (the layer's own work, caches warm).
     warm = []
     for _ in range(200):

@@ -433,20 +433,72 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
 /// object (`3 n + 3 m` values).
 type Curves<'py> = (String, usize, usize, Bound<'py, PyBytes>);
 
-/// `tandem step --json` (the metrics), every stable design's recorded responses, and the
-/// seconds the library call took (for measuring this layer's overhead).
+/// One design's recorded responses: t, y, u of the reference step, then t, yd, ud of the
+/// load step (owned, moved out of the analysis without a copy).
+struct Recorded {
+    method: String,
+    series: [Vec<f64>; 6],
+}
+
+/// A step's results, held natively until Python reads them: the report becomes dicts when
+/// read (`report()`, a new tree each time, so `to_dict()` needs no copy), the responses
+/// bytes for NumPy on first use of `StepResult.responses` (`take_curves()`, which moves
+/// them out). The call itself then builds one object, so its overhead is the options and
+/// the call; a user who reads everything pays about the same in all.
+#[pyclass(frozen, module = "tandem._tandem")]
+struct StepOutput {
+    report: tandem_tuning::pipeline::StepReport,
+    recorded: std::sync::Mutex<Vec<Recorded>>,
+}
+
+#[pymethods]
+impl StepOutput {
+    /// The report as `json.loads` of `tandem step --json` gives it (a new tree per call).
+    fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        report_to_py(py, &self.report)
+    }
+
+    /// Every stable design's `(method, n, m, bytes)`: `n` reference-step and `m` load-step
+    /// samples, and t, y, u (`n` each) then t, yd, ud (`m` each) as float64 bytes. The
+    /// series are moved out: a second call returns an empty list.
+    fn take_curves<'py>(&self, py: Python<'py>) -> PyResult<Vec<Curves<'py>>> {
+        let recorded = std::mem::take(
+            &mut *self
+                .recorded
+                .lock()
+                .map_err(|_| PyRuntimeError::new_err("internal error: a poisoned lock"))?,
+        );
+        recorded
+            .iter()
+            .map(|r| {
+                let [t, y, u, td, yd, ud] = &r.series;
+                let (n, k) = (t.len(), td.len());
+                if y.len() != n || u.len() != n || yd.len() != k || ud.len() != k {
+                    return Err(PyRuntimeError::new_err(
+                        "internal error: a response's series differ in length (please report it)",
+                    ));
+                }
+                let parts: [&[f64]; 6] = [t, y, u, td, yd, ud];
+                Ok((r.method.clone(), n, k, f64_bytes_of(py, &parts)?))
+            })
+            .collect()
+    }
+}
+
+/// `tandem step`: its results (see [`StepOutput`]) and the seconds the library call took
+/// (for measuring this layer's overhead).
 #[pyfunction]
 fn step<'py>(
     py: Python<'py>,
     options: &Bound<'py, PyDict>,
-) -> PyResult<(Bound<'py, PyAny>, Vec<Curves<'py>>, f64)> {
+) -> PyResult<(Bound<'py, StepOutput>, f64)> {
     let mut kw = Kw::new(options)?;
     let p = kw.plant_args()?;
     let method = kw.string("methods")?.unwrap_or_else(|| "all".into());
     let rules = kw.rule_args()?;
     let sim = kw.sim_args()?;
     kw.finish()?;
-    let (report, m, native_s) = interruptible(py, move |stop| {
+    let (out, native_s) = interruptible(py, move |stop| {
         let start = std::time::Instant::now();
         let plant_args::Resolved {
             name,
@@ -465,39 +517,30 @@ fn step<'py>(
         )
         .map_err(explain)?;
         let report = tandem_tuning::pipeline::StepReport::new(&name, &plant, &m);
-        Ok((report, m, start.elapsed().as_secs_f64()))
+        let recorded = m
+            .analyses
+            .into_iter()
+            .map(|a| Recorded {
+                method: a.report.method.to_string(),
+                series: [
+                    a.servo.t,
+                    a.servo.y,
+                    a.servo.u,
+                    a.regulator.t,
+                    a.regulator.y,
+                    a.regulator.u,
+                ],
+            })
+            .collect();
+        Ok((
+            StepOutput {
+                report,
+                recorded: std::sync::Mutex::new(recorded),
+            },
+            start.elapsed().as_secs_f64(),
+        ))
     })?;
-    let curves = m
-        .analyses
-        .iter()
-        .map(|a| {
-            let (n, k) = (a.servo.t.len(), a.regulator.t.len());
-            if a.servo.y.len() != n
-                || a.servo.u.len() != n
-                || a.regulator.y.len() != k
-                || a.regulator.u.len() != k
-            {
-                return Err(PyRuntimeError::new_err(
-                    "internal error: a response's series differ in length (please report it)",
-                ));
-            }
-            let series: [&[f64]; 6] = [
-                &a.servo.t,
-                &a.servo.y,
-                &a.servo.u,
-                &a.regulator.t,
-                &a.regulator.y,
-                &a.regulator.u,
-            ];
-            Ok((
-                a.report.method.to_string(),
-                n,
-                k,
-                f64_bytes_of(py, &series)?,
-            ))
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    Ok((report_to_py(py, &report)?, curves, native_s))
+    Ok((Bound::new(py, out)?, native_s))
 }
 
 /// Busy-wait `seconds` natively with the GIL released, writing over 8 MiB, then return the
@@ -728,6 +771,7 @@ fn _tandem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plant, m)?)?;
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add_function(wrap_pyfunction!(step, m)?)?;
+    m.add_class::<StepOutput>()?;
     m.add_function(wrap_pyfunction!(spin, m)?)?;
     m.add_function(wrap_pyfunction!(region, m)?)?;
     m.add_function(wrap_pyfunction!(identify, m)?)?;

@@ -1,6 +1,7 @@
 """Every function against the CLI's --json output for the same input."""
 
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -139,3 +140,70 @@ def test_monte_carlo_equals_cli(cli, tmp_path):
                            sets={"simulation.duration": 12})
     assert strip_timing(r.to_dict()) == strip_timing(want)
     assert r.runs == 6 and len(r.per_run) == 6
+
+
+def test_step_results_convert_lazily_in_either_order(cli):
+    # The report and the arrays are held natively until first read; whichever is read
+    # first, both equal the CLI's, and a result pickled before either is read equals too.
+    want = cli.json("step", "--plant", "seed-left", "--methods", "sigma,lambda", "--duration", 0.6, "--dt", 1e-3)
+    a = tandem.step("seed-left", "sigma,lambda", duration=0.6, dt=1e-3)
+    b = tandem.step("seed-left", "sigma,lambda", duration=0.6, dt=1e-3)
+    c = pickle.loads(pickle.dumps(tandem.step("seed-left", "sigma,lambda", duration=0.6, dt=1e-3)))
+    ya = a.responses["lambda"].y.copy()
+    assert a.to_dict() == want
+    assert b.plant["name"] == "seed-left" and b.to_dict() == want
+    assert c.to_dict() == want
+    for r in (b, c):
+        np.testing.assert_array_equal(r.responses["lambda"].y, ya)
+        np.testing.assert_array_equal(r.responses["sigma"].t, a.responses["sigma"].t)
+    assert a == b == c
+    # The arrays were moved out of the native result: a second take finds none.
+    assert a._native.take_curves() == [] and b._native.take_curves() == []
+    assert a.to_dict() == want and set(a.responses) == {"sigma", "lambda"}
+    assert len(a.responses["sigma"].t) == len(a.responses["sigma"].y) == 601
+
+
+def test_to_dict_is_a_deep_copy():
+    r = tandem.step("seed-right", "sigma", duration=0.3, dt=1e-3)
+    d = r.to_dict()
+    d["responses"][0]["step"]["overshoot_pct"] = -1.0
+    d["plant"]["k"] = 0.0
+    d["skipped"].append("x")
+    assert r.to_dict() == tandem.step("seed-right", "sigma", duration=0.3, dt=1e-3).to_dict()
+    assert r["plant"]["k"] == 1.0646 and r["skipped"] == []
+    # Values that are not JSON-shaped are deep-copied too.
+    tree = {"a": [1, {"b": np.arange(3.0)}]}
+    c = tandem._copy_tree(tree)
+    c["a"][1]["b"][0] = 9.0
+    assert tree["a"][1]["b"][0] == 0.0 and c == {"a": [1, {"b": c["a"][1]["b"]}]}
+
+
+def test_responses_read_from_threads_at_once_are_all_complete():
+    # The arrays are moved out of the native result on first use; threads that race to it
+    # all get them (none sees an empty dict).
+    import sys
+    import threading
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter can
+    try:
+        _race_responses(threading)
+    finally:
+        sys.setswitchinterval(interval)
+
+
+def _race_responses(threading):
+    for _ in range(20):
+        r = tandem.step("seed-right", "sigma,simc", duration=0.3, dt=1e-3)
+        seen, start = [], threading.Barrier(4)
+
+        def read():
+            start.wait()
+            seen.append(sorted(r.responses))
+
+        ts = [threading.Thread(target=read) for _ in range(4)]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+        assert seen == [["sigma", "simc"]] * 4

@@ -44,6 +44,15 @@ def test_unknown_option_names_the_accepted_ones():
         tandem.tune("seed-right", kpp=1.0)
     with pytest.raises(tandem.InvalidInput, match="option duration must be a number"):
         tandem.tune("seed-right", duration="long")
+    # The first unknown in the caller's order, whatever the known ones around it.
+    with pytest.raises(tandem.InvalidInput, match="unknown option 'zeta'"):
+        tandem.step("seed-right", "sigma", duration=0.2, zeta=1, dt=1e-3, alpha=2)
+    # Straight to the extension: a key that is not a string, a None unknown.
+    from tandem import _tandem
+    with pytest.raises(tandem.InvalidInput, match="option names must be strings, got 7"):
+        _tandem.step({"plant": "seed-right", 7: 1.0})
+    with pytest.raises(tandem.InvalidInput, match="unknown option 'bogus'"):
+        _tandem.step({"plant": "seed-right", "methods": "sigma", "bogus": None})
 
 
 def _record(n=200):

@@ -21,6 +21,7 @@ import copy
 import itertools
 import json
 import os
+import threading
 import time
 import warnings
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -179,6 +180,22 @@ def _plant_options(plant: Any) -> dict:
 # -------------------------------------------------------------------------------- reports
 
 
+_SCALARS = (str, int, float, bool, type(None))
+
+
+def _copy_tree(x: Any) -> Any:
+    """A deep copy of a JSON-shaped tree (dicts, lists, scalars), in a quarter of the time
+    of ``copy.deepcopy``, which memoises and dispatches per object (7 against 29 us for a
+    step report, warm); anything else is deep-copied the general way."""
+    if type(x) is dict:
+        return {k: v if type(v) in _SCALARS else _copy_tree(v) for k, v in x.items()}
+    if type(x) is list:
+        return [v if type(v) in _SCALARS else _copy_tree(v) for v in x]
+    if type(x) in _SCALARS:
+        return x
+    return copy.deepcopy(x)
+
+
 class Report:
     """A report: attribute access to its top-level keys, ``to_dict()`` as the CLI's JSON."""
 
@@ -189,7 +206,7 @@ class Report:
 
     def to_dict(self) -> dict:
         """The report as ``json.loads`` of the CLI's ``--json`` text (a deep copy)."""
-        return copy.deepcopy(self._data)
+        return _copy_tree(self._data)
 
     def __getattr__(self, name: str):
         if name.startswith("_"):
@@ -318,36 +335,63 @@ def _array(b: bytes) -> np.ndarray:
     return np.frombuffer(b, dtype=np.float64)
 
 
+_CURVES_LOCK = threading.RLock()
+
+
 class StepResult(Report):
     """``tandem step --json`` (``plant``, ``responses`` with each design's metrics,
     ``skipped``) plus :attr:`responses`: the sampled signals of each design as arrays."""
 
-    __slots__ = ("_curves", "_raw", "native_time_s")
+    __slots__ = ("_curves", "_native", "native_time_s")
 
-    def __init__(self, data: dict, curves: Any, native_time_s: float = float("nan")):
-        """``curves``: method -> :class:`Response`, or the extension's raw list of
-        ``(method, n, m, bytes)``, turned into Responses on first use (a call that reads only
-        the metrics then never builds them)."""
-        super().__init__(data)
-        if isinstance(curves, dict):
-            self._curves, self._raw = curves, None
+    def __init__(self, data: Any, curves: Any = None, native_time_s: float = float("nan")):
+        """``data``: the report (a dict), or the extension's ``StepOutput``, whose report and
+        responses are then converted on first use (a call that reads only the metrics never
+        builds the arrays; one that reads only the arrays never builds the dicts).
+        ``curves``: method -> :class:`Response` (with a dict ``data``)."""
+        if isinstance(data, dict):
+            super().__init__(data)
+            self._native = None
         else:
-            self._curves, self._raw = None, curves
+            self._native = data
+        self._curves = curves
         #: Seconds spent in the Rust library call (the rest of the call is this layer).
         self.native_time_s = native_time_s
+
+    def __getattr__(self, name: str):
+        # `_data` is unset until the report is first read: convert it then, once.
+        if name == "_data":
+            native = object.__getattribute__(self, "_native")
+            if native is None:
+                raise AttributeError(name)
+            self._data = native.report()
+            return self._data
+        return super().__getattr__(name)
+
+    def to_dict(self) -> dict:
+        """The report as ``json.loads`` of the CLI's ``--json`` text (a new tree)."""
+        if self._native is not None:
+            return self._native.report()
+        return super().to_dict()
 
     @property
     def curves(self) -> dict:
         """Method name -> :class:`Response` (views of one float64 buffer per design)."""
         if self._curves is None:
-            out = {}
-            for method, n, m, b in self._raw:
-                # One read-only view of the bytes, sliced: t, y, u (n samples), then t, yd,
-                # ud (m).
-                a = _array(b)
-                out[method] = Response(method, a[:n], a[n:2 * n], a[2 * n:3 * n], a[3 * n:3 * n + m],
-                                       a[3 * n + m:3 * n + 2 * m], a[3 * n + 2 * m:])
-            self._curves, self._raw = out, None
+            # The series are moved out of the native result once: a second thread reading
+            # .responses meanwhile waits here, then finds them built (reentrant, for a
+            # finalizer that reads another result's).
+            with _CURVES_LOCK:
+                if self._curves is None:
+                    out = {}
+                    for method, n, m, b in self._native.take_curves() if self._native is not None else ():
+                        # One read-only view of the bytes, sliced: t, y, u (n samples), then
+                        # t, yd, ud (m).
+                        a = _array(b)
+                        out[method] = Response(method, a[:n], a[n:2 * n], a[2 * n:3 * n],
+                                               a[3 * n:3 * n + m], a[3 * n + m:3 * n + 2 * m],
+                                               a[3 * n + 2 * m:])
+                    self._curves = out
         return self._curves
 
     def __getstate__(self):
@@ -355,7 +399,7 @@ class StepResult(Report):
 
     def __setstate__(self, state):
         self._data, self._curves, self.native_time_s = state
-        self._raw = None
+        self._native = None
 
     @property
     def responses(self) -> dict:
@@ -521,8 +565,8 @@ def step(plant: Any = "seed-right", designs: Any = "all", t: Any = None, **optio
                 raise InvalidInput("t: the grid must be finite and uniformly increasing")
             o["duration"] = float(ta[-1])
             o["dt"] = float(ta[-1] / (len(ta) - 1))
-    report, curves, native_s = _tandem.step(o)
-    r = StepResult(report, curves, native_s)
+    out, native_s = _tandem.step(o)
+    r = StepResult(out, None, native_s)
     if grid is not None:
         for resp in r.curves.values():
             if len(resp.t) != len(grid) or np.max(np.abs(resp.t - grid)) > 1e-9 * grid[-1]:

@@ -75,6 +75,27 @@ impl Proc {
         if let Some(mut e) = c.stderr.take() {
             let _ = e.read_to_string(&mut err);
         }
+        // A child ended by a signal has no exit code: say which signal (and whether it was
+        // this harness's kill at the time limit), so that a failure names its cause.
+        {
+            use std::os::unix::process::ExitStatusExt;
+            match status {
+                Some(s) => {
+                    if let Some(sig) = s.signal() {
+                        let core = if s.core_dumped() { ", core dumped" } else { "" };
+                        err.push_str(&format!(
+                            "\n[harness: {} ended by signal {sig}{core}]",
+                            self.1
+                        ));
+                    }
+                }
+                None => err.push_str(&format!(
+                    "\n[harness: {} killed at the {:.0} s time limit]",
+                    self.1,
+                    limit.as_secs_f64()
+                )),
+            }
+        }
         (status.and_then(|s| s.code()), out, err)
     }
 }
