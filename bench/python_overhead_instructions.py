@@ -14,7 +14,9 @@ calls cancel out). Per call it reports, on the main thread:
     result, the Python wrapper, freeing the previous result).
 Workloads: `step` (tandem.step, PI-sigma on seed-right, 500 samples, as
 bench/python_step.py times), `step+report` (and its report read, `to_dict()`),
-`step+arrays` (and `.responses` read), and `reference` (`copy.deepcopy` of a dict of a step
+`step+arrays` (and `.responses` read), `step+both` (both read: what the call built eagerly
+before the results became lazy, so the figure to compare with an older build's), and
+`reference` (`copy.deepcopy` of a dict of a step
 report's shape, pure Python: to measure this machine's instruction rate on interpreter code).
 
 Then it times the reference workload natively (no valgrind), warm and after a 5 ms spin,
@@ -33,7 +35,7 @@ import sys
 import tempfile
 import time
 
-WORKLOADS = ("step", "step+report", "step+arrays", "reference")
+WORKLOADS = ("step", "step+report", "step+arrays", "step+both", "reference")
 
 
 # The reference's input: a nested dict of a step report's shape (49 objects).
@@ -77,9 +79,9 @@ def run_workload(name, n):
         return
     for _ in range(n):
         s = tandem.step(p, "sigma", duration=0.5, dt=1e-3)
-        if name == "step+report":
+        if name in ("step+report", "step+both"):
             s.to_dict()
-        elif name == "step+arrays":
+        if name in ("step+arrays", "step+both"):
             s.responses["sigma"].y
 
 
@@ -93,9 +95,10 @@ def inclusive(out_file):
         m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+(.*?)(?: \[[^\]]*\])?$", line)
         if not m:
             continue
-        # "???:name" or "path/file.c:name"; a function listed under two file names (its
-        # inlined copies) is counted once, at its largest.
-        name = re.sub(r"^(\?\?\?|\S*\.[chS]):", "", m.group(2))
+        # "???:name" or "path/file.ext:name" (a Rust name has "::" but no "." before it); a
+        # function listed under two file names (its inlined copies) is counted once, at its
+        # largest.
+        name = re.sub(r"^(\?\?\?|[^ :]*\.[A-Za-z]+):", "", m.group(2))
         d[name] = max(d.get(name, 0), int(m.group(1).replace(",", "")))
     return d
 
@@ -116,6 +119,10 @@ def measure(name, n, tmp):
 
     total = get(r"Py_RunMain")
     detach = get(r"pyo3::marker::Python::detach")
+    if total == 0 or (name != "reference" and detach == 0):
+        # A renamed or inlined symbol would make every instruction "overhead".
+        sys.exit(f"{name}: Py_RunMain or pyo3's Python::detach not found in callgrind's "
+                 "output (a build without symbols, or a pyo3 that inlines it?)")
     gil = get(r"pyo3::internal::state::SuspendAttach::new") + get(
         r"<pyo3::internal::state::SuspendAttach as core::ops::drop::Drop>::drop")
     return total, detach - gil
@@ -154,14 +161,18 @@ def main():
             t0, n0 = measure(name, 4, tmp)
             t1, n1 = measure(name, 4 + a.calls, tmp)
             total, native = (t1 - t0) / a.calls, (n1 - n0) / a.calls
+            if name != "reference" and not 0 < native < total:
+                sys.exit(f"{name}: native {native:,.0f} of {total:,.0f} instructions per call: "
+                         "the symbols were not counted right")
             per[name] = (total, native, total - native)
     warm_s = rate(lambda: None)
     cold_s = rate(lambda: spin(0.005))
     ref = per["reference"][0]
     warm_rate, cold_rate = ref / (warm_s * 1e9), ref / (cold_s * 1e9)
     print(f"instructions per call (main thread, mean of {a.calls} calls; callgrind):")
+    # The microseconds are estimates: the overhead's instructions at the reference's rate.
     print(f"{'workload':<13} {'total':>12} {'native':>12} {'overhead':>10} "
-          f"{'warm us':>8} {'cold us':>8}")
+          f"{'~warm us':>8} {'~cold us':>8}")
     for name in WORKLOADS:
         total, native, over = per[name]
         print(f"{name:<13} {total:12,.0f} {native:12,.0f} {over:10,.0f} "

@@ -347,21 +347,22 @@ fn f64_bytes_of<'py>(py: Python<'py>, parts: &[&[f64]]) -> PyResult<Bound<'py, P
         )?
         .cast_into_unchecked::<PyBytes>()
     };
-    // SAFETY: the object was created just above and is not yet shared, so writing its `len`
-    // bytes (PyBytes_AsString points at them) before anyone reads it is allowed; every byte
-    // is written below.
-    let buf: &mut [u8] = unsafe {
-        std::slice::from_raw_parts_mut(
-            pyo3::ffi::PyBytes_AsString(bytes.as_ptr()).cast::<u8>(),
-            n * 8,
-        )
-    };
-    let mut rest = buf;
+    // Raw pointer writes, not a `&mut [u8]` over bytes that are not initialised yet.
+    // SAFETY: `bytes` is a live, exact bytes object.
+    let dst = unsafe { pyo3::ffi::PyBytes_AsString(bytes.as_ptr()) }.cast::<u8>();
+    if dst.is_null() {
+        return Err(PyRuntimeError::new_err(
+            "internal error: a new bytes object has no buffer (please report it)",
+        ));
+    }
+    let mut off = 0;
     for p in parts {
         let src: &[u8] = bytemuck::cast_slice(p);
-        let (head, tail) = rest.split_at_mut(src.len());
-        head.copy_from_slice(src);
-        rest = tail;
+        // SAFETY: the object was created just above with room for every part (`len` =
+        // the parts' total), is not shared yet, and `src` is Rust memory, so the ranges do
+        // not overlap; after the loop all `len` bytes are written.
+        unsafe { std::ptr::copy_nonoverlapping(src.as_ptr(), dst.add(off), src.len()) };
+        off += src.len();
     }
     Ok(bytes)
 }
@@ -441,14 +442,24 @@ struct Recorded {
 }
 
 /// A step's results, held natively until Python reads them: the report becomes dicts when
-/// read (`report()`, a new tree each time, so `to_dict()` needs no copy), the responses
-/// bytes for NumPy on first use of `StepResult.responses` (`take_curves()`, which moves
-/// them out). The call itself then builds one object, so its overhead is the options and
-/// the call; a user who reads everything pays about the same in all.
+/// read (`report()`, a new tree each time), the responses bytes for NumPy when
+/// `StepResult.responses` is first read (`curves()`, after which Python frees the series
+/// here with `release_curves()`). The call itself then builds one object, so its overhead
+/// is the options and the call.
 #[pyclass(frozen, module = "tandem._tandem")]
 struct StepOutput {
     report: tandem_tuning::pipeline::StepReport,
     recorded: std::sync::Mutex<Vec<Recorded>>,
+}
+
+impl StepOutput {
+    /// The series, or an error rather than a wait if another call on this object holds
+    /// them (only a finalizer re-entering could: Python serialises the readers).
+    fn recorded(&self) -> PyResult<std::sync::MutexGuard<'_, Vec<Recorded>>> {
+        self.recorded.try_lock().map_err(|_| {
+            PyRuntimeError::new_err("the step's responses are being read by another call")
+        })
+    }
 }
 
 #[pymethods]
@@ -459,16 +470,10 @@ impl StepOutput {
     }
 
     /// Every stable design's `(method, n, m, bytes)`: `n` reference-step and `m` load-step
-    /// samples, and t, y, u (`n` each) then t, yd, ud (`m` each) as float64 bytes. The
-    /// series are moved out: a second call returns an empty list.
-    fn take_curves<'py>(&self, py: Python<'py>) -> PyResult<Vec<Curves<'py>>> {
-        let recorded = std::mem::take(
-            &mut *self
-                .recorded
-                .lock()
-                .map_err(|_| PyRuntimeError::new_err("internal error: a poisoned lock"))?,
-        );
-        recorded
+    /// samples, and t, y, u (`n` each) then t, yd, ud (`m` each) as float64 bytes. An
+    /// empty list after `release_curves()`.
+    fn curves<'py>(&self, py: Python<'py>) -> PyResult<Vec<Curves<'py>>> {
+        self.recorded()?
             .iter()
             .map(|r| {
                 let [t, y, u, td, yd, ud] = &r.series;
@@ -482,6 +487,12 @@ impl StepOutput {
                 Ok((r.method.clone(), n, k, f64_bytes_of(py, &parts)?))
             })
             .collect()
+    }
+
+    /// Free the series (Python holds them as arrays now).
+    fn release_curves(&self) -> PyResult<()> {
+        *self.recorded()? = Vec::new();
+        Ok(())
     }
 }
 

@@ -157,9 +157,19 @@ def test_step_results_convert_lazily_in_either_order(cli):
         np.testing.assert_array_equal(r.responses["lambda"].y, ya)
         np.testing.assert_array_equal(r.responses["sigma"].t, a.responses["sigma"].t)
     assert a == b == c
-    # The arrays were moved out of the native result: a second take finds none.
-    assert a._native.take_curves() == [] and b._native.take_curves() == []
+    # Once the arrays are built, the native series are freed; the arrays stay.
+    assert a._native.curves() == [] and b._native.curves() == []
     assert a.to_dict() == want and set(a.responses) == {"sigma", "lambda"}
+    # to_dict() copies the report as read (what == and pickling see), not a fresh one.
+    a.plant["k"] = 2.0
+    assert a.to_dict()["plant"]["k"] == 2.0 and a != b
+    assert pickle.loads(pickle.dumps(a)).to_dict() == a.to_dict()
+    # Only a report dict (with Responses or None) or the extension's result.
+    with pytest.raises(TypeError):
+        tandem.StepResult([("sigma", 1, 1, b"")])
+    with pytest.raises(TypeError):
+        tandem.StepResult(want, [("sigma", 1, 1, b"")])
+    assert tandem.StepResult(want).responses == {} and tandem.StepResult(want).to_dict() == want
     assert len(a.responses["sigma"].t) == len(a.responses["sigma"].y) == 601
 
 

@@ -335,7 +335,8 @@ def _array(b: bytes) -> np.ndarray:
     return np.frombuffer(b, dtype=np.float64)
 
 
-_CURVES_LOCK = threading.RLock()
+# First reads of a StepResult's lazy parts (see StepResult.curves).
+_LAZY_LOCK = threading.RLock()
 
 
 class StepResult(Report):
@@ -345,46 +346,62 @@ class StepResult(Report):
     __slots__ = ("_curves", "_native", "native_time_s")
 
     def __init__(self, data: Any, curves: Any = None, native_time_s: float = float("nan")):
-        """``data``: the report (a dict), or the extension's ``StepOutput``, whose report and
-        responses are then converted on first use (a call that reads only the metrics never
-        builds the arrays; one that reads only the arrays never builds the dicts).
-        ``curves``: method -> :class:`Response` (with a dict ``data``)."""
-        if isinstance(data, dict):
+        """``data``: the report (a dict, then ``curves`` is method -> :class:`Response`), or
+        the extension's ``StepOutput``, whose report and responses are converted on first
+        use (a call that reads only the metrics never builds the arrays; one that reads only
+        the arrays never builds the dicts)."""
+        if type(data) is _tandem.StepOutput:
+            if curves is not None:
+                raise TypeError("StepResult(StepOutput) takes no curves")
+            self._native = data
+        elif isinstance(data, dict):
+            if not (curves is None or isinstance(curves, dict)):
+                raise TypeError("StepResult(dict, curves): curves is method -> Response or None")
             super().__init__(data)
             self._native = None
+            curves = {} if curves is None else curves
         else:
-            self._native = data
+            raise TypeError(f"StepResult: a report dict or a StepOutput, got {type(data).__name__}")
         self._curves = curves
         #: Seconds spent in the Rust library call (the rest of the call is this layer).
         self.native_time_s = native_time_s
 
     def __getattr__(self, name: str):
-        # `_data` is unset until the report is first read: convert it then, once.
+        # `_data` is unset until the report is first read: convert it then, once (under the
+        # lock, so that threads racing to it share one tree).
         if name == "_data":
             native = object.__getattribute__(self, "_native")
             if native is None:
                 raise AttributeError(name)
-            self._data = native.report()
-            return self._data
+            with _LAZY_LOCK:
+                try:
+                    return object.__getattribute__(self, "_data")
+                except AttributeError:
+                    self._data = native.report()
+                    return self._data
         return super().__getattr__(name)
 
     def to_dict(self) -> dict:
         """The report as ``json.loads`` of the CLI's ``--json`` text (a new tree)."""
-        if self._native is not None:
+        try:
+            data = object.__getattribute__(self, "_data")
+        except AttributeError:
+            # Not read yet: a fresh conversion is the copy.
             return self._native.report()
-        return super().to_dict()
+        return _copy_tree(data)
 
     @property
     def curves(self) -> dict:
         """Method name -> :class:`Response` (views of one float64 buffer per design)."""
         if self._curves is None:
-            # The series are moved out of the native result once: a second thread reading
-            # .responses meanwhile waits here, then finds them built (reentrant, for a
-            # finalizer that reads another result's).
-            with _CURVES_LOCK:
+            # Built once: a second thread reading .responses meanwhile waits here, then
+            # finds them (reentrant, for a finalizer that reads another result's). The
+            # native series are freed only once the arrays are in place, so an error or a
+            # Ctrl-C in between loses nothing.
+            with _LAZY_LOCK:
                 if self._curves is None:
                     out = {}
-                    for method, n, m, b in self._native.take_curves() if self._native is not None else ():
+                    for method, n, m, b in self._native.curves():
                         # One read-only view of the bytes, sliced: t, y, u (n samples), then
                         # t, yd, ud (m).
                         a = _array(b)
@@ -392,6 +409,7 @@ class StepResult(Report):
                                                a[3 * n:3 * n + m], a[3 * n + m:3 * n + 2 * m],
                                                a[3 * n + 2 * m:])
                     self._curves = out
+                    self._native.release_curves()
         return self._curves
 
     def __getstate__(self):
