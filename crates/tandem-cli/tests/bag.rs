@@ -118,17 +118,22 @@ fn identify_recovers_the_plant_from_a_ros2_bag() {
         "{stderr}"
     );
     assert!(stderr.contains("warning: 5 samples of /joint_states:velocity[1] came before the first sample of /motor_cmd:data and were dropped"), "{stderr}");
+    assert_eq!(v["bag"]["input_lag_s"], 0.0);
     // Log time: each joint state is logged 25 ms after its stamp, while commands are logged
-    // when sent, on the 10 ms grid of the stamps. Held onto the log times, a command lands
-    // floor(25/10) = 2 samples earlier, so the delay seen is h + 20 ms.
+    // when sent, on the 10 ms grid of the stamps. In log time the loop's delay is h + 25 ms.
+    // Held onto the log times, a command lands on the first joint state logged after it,
+    // 5 ms late (stamped 20 ms before it): the fit sees h + 20 ms and the reader's lag adds
+    // the 5 ms back.
     let (v, _) = identify(&bag, &io);
-    check(&v, k, h + 0.020, t, 0.005, 1e-3);
+    check(&v, k, h + 0.025, t, 0.005, 1e-3);
     assert_eq!(v["bag"]["time_source"], "log");
     assert_eq!(v["bag"]["dropped_before_input"], 3);
+    let lag = v["bag"]["input_lag_s"].as_f64().unwrap();
+    assert!((lag - 0.005).abs() < 1e-6, "{lag}");
     // A nested field: the odometry's linear speed is the wheel speed times the radius
     // (0.05 m), stamped every 20 ms from 0. Commands change at 50 ms + 20 ms n, halfway
     // between two odometry stamps: held onto the output's times, each change is seen 10 ms
-    // late, so the delay seen is h - 10 ms (the zero-order hold at work).
+    // late (the zero-order hold), so the fit sees h - 10 ms and the lag of 10 ms gives h.
     let odom = [
         "--input",
         "/motor_cmd:data",
@@ -138,7 +143,31 @@ fn identify_recovers_the_plant_from_a_ros2_bag() {
         "header",
     ];
     let (v, _) = identify(&bag, &odom);
-    check(&v, 0.05 * k, h - 0.010, t, 0.01, 2e-3);
+    check(&v, 0.05 * k, h, t, 0.01, 2e-3);
+    let lag = v["bag"]["input_lag_s"].as_f64().unwrap();
+    assert!((lag - 0.010).abs() < 1e-6, "{lag}");
+    let ci = &v["ci95"]["h"];
+    let (lo, hi) = (ci[0].as_f64().unwrap(), ci[1].as_f64().unwrap());
+    let est = v["plant"]["h"].as_f64().unwrap();
+    assert!(
+        lo < est && est < hi,
+        "interval [{lo}, {hi}] moved with h = {est}"
+    );
+    // The text output says where the 10 ms came from.
+    let o = Command::cargo_bin("tandem")
+        .unwrap()
+        .arg("identify")
+        .arg(&bag)
+        .args(odom)
+        .assert()
+        .success()
+        .get_output()
+        .clone();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("h includes 10.000 ms the held input lagged the output by (input_lag_s)"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -143,9 +143,11 @@ pub fn identify_experiment(
 /// Move an identification's dead time by `lag` \[s\] (its plant and its interval; the
 /// covariance, the search record and the warnings stay those of the fit): the fit of a model
 /// to an input shown `lag` late is the fit with `h + lag` to the input on time, exactly for a
-/// constant lag and to first order for the mean of varying ones.
-fn shift_dead_time(id: &mut crate::Identification, lag: f64) -> Result<(), IdentError> {
-    if lag == 0.0 {
+/// constant lag and to first order for the mean of varying ones. For a bag's input held onto
+/// the output's times, `lag` is `tandem_bag::BagSeries::input_lag_s`. A lag that is not
+/// finite or not positive moves nothing.
+pub fn shift_dead_time(id: &mut crate::Identification, lag: f64) -> Result<(), IdentError> {
+    if !(lag.is_finite() && lag > 0.0) {
         return Ok(());
     }
     let p = id.plant;

@@ -86,6 +86,9 @@ pub struct BagReport {
     input_samples: usize,
     output_samples: usize,
     dropped_before_input: usize,
+    /// How late the input, held onto the output's times, shows its changes on average
+    /// \[s\]: added to the fitted `h` and its interval (`plant.h` is the delay on time).
+    input_lag_s: f64,
     warnings: Vec<String>,
 }
 
@@ -135,6 +138,11 @@ fn load(a: &Args, cols: &Columns) -> Result<(Dataset, Option<BagReport>)> {
         input_samples: s.input_samples,
         output_samples: s.output_samples,
         dropped_before_input: s.dropped_before_input,
+        input_lag_s: if s.input_lag_s.is_finite() && s.input_lag_s > 0.0 {
+            s.input_lag_s
+        } else {
+            0.0
+        },
         warnings: s.warnings,
     };
     Ok((data, Some(report)))
@@ -168,13 +176,14 @@ pub fn run(a: &Args) -> Result<()> {
         );
         b
     });
-    let id = identify(&data, &opts, |i, _| {
+    let mut id = identify(&data, &opts, |i, _| {
         if let Some(b) = &bar {
             b.set_position(i as u64);
         }
     })
     .map_err(flagged)
     .with_context(|| format!("identification of {} failed", a.file.display()))?;
+
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -188,6 +197,10 @@ pub fn run(a: &Args) -> Result<()> {
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default();
         write_file(path, &stacked_svg(&fit_plots(&name, &data, &id))?)?;
+    }
+    // The fit (and its plot, above) is to the input as held; the plant is the delay on time.
+    if let Some(b) = &bag {
+        tandem_ident::experiment::shift_dead_time(&mut id, b.input_lag_s).map_err(flagged)?;
     }
     let designs = match &a.tune {
         Some(list) => {
@@ -214,6 +227,12 @@ pub fn run(a: &Args) -> Result<()> {
         return Ok(());
     }
     print_identification(data.source(), &id);
+    if let Some(b) = bag.as_ref().filter(|b| b.input_lag_s > 0.0) {
+        println!(
+            "h includes {:.3} ms the held input lagged the output by (input_lag_s)",
+            1e3 * b.input_lag_s
+        );
+    }
     if let Some((an, skipped)) = designs {
         println!();
         print!("{}", super::tune::design_table(&an));
