@@ -89,6 +89,38 @@ pub struct WheelSeries {
     pub output_stamps_ns: Option<Vec<i64>>,
 }
 
+/// One wheel's series read from the experiment's bag (`bag`: the rosbag2 directory or its
+/// MCAP file), `input` and `output` being `/topic:field`: both on their log times (the
+/// commands carry no header, and one clock for both), with the reader's default limits.
+/// What [`identify_experiment`]'s `read` is for a recorded experiment.
+#[cfg(feature = "bag")]
+pub fn read_wheel_series(
+    bag: &std::path::Path,
+    input: &str,
+    output: &str,
+) -> Result<WheelSeries, IdentError> {
+    let series = |t: &str| {
+        tandem_bag::SeriesSpec::parse(t).map_err(|e| IdentError::Series { why: e.to_string() })
+    };
+    let s = tandem_bag::read_series(
+        bag,
+        &series(input)?,
+        &series(output)?,
+        tandem_bag::TimeSource::Log,
+        &tandem_bag::Limits::default(),
+    )
+    .map_err(|e| IdentError::Series { why: e.to_string() })?;
+    Ok(WheelSeries {
+        first_ns: s.first_ns,
+        time: s.time,
+        input: s.input,
+        output: s.output,
+        warnings: s.warnings,
+        input_lag_s: s.input_lag_s,
+        output_stamps_ns: s.output_stamps_ns,
+    })
+}
+
 /// Identify every wheel of the experiment `rec` (its directory named `experiment` in the
 /// report): `read(input, output)` reads the series `/topic:field` of the command and of the
 /// joint state from the bag; each wheel's record is cut to its window

@@ -36,7 +36,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use tandem_ident::experiment::{identify_experiment, ExperimentIdentification, WheelSeries};
+use tandem_ident::experiment::{identify_experiment, ExperimentIdentification};
 use tandem_ident::{IdentError, IdentOptions};
 use tandem_pi::{DigitalPi, PiConfig, PiGains};
 use tandem_plant::metrics::StepMetrics;
@@ -180,26 +180,7 @@ pub fn identify_dir(
 ) -> Result<ExperimentIdentification, RosError> {
     let bag = dir.join(BAG_DIR);
     identify_experiment(rec, &dir.display().to_string(), opts, |input, output| {
-        let spec = |t: &str| {
-            tandem_bag::SeriesSpec::parse(t).map_err(|e| IdentError::Series { why: e.to_string() })
-        };
-        let s = tandem_bag::read_series(
-            &bag,
-            &spec(input)?,
-            &spec(output)?,
-            tandem_bag::TimeSource::Log,
-            &tandem_bag::Limits::default(),
-        )
-        .map_err(|e| IdentError::Series { why: e.to_string() })?;
-        Ok(WheelSeries {
-            first_ns: s.first_ns,
-            time: s.time,
-            input: s.input,
-            output: s.output,
-            warnings: s.warnings,
-            input_lag_s: s.input_lag_s,
-            output_stamps_ns: s.output_stamps_ns,
-        })
+        tandem_ident::experiment::read_wheel_series(&bag, input, output)
     })
     .map_err(ident_err)
 }

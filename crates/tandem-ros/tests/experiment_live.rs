@@ -383,22 +383,26 @@ fn autotune_once(
     (out, serde_json::from_str(&text).unwrap())
 }
 
+/// Runs of a live autotune test at most (each about 20 s).
+const AUTOTUNE_RUNS: usize = 5;
+
 /// [`autotune_once`] until a run's verification ran as designed and `check` holds, at most
-/// three runs.
+/// [`AUTOTUNE_RUNS`] runs.
 ///
 /// A verification whose loop woke late (a joint state skipped, or an update more than half a
 /// period after its joint state), or whose joint states came late against their stamps
 /// (their spread above one period), says so in its report: another process held both cores.
-/// Such a run, or one whose comparison fails, is run again; the test fails when no run of
-/// three passes, printing every run's figures. (On an idle machine the first run passes:
-/// one in about eight CI runs measured an undisturbed-looking loop settle 0.2 s late.)
+/// Such a run, or one whose comparison fails, is run again; the test fails when no run
+/// passes, printing every run's figures. (On an idle machine the first run passes: one in
+/// about eight CI runs measured an undisturbed-looking loop settle 0.13 to 0.2 s late. On
+/// 2026-12-20 one CI run had that, then two disturbed runs, and failed at three runs.)
 fn autotune_matching(
     dirs: &[tempfile::TempDir],
     robot_extra: &[&str],
     check: impl Fn(&serde_json::Value) -> Result<(), String>,
 ) -> (std::path::PathBuf, serde_json::Value) {
     let mut why = Vec::new();
-    for d in dirs.iter().take(3) {
+    for d in dirs.iter().take(AUTOTUNE_RUNS) {
         let (out, v) = autotune_once(d.path(), robot_extra);
         let l = &v["verification_loop"];
         eprintln!("verification loop: {l}");
@@ -414,7 +418,11 @@ fn autotune_matching(
             Err(e) => why.push(e),
         }
     }
-    panic!("no run of three passed:\n{}", why.join("\n"));
+    panic!(
+        "no run of {} passed:\n{}",
+        dirs.len().min(AUTOTUNE_RUNS),
+        why.join("\n")
+    );
 }
 
 /// The wheels whose measured step is not within `overshoot_pp` points and 10 % + 20 ms of
@@ -450,7 +458,9 @@ fn compare_wheels(v: &serde_json::Value, overshoot_pp: f64) -> Result<(), String
 #[test]
 fn autotune_designs_exports_and_verifies_on_the_sim_robot() {
     let _live = live();
-    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let dirs: Vec<_> = (0..AUTOTUNE_RUNS)
+        .map(|_| tempfile::tempdir().unwrap())
+        .collect();
     // The measurement noise (0.02 rad/s, white) lifts the measured peak by its largest
     // excursion over ~200 samples: allowed 4 sigma of the 5 rad/s step (1.6 pp) plus 0.5 pp.
     // Settling: within 10 % and two periods (the measured time is quantised to the 10 ms
@@ -503,7 +513,9 @@ fn autotune_from_positions_only_differences_them_and_still_matches_its_predictio
     // A robot whose joint states carry positions only: the experiment records that, the
     // identification differences the positions (half a sample of delay more in h), and the
     // verification loop differences them as well, so the prediction holds again.
-    let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+    let dirs: Vec<_> = (0..AUTOTUNE_RUNS)
+        .map(|_| tempfile::tempdir().unwrap())
+        .collect();
     // No noise: within half a point and 10 % + two periods.
     let (out, v) = autotune_matching(&dirs, &["--positions-only"], |v| compare_wheels(v, 0.5));
     let rec = read_record(&out.join("experiment"));

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{anyhow, bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use tandem_bag::{Limits, SeriesSpec, TimeSource};
-use tandem_ident::experiment::{ExperimentRecord, WheelSeries, BAG_DIR, EXPERIMENT_JSON};
+use tandem_ident::experiment::{ExperimentRecord, BAG_DIR, EXPERIMENT_JSON};
 use tandem_ident::{identify, Columns, Dataset, IdentError, Identification};
 use tandem_report::stacked_svg;
 use tandem_tuning::analysis::PlantContext;
@@ -416,29 +416,7 @@ fn run_experiment(a: &Args, opts: &tandem_ident::IdentOptions) -> Result<()> {
         &rec,
         &a.file.display().to_string(),
         opts,
-        |input, output| {
-            let series = |t: &str| {
-                SeriesSpec::parse(t).map_err(|e| IdentError::Series { why: e.to_string() })
-            };
-            // Log times for both: the commands carry no header, and one clock for both.
-            let s = tandem_bag::read_series(
-                &bag,
-                &series(input)?,
-                &series(output)?,
-                TimeSource::Log,
-                &Limits::default(),
-            )
-            .map_err(|e| IdentError::Series { why: e.to_string() })?;
-            Ok(WheelSeries {
-                first_ns: s.first_ns,
-                time: s.time,
-                input: s.input,
-                output: s.output,
-                warnings: s.warnings,
-                input_lag_s: s.input_lag_s,
-                output_stamps_ns: s.output_stamps_ns,
-            })
-        },
+        |input, output| tandem_ident::experiment::read_wheel_series(&bag, input, output),
     )
     .map_err(flagged)
     .with_context(|| format!("experiment {}", a.file.display()))?;
