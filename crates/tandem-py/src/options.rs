@@ -21,6 +21,10 @@ impl<'py> Kw<'py> {
     pub fn new(options: &Bound<'py, PyDict>) -> PyResult<Self> {
         let mut given = Vec::with_capacity(options.len());
         for (k, v) in options.iter() {
+            // None is no option (as the Python layer's _strip_none has it).
+            if v.is_none() {
+                continue;
+            }
             let key: String = k.extract().map_err(|_| {
                 InvalidInput::new_err(format!(
                     "option names must be strings, got {}",
@@ -37,7 +41,7 @@ impl<'py> Kw<'py> {
         })
     }
 
-    /// The value of `key` unless it is absent or None.
+    /// The value of `key` unless it is absent (None values were dropped by [`Kw::new`]).
     fn take(&mut self, key: &'static str) -> PyResult<Option<Bound<'py, PyAny>>> {
         self.read.push(key);
         let v = self

@@ -217,3 +217,22 @@ def _race_responses(threading):
         for t in ts:
             t.join()
         assert seen == [["sigma", "simc"]] * 4
+
+
+def test_step_fast_path_equals_the_general_path_and_the_cli(cli):
+    # tandem.step(Plant, "names") takes a shorter route to the extension than other forms
+    # of the same call (a list of names, a plant by name): all give the CLI's report.
+    custom = tandem.Plant(1.2, 0.05, 0.3)
+    for plant, flags in ((tandem.Plant.builtin("seed-left"), ["--plant", "seed-left"]),
+                         (custom, ["--k", 1.2, "--h", 0.05, "--T", 0.3])):
+        want = cli.json("step", *flags, "--methods", "sigma,simc", "--duration", 0.8,
+                        "--dt", 1e-3)
+        fast = tandem.step(plant, "sigma,simc", duration=0.8, dt=1e-3, round_digits=None)
+        general = tandem.step(plant, ["sigma", "simc"], duration=0.8, dt=1e-3)
+        assert fast.to_dict() == general.to_dict() == want
+        np.testing.assert_array_equal(fast.responses["simc"].y, general.responses["simc"].y)
+    # Options still override the plant's, and bad ones are refused the same way.
+    r = tandem.step(custom, "sigma", duration=0.3, dt=1e-3, k=2.4)
+    assert r.plant["k"] == 2.4
+    with pytest.raises(tandem.InvalidInput, match="unknown option 'kpp'"):
+        tandem.step(custom, "sigma", kpp=1.0)

@@ -51,8 +51,12 @@ def test_unknown_option_names_the_accepted_ones():
     from tandem import _tandem
     with pytest.raises(tandem.InvalidInput, match="option names must be strings, got 7"):
         _tandem.step({"plant": "seed-right", 7: 1.0})
+    # None is no option, at either layer (an unknown name with None is no error).
     with pytest.raises(tandem.InvalidInput, match="unknown option 'bogus'"):
-        _tandem.step({"plant": "seed-right", "methods": "sigma", "bogus": None})
+        _tandem.step({"plant": "seed-right", "methods": "sigma", "bogus": 1})
+    a = _tandem.step({"plant": "seed-right", "methods": "sigma", "bogus": None, "dt": None})
+    b = tandem.step("seed-right", "sigma", bogus=None, dt=None)
+    assert a[0].report() == b.to_dict()
 
 
 def _record(n=200):

@@ -67,6 +67,11 @@ class PadeWarning(UserWarning):
 # --------------------------------------------------------------------------------- plants
 
 
+# The built-in plants' names (a Plant of one of them is passed by name).
+_BUILTIN = frozenset(("seed-right", "seed-left"))
+_new = object.__new__
+
+
 class Plant:
     """A FOPDT wheel plant ``G(s) = k e^{-h s} / (T s + 1)``.
 
@@ -93,7 +98,7 @@ class Plant:
         return {"k": self.k, "h": self.h, "T": self.T}
 
     def _options(self) -> dict:
-        if self.name in ("seed-right", "seed-left"):
+        if self.name in _BUILTIN:
             return {"plant": self.name}
         return {"k": self.k, "h": self.h, "T": self.T}
 
@@ -567,6 +572,21 @@ def step(plant: Any = "seed-right", designs: Any = "all", t: Any = None, **optio
     ``manual`` design keeps its gains). ``t``: the horizon [s] (a number), or a uniform grid
     starting at 0 (the samples are then on it), or None for the CLI's default.
     """
+    if t is None and type(designs) is str and type(plant) is Plant and "lambda_" not in options:
+        # The common call, without the general conversions below: the same options (the
+        # extension ignores None values, as _strip_none does), in fewer steps, each of which
+        # costs microseconds on the cold cache a long native call leaves.
+        options["methods"] = designs
+        if plant.name in _BUILTIN:
+            options.setdefault("plant", plant.name)
+        else:
+            options.setdefault("k", plant.k)
+            options.setdefault("h", plant.h)
+            options.setdefault("T", plant.T)
+        out, native_s = _tandem.step(options)
+        r = _new(StepResult)
+        r._native, r._curves, r.native_time_s = out, None, native_s
+        return r
     o = _options(plant, options)
     o["methods"] = _design_methods(designs, o)
     grid = None
