@@ -176,15 +176,20 @@ pub struct PlantContext {
     pub region: Option<StabilityRegion>,
     /// The PI-sigma optimum σ* \[1/s\], when it exists.
     pub sigma_star: Option<f64>,
+    /// The PI-sigma design σ* comes from: [`analyse`] takes it for [`Method::Sigma`] rather
+    /// than designing it again (a quarter of a `tandem step --methods sigma`).
+    pub sigma: Option<SigmaDesign>,
 }
 
 impl PlantContext {
     /// Compute the context (σ = 0 region and σ*; failures there are not errors).
     pub fn new(plant: &Fopdt) -> Self {
+        let sigma = pi_sigma(plant).ok();
         Self {
             plant: *plant,
             region: stability_region(plant, 0.0).ok().flatten(),
-            sigma_star: pi_sigma(plant).ok().map(|d| d.sigma_star),
+            sigma_star: sigma.map(|d| d.sigma_star),
+            sigma,
         }
     }
 }
@@ -221,7 +226,11 @@ pub fn analyse_until(
     if let (Method::Fastest(spec), Some(ts)) = (method, opts.control_period) {
         return sampled_fastest(ctx, spec, ts, opts, stop);
     }
-    let design = tune_until(&ctx.plant, method, stop)?;
+    let design = match (method, ctx.sigma) {
+        // The same design as tune_until's (pi_sigma of the same plant), already made.
+        (Method::Sigma, Some(s)) => crate::rules::Design::of_sigma(s),
+        _ => tune_until(&ctx.plant, method, stop)?,
+    };
     let mut a = analyse_gains(ctx, &design.gains, design.method, opts)?;
     if let Some((name, v)) = design.parameter {
         a.report.parameters.insert(name, v);
@@ -441,6 +450,31 @@ pub fn responses(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The context's PI-sigma design, which `analyse` reuses, is the one `tune` makes, for
+    /// plants where it exists; where it does not, `analyse` reports tune's error.
+    #[test]
+    fn sigma_from_the_context_is_the_tuned_one() {
+        for p in [
+            Fopdt::seed_right(),
+            Fopdt::seed_left(),
+            Fopdt::new(2.0, 0.3, 0.05).unwrap(),
+            Fopdt::new(0.5, 0.01, 4.0).unwrap(),
+        ] {
+            let ctx = PlantContext::new(&p);
+            let a = analyse(&ctx, &Method::Sigma, &AnalysisOptions::default()).unwrap();
+            let d = crate::rules::tune(&p, &Method::Sigma).unwrap();
+            assert_eq!((a.report.kp, a.report.ki), (d.gains.kp(), d.gains.ki()));
+            assert_eq!(a.report.sigma, d.sigma);
+            assert_eq!(ctx.sigma, d.sigma);
+        }
+        let no_delay = Fopdt::new(1.0, 0.0, 0.1).unwrap();
+        let ctx = PlantContext::new(&no_delay);
+        assert!(ctx.sigma.is_none());
+        let e = analyse(&ctx, &Method::Sigma, &AnalysisOptions::default()).unwrap_err();
+        let t = crate::rules::tune(&no_delay, &Method::Sigma).unwrap_err();
+        assert_eq!(e.to_string(), t.to_string());
+    }
 
     /// Overshoot [%] of the unit step of `tandem_pi::DigitalPi` (gains `g`, period `ts`)
     /// around the exact-delay stepper `tandem_plant::sim::DelayedFopdt` on a 0.1 ms grid: a

@@ -217,6 +217,21 @@ pub fn tune(plant: &Fopdt, method: &Method) -> Result<Design, TuningError> {
     tune_until(plant, method, &AtomicBool::new(false))
 }
 
+impl Design {
+    /// The `sigma` design of a PI-sigma result (what [`tune`] gives for [`Method::Sigma`]).
+    #[must_use]
+    pub fn of_sigma(s: SigmaDesign) -> Self {
+        Self {
+            method: MethodName::Sigma,
+            gains: s.gains(),
+            parameter: None,
+            sigma: Some(s),
+            fastest: None,
+            sigma_ms: None,
+        }
+    }
+}
+
 /// [`tune`] that stops a `fastest` search with [`TuningError::Cancelled`] soon after `stop`
 /// is set ([`crate::fastest::fastest_until`]); the closed-form rules take microseconds and
 /// are not interrupted.
@@ -234,11 +249,7 @@ pub fn tune_until(
         sigma_ms: None,
     };
     match *method {
-        Method::Sigma => {
-            let s = pi_sigma(plant)?;
-            d.gains = s.gains();
-            d.sigma = Some(s);
-        }
+        Method::Sigma => return Ok(Design::of_sigma(pi_sigma(plant)?)),
         Method::SigmaMs { max_ms } => {
             let (g, info) = sigma_max_ms(plant, max_ms)?;
             d.gains = g;
