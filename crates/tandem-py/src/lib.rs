@@ -413,7 +413,7 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
             pbox,
             methods,
         } = plant_args::resolve_design(&p, &rules, &sim, &method, false)?;
-        let ctx = PlantContext::new(&plant);
+        let ctx = plant_context(&plant);
         let m = tandem_tuning::pipeline::analyse_methods_until(
             &ctx,
             &methods,
@@ -433,6 +433,34 @@ fn tune<'py>(py: Python<'py>, options: &Bound<'py, PyDict>) -> PyResult<Bound<'p
 /// load step, and t, y, u (reference step) then t, yd, ud (load step) in one float64 bytes
 /// object (`3 n + 3 m` values).
 type Curves<'py> = (String, usize, usize, Bound<'py, PyBytes>);
+
+/// The plant context of the last plant designed for (its σ = 0 region and PI-sigma design,
+/// a quarter of a sigma step's work): a notebook or sweep calls again and again for one
+/// plant. One entry, so memory stays bounded; keyed by the plant's exact bits.
+static LAST_CONTEXT: std::sync::Mutex<Option<(tandem_plant::Fopdt, std::sync::Arc<PlantContext>)>> =
+    std::sync::Mutex::new(None);
+
+/// [`PlantContext::new`] of `plant`, or the cached one when it is the same plant.
+fn plant_context(plant: &tandem_plant::Fopdt) -> std::sync::Arc<PlantContext> {
+    let same = |p: &tandem_plant::Fopdt| {
+        p.k().to_bits() == plant.k().to_bits()
+            && p.h().to_bits() == plant.h().to_bits()
+            && p.t().to_bits() == plant.t().to_bits()
+    };
+    if let Ok(last) = LAST_CONTEXT.lock() {
+        if let Some((p, ctx)) = last.as_ref() {
+            if same(p) {
+                return ctx.clone();
+            }
+        }
+    }
+    // Built without the lock held: another thread's plant may take the slot meanwhile.
+    let ctx = std::sync::Arc::new(PlantContext::new(plant));
+    if let Ok(mut last) = LAST_CONTEXT.lock() {
+        *last = Some((*plant, ctx.clone()));
+    }
+    ctx
+}
 
 /// One design's recorded responses: t, y, u of the reference step, then t, yd, ud of the
 /// load step (owned, moved out of the analysis without a copy).
@@ -518,7 +546,7 @@ fn step<'py>(
             pbox,
             methods,
         } = plant_args::resolve_design(&p, &rules, &sim, &method, true)?;
-        let ctx = PlantContext::new(&plant);
+        let ctx = plant_context(&plant);
         let m = tandem_tuning::pipeline::analyse_methods_until(
             &ctx,
             &methods,

@@ -236,3 +236,16 @@ def test_step_fast_path_equals_the_general_path_and_the_cli(cli):
     assert r.plant["k"] == 2.4
     with pytest.raises(tandem.InvalidInput, match="unknown option 'kpp'"):
         tandem.step(custom, "sigma", kpp=1.0)
+
+
+def test_alternating_plants_each_get_their_own_design(cli):
+    # The extension keeps the last plant's context (its region and PI-sigma design): calls
+    # that alternate plants, or repeat one, must give each plant's own report.
+    a, b = tandem.Plant.builtin("seed-right"), tandem.Plant(1.0646, 0.0841, 0.056)
+    want_a = cli.json("step", "--plant", "seed-right", "--methods", "sigma", "--duration", 0.4,
+                      "--dt", 1e-3)
+    want_b = cli.json("step", "--k", 1.0646, "--h", 0.0841, "--T", 0.056, "--methods", "sigma",
+                      "--duration", 0.4, "--dt", 1e-3)
+    assert want_a["responses"][0]["kp"] != want_b["responses"][0]["kp"]
+    for p, want in ((a, want_a), (b, want_b), (a, want_a), (a, want_a), (b, want_b)):
+        assert tandem.step(p, "sigma", duration=0.4, dt=1e-3).to_dict() == want
