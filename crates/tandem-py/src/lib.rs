@@ -436,22 +436,15 @@ type Curves<'py> = (String, usize, usize, Bound<'py, PyBytes>);
 
 /// The plant context of the last plant designed for (its σ = 0 region and PI-sigma design,
 /// a quarter of a sigma step's work): a notebook or sweep calls again and again for one
-/// plant. One entry, so memory stays bounded; keyed by the plant's exact bits.
+/// plant. One entry, so memory stays bounded; keyed by the plant (k, h, T equal).
 static LAST_CONTEXT: std::sync::Mutex<Option<(tandem_plant::Fopdt, std::sync::Arc<PlantContext>)>> =
     std::sync::Mutex::new(None);
 
 /// [`PlantContext::new`] of `plant`, or the cached one when it is the same plant.
 fn plant_context(plant: &tandem_plant::Fopdt) -> std::sync::Arc<PlantContext> {
-    let same = |p: &tandem_plant::Fopdt| {
-        p.k().to_bits() == plant.k().to_bits()
-            && p.h().to_bits() == plant.h().to_bits()
-            && p.t().to_bits() == plant.t().to_bits()
-    };
     if let Ok(last) = LAST_CONTEXT.lock() {
-        if let Some((p, ctx)) = last.as_ref() {
-            if same(p) {
-                return ctx.clone();
-            }
+        if let Some((_, ctx)) = last.as_ref().filter(|(p, _)| p == plant) {
+            return ctx.clone();
         }
     }
     // Built without the lock held: another thread's plant may take the slot meanwhile.
